@@ -1,0 +1,130 @@
+//! Typed errors of the crate.
+
+use thiserror::Error;
+
+/// A route or sector whose geometry cannot be flown.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum GeometryError {
+    /// A sector needs at least one route.
+    #[error("a sector needs at least one route")]
+    NoRoutes,
+    /// A route needs an entry and an exit.
+    #[error("route `{route}` has {count} waypoint(s); at least 2 are needed (entry and exit)")]
+    TooFewWaypoints {
+        /// Route id.
+        route: String,
+        /// Waypoints given.
+        count: usize,
+    },
+    /// A waypoint with a NaN or infinite coordinate.
+    #[error("route `{route}` waypoint {index}: coordinate is not a finite number")]
+    NonFinite {
+        /// Route id.
+        route: String,
+        /// Waypoint index, from 0.
+        index: usize,
+    },
+    /// A latitude or longitude outside the projectable range.
+    #[error("route `{route}` waypoint {index}: ({lat}, {lon}) is out of range (latitude −80..84, longitude −180..180)")]
+    LatLonOutOfRange {
+        /// Route id.
+        route: String,
+        /// Waypoint index, from 0.
+        index: usize,
+        /// Latitude given.
+        lat: f64,
+        /// Longitude given.
+        lon: f64,
+    },
+    /// Two consecutive waypoints at the same place.
+    #[error("route `{route}` segment {index} (waypoints {index} → {next}) has zero length", next = index + 1)]
+    ZeroLengthSegment {
+        /// Route id.
+        route: String,
+        /// Segment index, from 0.
+        index: usize,
+    },
+    /// Two routes with the same id.
+    #[error("route id `{0}` is used twice")]
+    DuplicateRouteId(String),
+    /// Two routes that share a segment flown in opposite directions.
+    #[error("routes `{a}` and `{b}` share a segment flown in opposite directions")]
+    OpposingSharedSegment {
+        /// First route id.
+        a: String,
+        /// Second route id.
+        b: String,
+    },
+}
+
+/// An aircraft performance description that is not physical.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum PerformanceError {
+    /// A field that must be a positive finite number.
+    #[error("aircraft type `{aircraft}`: `{field}` must be a positive finite number, got {value}")]
+    NotPositive {
+        /// Aircraft type name.
+        aircraft: String,
+        /// Field name.
+        field: &'static str,
+        /// Value given.
+        value: f64,
+    },
+    /// The speed limits are inverted, or the initial speed is outside them.
+    #[error("aircraft type `{aircraft}`: speeds must satisfy min ≤ initial ≤ max and min < max (CAS {min} / {initial} / {max} kt)")]
+    Envelope {
+        /// Aircraft type name.
+        aircraft: String,
+        /// Minimum CAS, kt.
+        min: f64,
+        /// Initial CAS, kt.
+        initial: f64,
+        /// Maximum CAS, kt.
+        max: f64,
+    },
+}
+
+/// Traffic settings that cannot generate arrivals.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum TrafficError {
+    /// No aircraft to send.
+    #[error("`aircraft` must be at least 1")]
+    NoAircraft,
+    /// No route to send them on.
+    #[error("traffic needs at least one route")]
+    NoRoutes,
+    /// The inter-arrival window is empty, inverted, negative or not finite.
+    #[error("inter-arrival window [{min}, {max}] s must be finite with 0 < min ≤ max")]
+    Window {
+        /// Lower bound, s.
+        min: f64,
+        /// Upper bound, s.
+        max: f64,
+    },
+}
+
+/// Simulator settings or commands that cannot be applied.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum SimError {
+    /// A distance or duration that must be a positive finite number.
+    #[error("simulator setting `{field}` must be a positive finite number, got {value}")]
+    NotPositive {
+        /// Field name.
+        field: &'static str,
+        /// Value given.
+        value: f64,
+    },
+    /// An arrival or placement on a route the sector lacks.
+    #[error("route index {0} does not exist in this sector")]
+    NoSuchRoute(usize),
+    /// A placement off the route or with a speed outside the envelope.
+    #[error("cannot place an aircraft at along-track {along} m with speed {speed} m/s on route {route}")]
+    BadPlacement {
+        /// Route index.
+        route: usize,
+        /// Along-track distance, m.
+        along: f64,
+        /// True airspeed, m/s.
+        speed: f64,
+    },
+}
