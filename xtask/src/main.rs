@@ -1,10 +1,18 @@
-//! `cargo xtask`: the command line that orchestrates the workspace.
+//! `cargo xtask`: the command line that orchestrates the workspace. The only
+//! place that prints or reads arguments; everything it does is a library call.
+#![allow(clippy::print_stdout)]
+
+mod scenario;
+mod write;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(name = "xtask", about = "Train, evaluate and reproduce heterogeneous MARL separation assurance")]
+#[command(
+    name = "cargo xtask",
+    about = "Train, evaluate and reproduce heterogeneous MARL separation assurance"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -12,6 +20,9 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Sectors: list, describe, draw and export them.
+    #[command(subcommand)]
+    Scenario(scenario::Command),
     /// Runs the paper's experiments end to end.
     Reproduce {
         /// Budget profile: smoke, quick, default or paper.
@@ -21,8 +32,8 @@ enum Command {
 }
 
 fn main() -> Result<()> {
-    let cli = Cli::parse();
-    match cli.command {
+    match Cli::parse().command {
+        Command::Scenario(c) => scenario::run(c),
         Command::Reproduce { profile } => anyhow::bail!(
             "`reproduce --profile {profile}` needs the agents, learning and eval crates, which are not built yet"
         ),

@@ -1,0 +1,202 @@
+//! A map of a sector as SVG, like the paper's Fig. 3: routes with direction
+//! arrows and ids, intersections marked by kind, and a scale bar in nmi.
+
+use crate::Scenario;
+use airspace::units::nmi;
+use airspace::IntersectionKind;
+use glam::DVec2;
+use svg::node::element::{
+    path::Data, Circle, Definitions, Group, Line, Marker, Path, Polygon, Rectangle as Rect, Text,
+};
+use svg::Document;
+
+/// Drawing width in pixels; the height follows the sector's aspect ratio.
+const WIDTH: f64 = 900.0;
+/// Blank border around the routes, px.
+const MARGIN: f64 = 60.0;
+/// Route colours, cycled.
+const PALETTE: [&str; 8] =
+    ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf", "#8c564b", "#e377c2"];
+
+/// Maps the planar frame (m, y north) to the drawing (px, y down).
+struct Frame {
+    min: DVec2,
+    max_y: f64,
+    scale: f64,
+}
+
+impl Frame {
+    fn px(&self, p: DVec2) -> (f64, f64) {
+        (MARGIN + (p.x - self.min.x) * self.scale, MARGIN + (self.max_y - p.y) * self.scale)
+    }
+}
+
+/// The SVG text of a map of the scenario's sector.
+pub fn draw_svg(scenario: &Scenario) -> String {
+    let sector = &scenario.sector;
+    let (mut min, mut max) = (DVec2::INFINITY, DVec2::NEG_INFINITY);
+    for p in sector.routes().iter().flat_map(|r| r.waypoints()) {
+        min = min.min(*p);
+        max = max.max(*p);
+    }
+    let extent = (max - min).max(DVec2::splat(1.0));
+    let scale = (WIDTH - 2.0 * MARGIN) / extent.x.max(extent.y);
+    let frame = Frame { min, max_y: max.y, scale };
+    let height = extent.y * scale + 2.0 * MARGIN + 40.0;
+
+    let arrowhead = Marker::new()
+        .set("id", "arrowhead")
+        .set("viewBox", "0 0 10 10")
+        .set("refX", 9)
+        .set("refY", 5)
+        .set("markerWidth", 7)
+        .set("markerHeight", 7)
+        .set("orient", "auto-start-reverse")
+        .add(Polygon::new().set("points", "0,0 10,5 0,10").set("fill", "context-stroke"));
+    let mut doc = Document::new()
+        .set("viewBox", (0, 0, WIDTH, height))
+        .set("width", WIDTH)
+        .set("height", height)
+        .set("font-family", "sans-serif")
+        .add(Definitions::new().add(arrowhead))
+        .add(Rect::new().set("width", "100%").set("height", "100%").set("fill", "white"))
+        .add(
+            Text::new(format!("Sector {} — {}", scenario.name, scenario.description))
+                .set("x", MARGIN)
+                .set("y", 30)
+                .set("font-size", 16),
+        );
+
+    let mut routes = Group::new().set("id", "routes");
+    for (i, r) in sector.routes().iter().enumerate() {
+        let colour = PALETTE[i % PALETTE.len()];
+        let mut data = Data::new().move_to(frame.px(r.entry()));
+        for p in &r.waypoints()[1..] {
+            data = data.line_to(frame.px(*p));
+        }
+        routes = routes.add(
+            Path::new()
+                .set("class", "route")
+                .set("data-route", r.id())
+                .set("d", data)
+                .set("fill", "none")
+                .set("stroke", colour)
+                .set("stroke-width", 2.5)
+                .set("marker-end", "url(#arrowhead)"),
+        );
+        // A direction arrow halfway along, for routes whose exit is off the reader's eye.
+        let mid = r.length() / 2.0;
+        let (cx, cy) = frame.px(r.position_at(mid));
+        let deg = r.heading_at(mid).to_degrees();
+        routes = routes.add(
+            Polygon::new()
+                .set("class", "arrow")
+                .set("points", "-6,6 0,-8 6,6")
+                .set("fill", colour)
+                .set("transform", format!("translate({cx:.1},{cy:.1}) rotate({deg:.1})")),
+        );
+        let (ex, ey) = frame.px(r.entry());
+        routes = routes.add(
+            Text::new(r.id())
+                .set("class", "route-label")
+                .set("x", ex + 6.0)
+                .set("y", ey - 6.0)
+                .set("font-size", 14)
+                .set("font-weight", "bold")
+                .set("fill", colour),
+        );
+    }
+    doc = doc.add(routes);
+
+    let mut marks = Group::new().set("id", "intersections");
+    for x in sector.intersections() {
+        let (cx, cy) = frame.px(x.point);
+        marks = match x.kind {
+            IntersectionKind::Crossing => marks.add(
+                Circle::new()
+                    .set("class", "intersection crossing")
+                    .set("cx", cx)
+                    .set("cy", cy)
+                    .set("r", 6)
+                    .set("fill", "none")
+                    .set("stroke", "black")
+                    .set("stroke-width", 2),
+            ),
+            IntersectionKind::Merge => marks.add(
+                Rect::new()
+                    .set("class", "intersection merge")
+                    .set("x", -6)
+                    .set("y", -6)
+                    .set("width", 12)
+                    .set("height", 12)
+                    .set("fill", "black")
+                    .set("transform", format!("translate({cx:.1},{cy:.1}) rotate(45)")),
+            ),
+        };
+    }
+    doc = doc.add(marks);
+
+    // Scale bar: the round number of nmi nearest a fifth of the drawing's width.
+    let target_nmi = (WIDTH - 2.0 * MARGIN) / 5.0 / (scale * nmi(1.0));
+    let bar_nmi = [1.0, 2.0, 5.0, 10.0, 20.0, 25.0, 50.0, 100.0, 200.0, 500.0]
+        .into_iter()
+        .min_by(|a, b| (a - target_nmi).abs().total_cmp(&(b - target_nmi).abs()))
+        .expect("non-empty");
+    let bar_px = bar_nmi * nmi(1.0) * scale;
+    let y = height - 25.0;
+    let bar = Group::new()
+        .set("id", "scale-bar")
+        .add(
+            Line::new()
+                .set("x1", MARGIN)
+                .set("y1", y)
+                .set("x2", MARGIN + bar_px)
+                .set("y2", y)
+                .set("stroke", "black")
+                .set("stroke-width", 3),
+        )
+        .add(
+            Line::new()
+                .set("x1", MARGIN)
+                .set("y1", y - 6.0)
+                .set("x2", MARGIN)
+                .set("y2", y + 6.0)
+                .set("stroke", "black"),
+        )
+        .add(
+            Line::new()
+                .set("x1", MARGIN + bar_px)
+                .set("y1", y - 6.0)
+                .set("x2", MARGIN + bar_px)
+                .set("y2", y + 6.0)
+                .set("stroke", "black"),
+        )
+        .add(
+            Text::new(format!("{bar_nmi} nmi"))
+                .set("x", MARGIN + bar_px + 8.0)
+                .set("y", y + 5.0)
+                .set("font-size", 13),
+        );
+    let legend = Group::new()
+        .set("id", "legend")
+        .add(
+            Circle::new()
+                .set("cx", WIDTH - 230.0)
+                .set("cy", y)
+                .set("r", 6)
+                .set("fill", "none")
+                .set("stroke", "black")
+                .set("stroke-width", 2),
+        )
+        .add(Text::new("crossing").set("x", WIDTH - 218.0).set("y", y + 5.0).set("font-size", 13))
+        .add(
+            Rect::new()
+                .set("x", -6)
+                .set("y", -6)
+                .set("width", 12)
+                .set("height", 12)
+                .set("transform", format!("translate({},{y}) rotate(45)", WIDTH - 130.0)),
+        )
+        .add(Text::new("merge").set("x", WIDTH - 116.0).set("y", y + 5.0).set("font-size", 13));
+    doc.add(bar).add(legend).to_string()
+}

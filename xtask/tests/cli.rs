@@ -1,0 +1,49 @@
+//! The command line, run as a user would.
+
+use std::process::Command;
+
+fn xtask(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_xtask")).args(args).output().expect("runs");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
+}
+
+#[test]
+fn scenario_list_and_info() {
+    let (ok, out, _) = xtask(&["scenario", "list"]);
+    assert!(ok);
+    assert_eq!(out.lines().count(), 4);
+    let (ok, out, _) = xtask(&["scenario", "info", "d", "--json"]);
+    assert!(ok);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["routes"], 7);
+    assert_eq!(v["intersections"], 8);
+}
+
+#[test]
+fn scenario_draw_and_export_write_files() {
+    let dir = std::env::temp_dir().join(format!("xtask-cli-{}", std::process::id()));
+    let svg = dir.join("b.svg");
+    let scn = dir.join("b.scn");
+    assert!(xtask(&["scenario", "draw", "b", "--out", svg.to_str().unwrap()]).0);
+    assert!(std::fs::read_to_string(&svg).unwrap().starts_with("<svg"));
+    assert!(xtask(&["scenario", "export-bluesky", "b", "--seed", "5", "--out", scn.to_str().unwrap()]).0);
+    assert_eq!(std::fs::read_to_string(&scn).unwrap().matches(">CRE ").count(), 50);
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn bad_sector_file_is_a_clear_error() {
+    let dir = std::env::temp_dir().join(format!("xtask-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("bad.toml");
+    std::fs::write(&f, "name = \"x\"\n[[routes]]\nid = \"1\"\nwaypoints = [{ lat = 100.0, lon = 0.0 }]\n")
+        .unwrap();
+    let (ok, _, err) = xtask(&["scenario", "info", f.to_str().unwrap()]);
+    assert!(!ok);
+    assert!(err.contains("bad.toml") && err.contains("routes[0].waypoints[0].lat"), "{err}");
+    std::fs::remove_dir_all(dir).ok();
+}
