@@ -2,6 +2,7 @@
 //! place that prints or reads arguments; everything it does is a library call.
 #![allow(clippy::print_stdout)]
 
+mod eval;
 mod scenario;
 mod write;
 
@@ -23,6 +24,8 @@ enum Command {
     /// Sectors: list, describe, draw and export them.
     #[command(subcommand)]
     Scenario(scenario::Command),
+    /// Test episodes of a baseline policy on a scenario.
+    Eval(eval::EvalArgs),
     /// Runs the paper's experiments end to end.
     Reproduce {
         /// Budget profile: smoke, quick, default or paper.
@@ -34,6 +37,7 @@ enum Command {
 fn main() -> Result<()> {
     match Cli::parse().command {
         Command::Scenario(c) => scenario::run(c),
+        Command::Eval(args) => eval::run(args),
         Command::Reproduce { profile } => anyhow::bail!(
             "`reproduce --profile {profile}` needs the agents, learning and eval crates, which are not built yet"
         ),

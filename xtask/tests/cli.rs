@@ -47,3 +47,16 @@ fn bad_sector_file_is_a_clear_error() {
     assert!(err.contains("bad.toml") && err.contains("routes[0].waypoints[0].lat"), "{err}");
     std::fs::remove_dir_all(dir).ok();
 }
+
+#[test]
+fn eval_prints_json_scores() {
+    let (ok, out, err) =
+        xtask(&["eval", "--scenario", "a", "--policy", "rule", "--episodes", "3", "--seed", "9", "--json"]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert!(v["mean_score"].as_f64().unwrap() <= 50.0);
+    assert!(v["median_score"].is_number());
+    assert!(v["los_events"].is_u64());
+    let (ok, _, err) = xtask(&["eval", "--scenario", "a", "--policy", "magic", "--episodes", "1"]);
+    assert!(!ok && err.contains("unknown policy"), "{err}");
+}

@@ -1,0 +1,182 @@
+//! Episode records: everything that happened in one episode, step by step —
+//! the input of `eval` and of a replay. Serialisable (JSON) as a documented
+//! format: see [`EpisodeRecord`].
+
+use crate::env::{Decisions, Env, Outcome};
+use crate::policy::Policy;
+use airspace::{AircraftId, Goal, LossOfSeparation, SpeedAdvisory};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// The random stream the policies draw from (arrivals use 0, model assignment 1).
+const POLICY_STREAM: u64 = 2;
+
+/// One aircraft at one decision step, in SI units and the planar frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct AircraftState {
+    /// Identity, stable for the aircraft's life.
+    pub id: AircraftId,
+    /// Route index.
+    pub route: usize,
+    /// Model (reward function) index.
+    pub model: usize,
+    /// Easting, m.
+    pub x: f64,
+    /// Northing, m.
+    pub y: f64,
+    /// Along-track distance from the entry, m.
+    pub along: f64,
+    /// True airspeed, m/s.
+    pub speed: f64,
+    /// Acceleration, m/s² (−a, 0 or +a).
+    pub acceleration: f64,
+    /// Grid heading, radians clockwise from north.
+    pub heading: f64,
+    /// The advisory given at this step.
+    pub advisory: SpeedAdvisory,
+    /// The reward received for this step.
+    pub reward: f32,
+    /// How this step ended for it.
+    pub outcome: Outcome,
+}
+
+/// One decision step: the aircraft as they were at its start, with the
+/// advisory each got, and the events inside it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StepRecord {
+    /// Simulated time at the start of the step, s.
+    pub time: f64,
+    /// Every airborne aircraft.
+    pub aircraft: Vec<AircraftState>,
+    /// Losses of separation inside the step.
+    pub losses: Vec<LossOfSeparation>,
+    /// Goals inside the step.
+    pub goals: Vec<Goal>,
+}
+
+/// One aircraft of an episode.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Flight {
+    /// Identity.
+    pub id: AircraftId,
+    /// Route index.
+    pub route: usize,
+    /// Model (reward function) index.
+    pub model: usize,
+    /// Scheduled entry time, s.
+    pub scheduled: f64,
+    /// Actual entry time, s (later when the entry was held).
+    pub entered: f64,
+}
+
+/// A whole episode.
+///
+/// As JSON (`serde_json`): `{ "scenario": "A", "seed": 7, "decision_step": 12.0,
+/// "policies": ["random", ...], "aircraft": 50, "flights": [Flight...],
+/// "steps": [StepRecord...] }`;
+/// every number in SI units (m, s, m/s, radians), positions in the
+/// scenario's UTM frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeRecord {
+    /// Scenario name.
+    pub scenario: String,
+    /// Episode seed.
+    pub seed: u64,
+    /// Decision step, s.
+    pub decision_step: f64,
+    /// Name of each model's policy.
+    pub policies: Vec<String>,
+    /// Aircraft in the episode.
+    pub aircraft: usize,
+    /// Every aircraft, in id order.
+    pub flights: Vec<Flight>,
+    /// Every step.
+    pub steps: Vec<StepRecord>,
+}
+
+impl EpisodeRecord {
+    /// Aircraft that reached their goal: the episode's score.
+    pub fn score(&self) -> usize {
+        self.steps.iter().map(|s| s.goals.len()).sum()
+    }
+
+    /// Losses of separation (pairs).
+    pub fn los_events(&self) -> usize {
+        self.steps.iter().map(|s| s.losses.len()).sum()
+    }
+
+    /// Aircraft that ended in a loss of separation.
+    pub fn aircraft_lost(&self) -> usize {
+        2 * self.los_events()
+    }
+}
+
+/// Plays one episode with one policy per model and records it.
+pub fn run_episode(env: &mut Env, policies: &mut [Box<dyn Policy>], seed: u64) -> EpisodeRecord {
+    assert_eq!(policies.len(), env.config().models.len(), "one policy per model");
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(POLICY_STREAM);
+    env.reset(seed);
+    let mut decisions = Decisions::default();
+    let mut steps = Vec::new();
+    let mut flights: Vec<Flight> = Vec::new();
+    while !env.is_done() {
+        let obs = env.observation();
+        decisions.fit(obs);
+        let norm = *env.normalisation();
+        for (g, batch) in obs.groups.iter().enumerate() {
+            let mut probs = vec![[0.0f32; 3]; batch.len()];
+            if policies[g].act(batch, &norm, &mut rng, &mut decisions.actions[g], Some(&mut probs)) {
+                decisions.probs[g] = probs;
+            }
+        }
+        let time = env.sim().time();
+        let mut aircraft: Vec<AircraftState> = Vec::with_capacity(env.sim().aircraft().len());
+        for (i, a) in env.sim().aircraft().iter().enumerate() {
+            if flights.last().is_none_or(|f| f.id < a.id) {
+                let (route, model) = (a.route, env.model_of(a.id));
+                flights.push(Flight { id: a.id, route, model, scheduled: a.scheduled, entered: a.entered });
+            }
+            let p = env.sim().position(i);
+            aircraft.push(AircraftState {
+                id: a.id,
+                route: a.route,
+                model: env.model_of(a.id),
+                x: p.x,
+                y: p.y,
+                along: a.along,
+                speed: a.speed,
+                acceleration: a.acceleration(),
+                heading: env.sim().heading(i),
+                advisory: SpeedAdvisory::Hold,
+                reward: 0.0,
+                outcome: Outcome::Flying,
+            });
+        }
+        for (g, batch) in obs.groups.iter().enumerate() {
+            for (k, &i) in batch.sim_index.iter().enumerate() {
+                aircraft[i as usize].advisory = decisions.actions[g][k];
+            }
+        }
+        let sim_index: Vec<Vec<u32>> = obs.groups.iter().map(|b| b.sim_index.clone()).collect();
+        let t = env.step(&decisions).expect("decisions fit the observation");
+        for (g, idx) in sim_index.iter().enumerate() {
+            for (k, &i) in idx.iter().enumerate() {
+                aircraft[i as usize].reward = t.rewards[g][k];
+                aircraft[i as usize].outcome = t.outcomes[g][k];
+            }
+        }
+        let events = env.sim().events();
+        steps.push(StepRecord { time, aircraft, losses: events.losses.clone(), goals: events.goals.clone() });
+    }
+    EpisodeRecord {
+        scenario: env.scenario().name.clone(),
+        seed,
+        decision_step: env.scenario().sim.decision_step,
+        policies: policies.iter().map(|p| p.name()).collect(),
+        aircraft: env.scenario().traffic.aircraft,
+        flights,
+        steps,
+    }
+}
