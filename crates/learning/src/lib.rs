@@ -1,1 +1,35 @@
-//! The dfdx networks (D2MAV-A, MAASA), PPO with GAE and the joint loss, parallel rollouts and checkpoints. Not built yet.
+//! MAASA and D2MAV-A in dfdx: the networks ([`net`]), heterogeneous PPO
+//! with GAE and the joint intent loss ([`ppo`]), parallel rollouts
+//! ([`rollout`], [`train`]), checkpoints ([`checkpoint`]) and a trained
+//! model as an `agents::Policy` ([`LearnedPolicy`]).
+//!
+//! ```no_run
+//! use learning::{Framework, TrainConfig, Trainer};
+//! use scenarios::Scenario;
+//!
+//! let config = TrainConfig::new(Framework::Maasa, 100, 7);
+//! let mut trainer = Trainer::new(Scenario::builtin("a")?, config)?;
+//! while trainer.episode() < 100 {
+//!     let report = trainer.step()?;
+//!     for (episode, e) in &report.episodes {
+//!         let _ = (episode, e.score);
+//!     }
+//! }
+//! trainer.save(std::path::Path::new("run/checkpoint.safetensors"))?;
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+pub mod batch;
+pub mod checkpoint;
+pub mod net;
+pub mod params;
+mod policy;
+pub mod ppo;
+pub mod rollout;
+mod train;
+
+pub use checkpoint::CheckpointError;
+pub use net::{Framework, Network};
+pub use policy::LearnedPolicy;
+pub use ppo::{PpoConfig, UpdateStats};
+pub use train::{EpisodeSummary, TrainConfig, TrainError, Trainer, UpdateReport};

@@ -1,0 +1,205 @@
+//! Checkpoints: one safetensors file holding every model's weights and Adam
+//! moments, with a JSON metadata entry (`maasa`) for the framework, reward
+//! functions, episode and update counters and the learner's RNG state.
+//! Tensors are named `model{m}.{param}`, `model{m}.adam_m1.{param}` and
+//! `model{m}.adam_m2.{param}`. Files are written to a temporary name and
+//! renamed, so a crash never leaves a torn checkpoint in place of a good one.
+
+use crate::net::Framework;
+use crate::params::{export, import, Adam, CpuNet, NamedValues};
+use agents::RewardParams;
+use rand_chacha::ChaCha8Rng;
+use safetensors::tensor::{Dtype, SafeTensors, TensorView};
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+/// The metadata key.
+const META_KEY: &str = "maasa";
+/// Bumped when the layout changes.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// A checkpoint that cannot be written or used.
+#[derive(Debug, Error)]
+pub enum CheckpointError {
+    /// Reading or writing failed.
+    #[error("checkpoint {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The file is not a valid checkpoint (truncated, corrupt, wrong format).
+    #[error("checkpoint {path} is not a valid checkpoint: {reason}")]
+    Corrupt {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
+    /// A valid checkpoint of a different run.
+    #[error(
+        "checkpoint {path} does not match this run: `{field}` is {found} in the file but {expected} here"
+    )]
+    Mismatch {
+        /// The file.
+        path: PathBuf,
+        /// Which setting.
+        field: &'static str,
+        /// This run's value.
+        expected: String,
+        /// The file's value.
+        found: String,
+    },
+}
+
+/// Everything but the tensors.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Meta {
+    /// [`FORMAT_VERSION`].
+    pub format: u32,
+    /// MAASA or D2MAV-A.
+    pub framework: Framework,
+    /// One reward function per model.
+    pub models: Vec<RewardParams>,
+    /// Scenario name it was trained on.
+    pub scenario: String,
+    /// Training episodes played.
+    pub episode: u64,
+    /// PPO updates done.
+    pub updates: u64,
+    /// Adam step count per model.
+    pub adam_steps: Vec<i32>,
+    /// The learner's random generator.
+    pub rng: ChaCha8Rng,
+}
+
+/// A loaded checkpoint.
+pub struct Checkpoint {
+    /// Its metadata.
+    pub meta: Meta,
+    /// Weights per model.
+    pub weights: Vec<NamedValues>,
+    /// Adam first and second moments per model.
+    pub moments: Vec<(NamedValues, NamedValues)>,
+}
+
+fn add(tensors: &mut Vec<(String, Vec<usize>, Vec<u8>)>, prefix: &str, values: &NamedValues) {
+    for (name, (shape, v)) in values {
+        tensors.push((
+            format!("{prefix}.{name}"),
+            shape.clone(),
+            v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+        ));
+    }
+}
+
+/// Writes a checkpoint atomically.
+pub fn save(path: &Path, meta: &Meta, nets: &mut [CpuNet], opts: &mut [Adam]) -> Result<(), CheckpointError> {
+    let io = |source| CheckpointError::Io { path: path.to_owned(), source };
+    let mut tensors = Vec::new();
+    for (m, (net, opt)) in nets.iter_mut().zip(opts.iter_mut()).enumerate() {
+        add(&mut tensors, &format!("model{m}"), &export(net));
+        let (_, m1, m2) = opt.export(net);
+        add(&mut tensors, &format!("model{m}.adam_m1"), &m1);
+        add(&mut tensors, &format!("model{m}.adam_m2"), &m2);
+    }
+    let views: Vec<(String, TensorView<'_>)> = tensors
+        .iter()
+        .map(|(n, shape, data)| {
+            (n.clone(), TensorView::new(Dtype::F32, shape.clone(), data).expect("sizes match"))
+        })
+        .collect();
+    let json = serde_json::to_string(meta).expect("metadata serialises");
+    let metadata = Some(HashMap::from([(META_KEY.to_owned(), json)]));
+    let bytes = safetensors::serialize(views, &metadata)
+        .map_err(|e| CheckpointError::Corrupt { path: path.to_owned(), reason: e.to_string() })?;
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(io)?;
+    let tmp =
+        dir.join(format!(".{}.tmp", path.file_name().map_or("checkpoint".into(), |n| n.to_string_lossy())));
+    let mut f = std::fs::File::create(&tmp).map_err(io)?;
+    f.write_all(&bytes).and_then(|_| f.sync_all()).map_err(io)?;
+    std::fs::rename(&tmp, path).map_err(io)
+}
+
+/// Reads and checks a checkpoint.
+pub fn load(path: &Path) -> Result<Checkpoint, CheckpointError> {
+    let bytes =
+        std::fs::read(path).map_err(|source| CheckpointError::Io { path: path.to_owned(), source })?;
+    let corrupt = |reason: String| CheckpointError::Corrupt { path: path.to_owned(), reason };
+    let (_, header) = SafeTensors::read_metadata(&bytes).map_err(|e| corrupt(format!("{e:?}")))?;
+    let tensors = SafeTensors::deserialize(&bytes).map_err(|e| corrupt(format!("{e:?}")))?;
+    let json = header
+        .metadata()
+        .as_ref()
+        .and_then(|m| m.get(META_KEY))
+        .ok_or_else(|| corrupt(format!("no `{META_KEY}` metadata")))?;
+    let meta: Meta = serde_json::from_str(json).map_err(|e| corrupt(format!("metadata: {e}")))?;
+    if meta.format != FORMAT_VERSION {
+        return Err(corrupt(format!("format version {} (this build reads {FORMAT_VERSION})", meta.format)));
+    }
+    let models = meta.models.len();
+    let mut weights = vec![NamedValues::new(); models];
+    let mut moments = vec![(NamedValues::new(), NamedValues::new()); models];
+    for (name, view) in tensors.tensors() {
+        if view.dtype() != Dtype::F32 {
+            return Err(corrupt(format!("tensor {name} is {:?}, expected F32", view.dtype())));
+        }
+        let values: Vec<f32> =
+            view.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+        let entry = (view.shape().to_vec(), values);
+        let rest = name.strip_prefix("model").ok_or_else(|| corrupt(format!("unexpected tensor {name}")))?;
+        let (m, param) = rest.split_once('.').ok_or_else(|| corrupt(format!("unexpected tensor {name}")))?;
+        let m: usize = m.parse().map_err(|_| corrupt(format!("unexpected tensor {name}")))?;
+        if m >= models {
+            return Err(corrupt(format!("tensor {name} for a model the metadata does not list")));
+        }
+        if let Some(p) = param.strip_prefix("adam_m1.") {
+            moments[m].0.insert(p.to_owned(), entry);
+        } else if let Some(p) = param.strip_prefix("adam_m2.") {
+            moments[m].1.insert(p.to_owned(), entry);
+        } else {
+            weights[m].insert(param.to_owned(), entry);
+        }
+    }
+    Ok(Checkpoint { meta, weights, moments })
+}
+
+impl Checkpoint {
+    /// Sets `net` to model `m`'s weights.
+    pub fn restore_net(&self, m: usize, net: &mut CpuNet, path: &Path) -> Result<(), CheckpointError> {
+        let missing = import(net, &self.weights[m]);
+        if missing.is_empty() {
+            Ok(())
+        } else {
+            Err(CheckpointError::Corrupt {
+                path: path.to_owned(),
+                reason: format!("model {m} lacks or mis-shapes {}", missing.join(", ")),
+            })
+        }
+    }
+
+    /// Sets `opt` to model `m`'s Adam state.
+    pub fn restore_adam(
+        &self,
+        m: usize,
+        net: &mut CpuNet,
+        opt: &mut Adam,
+        path: &Path,
+    ) -> Result<(), CheckpointError> {
+        let (m1, m2) = &self.moments[m];
+        let missing = opt.import(net, self.meta.adam_steps[m], m1, m2);
+        if missing.is_empty() {
+            Ok(())
+        } else {
+            Err(CheckpointError::Corrupt {
+                path: path.to_owned(),
+                reason: format!("model {m} optimiser state lacks {}", missing.join(", ")),
+            })
+        }
+    }
+}

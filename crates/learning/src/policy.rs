@@ -1,0 +1,76 @@
+//! A trained model as an [`agents::Policy`].
+
+use crate::batch::{infer, input_of};
+use crate::checkpoint::{load, CheckpointError};
+use crate::net::{Framework, Network};
+use crate::params::CpuNet;
+use crate::rollout::sample;
+use agents::{ModelBatch, Normalisation, Policy};
+use airspace::SpeedAdvisory;
+use dfdx::prelude::*;
+use rand::RngCore;
+use std::path::Path;
+use std::sync::Arc;
+
+/// One model of a checkpoint, acting by sampling its policy (or greedily).
+#[derive(Clone)]
+pub struct LearnedPolicy {
+    net: Arc<CpuNet>,
+    framework: Framework,
+    model: usize,
+    /// Take the most likely advisory instead of sampling.
+    pub greedy: bool,
+}
+
+impl LearnedPolicy {
+    /// A policy from a network.
+    pub fn new(net: Arc<CpuNet>, framework: Framework, model: usize) -> Self {
+        Self { net, framework, model, greedy: false }
+    }
+
+    /// One policy per model of the checkpoint at `path`.
+    pub fn load_all(path: &Path) -> Result<Vec<LearnedPolicy>, CheckpointError> {
+        let ckpt = load(path)?;
+        let dev = Cpu::default();
+        (0..ckpt.meta.models.len())
+            .map(|m| {
+                let mut net = Network::new(&dev);
+                ckpt.restore_net(m, &mut net, path)?;
+                Ok(LearnedPolicy::new(Arc::new(net), ckpt.meta.framework, m))
+            })
+            .collect()
+    }
+}
+
+impl Policy for LearnedPolicy {
+    fn name(&self) -> String {
+        format!("{}-model{}", self.framework.name(), self.model)
+    }
+
+    fn act(
+        &mut self,
+        batch: &ModelBatch,
+        _norm: &Normalisation,
+        rng: &mut dyn RngCore,
+        actions: &mut [SpeedAdvisory],
+        probs: Option<&mut [[f32; 3]]>,
+    ) -> bool {
+        if batch.is_empty() {
+            return probs.is_some();
+        }
+        let out = infer(&self.net, self.framework, &input_of(&Cpu::default(), batch));
+        for (a, p) in actions.iter_mut().zip(&out.probs) {
+            let i = if self.greedy {
+                (0..3).max_by(|&x, &y| p[x].total_cmp(&p[y])).expect("three actions")
+            } else {
+                sample(p, rng)
+            };
+            *a = SpeedAdvisory::ALL[i];
+        }
+        if let Some(dst) = probs {
+            dst.copy_from_slice(&out.probs);
+            return true;
+        }
+        false
+    }
+}
