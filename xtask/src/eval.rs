@@ -11,7 +11,7 @@ pub struct EvalArgs {
     /// A built-in name (a, b, c, d) or a sector file.
     #[arg(long)]
     scenario: String,
-    /// random, hold or rule.
+    /// random, hold, rule, or a run folder of `cargo xtask train`.
     #[arg(long)]
     policy: String,
     /// Number of reward functions (R1..Rm of Table III).
@@ -52,7 +52,15 @@ pub fn run(args: EvalArgs) -> Result<()> {
         "random" => Box::new(|_| Box::new(RandomPolicy)),
         "hold" => Box::new(|_| Box::new(HoldPolicy)),
         "rule" => Box::new(move |_| Box::new(RulePolicy::new(nominal))),
-        other => bail!("unknown policy `{other}`: expected random, hold or rule"),
+        dir if std::path::Path::new(dir).is_dir() => {
+            let learned =
+                learning::LearnedPolicy::load_all(&std::path::Path::new(dir).join(crate::train::CHECKPOINT))?;
+            if learned.len() != args.models {
+                bail!("{dir} holds {} models; pass --models {}", learned.len(), learned.len());
+            }
+            Box::new(move |m| Box::new(learned[m].clone()))
+        }
+        other => bail!("unknown policy `{other}`: expected random, hold, rule or a training run folder"),
     };
     let config = EnvConfig { models: RewardParams::first(args.models), ..EnvConfig::default() };
     let e = eval::evaluate(&scenario, &config, &*make, args.episodes, args.seed);

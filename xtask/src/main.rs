@@ -4,9 +4,15 @@
 
 mod eval;
 mod scenario;
+mod train;
 mod write;
 
 use anyhow::Result;
+
+// Training allocates large temporaries every step; an allocator that keeps
+// freed memory avoids page-faulting them in again each time.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
@@ -24,7 +30,9 @@ enum Command {
     /// Sectors: list, describe, draw and export them.
     #[command(subcommand)]
     Scenario(scenario::Command),
-    /// Test episodes of a baseline policy on a scenario.
+    /// Trains MAASA or D2MAV-A.
+    Train(train::TrainArgs),
+    /// Test episodes of a policy (a baseline or a trained run folder) on a scenario.
     Eval(eval::EvalArgs),
     /// Runs the paper's experiments end to end.
     Reproduce {
@@ -37,6 +45,7 @@ enum Command {
 fn main() -> Result<()> {
     match Cli::parse().command {
         Command::Scenario(c) => scenario::run(c),
+        Command::Train(args) => train::run(args),
         Command::Eval(args) => eval::run(args),
         Command::Reproduce { profile } => anyhow::bail!(
             "`reproduce --profile {profile}` needs the agents, learning and eval crates, which are not built yet"

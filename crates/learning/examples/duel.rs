@@ -23,7 +23,7 @@ fn main() {
         let s = r.stats[0];
         println!(
             "ep {:5} score {:.2} rew {:.4} pl {:.4} vl {:.4} ce {:.3} ent {:.3} kl {:.4} clip {:.2} ev {:.2} gn {:.2} n {}",
-            t.episode(), score, r.episodes[0].1.mean_reward[0], s.policy_loss, s.value_loss, s.intent_ce, s.entropy, s.approx_kl, s.clip_frac, s.explained_variance, s.grad_norm, s.samples
+            t.episode(), score, r.episodes[0].1.mean_reward[0].unwrap_or(f64::NAN), s.policy_loss, s.value_loss, s.intent_ce, s.entropy, s.approx_kl, s.clip_frac, s.explained_variance, s.grad_norm, s.samples
         );
     }
 }

@@ -92,8 +92,8 @@ pub struct EpisodeRollout {
     pub score: usize,
     /// Losses of separation (pairs).
     pub los_events: usize,
-    /// Mean reward per agent-step, per model (NaN for a model with no agent).
-    pub mean_reward: Vec<f64>,
+    /// Mean reward per agent-step, per model (`None` for a model with no agent).
+    pub mean_reward: Vec<Option<f64>>,
 }
 
 /// Discounting settings for advantages.
@@ -193,13 +193,7 @@ pub fn play(
     advantages(&mut samples, &links, &bootstrap, gae);
     let mean_reward = samples
         .iter()
-        .map(|s| {
-            if s.is_empty() {
-                f64::NAN
-            } else {
-                s.rewards.iter().map(|&r| r as f64).sum::<f64>() / s.len() as f64
-            }
-        })
+        .map(|s| (!s.is_empty()).then(|| s.rewards.iter().map(|&r| r as f64).sum::<f64>() / s.len() as f64))
         .collect();
     EpisodeRollout { seed, samples, score, los_events: los, mean_reward }
 }

@@ -96,8 +96,8 @@ pub struct EpisodeSummary {
     pub los_events: usize,
     /// Agent-steps played.
     pub agent_steps: usize,
-    /// Mean reward per agent-step, per model.
-    pub mean_reward: Vec<f64>,
+    /// Mean reward per agent-step, per model (`None`: no agent of that model).
+    pub mean_reward: Vec<Option<f64>>,
 }
 
 /// The learner: networks, optimisers and counters.

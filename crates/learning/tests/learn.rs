@@ -51,13 +51,13 @@ fn a_trained_policy_avoids_the_loss_that_hold_suffers() {
         20,
         99,
     );
-    eprintln!(
-        "hold {:.2}, random {:.2}, learned {:.2} in {:?}",
+    assert!(
+        learned.score.mean >= 1.6,
+        "learned {:.2} (hold {:.2}, random {:.2}) after {:?}",
+        learned.score.mean,
         hold.score.mean,
         random.score.mean,
-        learned.score.mean,
         start.elapsed()
     );
-    assert!(learned.score.mean >= 1.6, "learned {:.2}", learned.score.mean);
     assert!(learned.score.mean > random.score.mean);
 }

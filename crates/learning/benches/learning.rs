@@ -1,0 +1,89 @@
+//! Learning speed: batched inference decisions per second (K = 10 intruders)
+//! at B = 1, 32, 256; one PPO training step on 2,048 samples; end-to-end
+//! training throughput on case A (agent-steps per second, learning included).
+#![allow(missing_docs)]
+
+use agents::{INTRUDER_FEATURES, OWNSHIP_FEATURES};
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
+use dfdx::prelude::*;
+use learning::batch::{infer, pad};
+use learning::params::Adam;
+use learning::ppo::update;
+use learning::rollout::Samples;
+use learning::{Framework, Network, PpoConfig, TrainConfig, Trainer};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use scenarios::Scenario;
+use std::time::Duration;
+
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
+const K: usize = 10;
+
+fn random_rows(rng: &mut ChaCha8Rng, n: usize) -> Vec<f32> {
+    (0..n).map(|_| rng.gen_range(-1.0..1.0)).collect()
+}
+
+fn samples(n: usize) -> Samples {
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    Samples {
+        own: random_rows(&mut rng, n * OWNSHIP_FEATURES),
+        intruders: random_rows(&mut rng, n * K * INTRUDER_FEATURES),
+        offsets: (0..=n as u32).map(|i| i * K as u32).collect(),
+        intruder_actions: (0..n * K).map(|_| rng.gen_range(0..3)).collect(),
+        actions: (0..n).map(|_| rng.gen_range(0..3)).collect(),
+        logp: vec![-(3f32.ln()); n],
+        values: random_rows(&mut rng, n),
+        rewards: random_rows(&mut rng, n),
+        advantages: random_rows(&mut rng, n),
+        returns: random_rows(&mut rng, n),
+    }
+}
+
+fn bench(c: &mut Criterion) {
+    let dev = Cpu::seed_from_u64(0);
+    let net = Network::<f32, Cpu>::new(&dev);
+    let mut g = c.benchmark_group("inference");
+    for b in [1usize, 32, 256] {
+        let s = samples(b);
+        let input = pad(&dev, b, |i| s.own_row(i), |i| s.intruder_rows(i));
+        g.throughput(Throughput::Elements(b as u64));
+        g.bench_function(format!("maasa_b{b}_k{K}"), |bench| {
+            bench.iter(|| infer(&net, Framework::Maasa, &input))
+        });
+    }
+    g.finish();
+
+    let mut g = c.benchmark_group("training");
+    g.sample_size(10).measurement_time(Duration::from_secs(20));
+    let s = samples(2048);
+    let cfg = PpoConfig { update_epochs: 1, minibatch_size: 2048, ..PpoConfig::default() };
+    g.throughput(Throughput::Elements(2048));
+    g.bench_function("ppo_step_2048_k10", |bench| {
+        bench.iter_batched(
+            || (net.clone(), Adam::new(Default::default(), Some(0.5)), ChaCha8Rng::seed_from_u64(1)),
+            |(mut n, mut opt, mut rng)| {
+                update(&mut n, &mut opt, &mut None, Framework::Maasa, &s, &cfg, &mut rng).unwrap()
+            },
+            BatchSize::LargeInput,
+        )
+    });
+
+    // End to end: one update of 2 episodes on case A, rollouts and learning.
+    let config = TrainConfig { episodes_per_update: 2, ..TrainConfig::new(Framework::Maasa, 1_000_000, 3) };
+    let mut trainer = Trainer::new(Scenario::builtin("a").unwrap(), config.clone()).unwrap();
+    let steps: usize = trainer.step().unwrap().episodes.iter().map(|e| e.1.agent_steps).sum();
+    g.throughput(Throughput::Elements(steps as u64));
+    g.bench_function("case_a_update_2_episodes", |bench| {
+        bench.iter_batched(
+            || Trainer::new(Scenario::builtin("a").unwrap(), config.clone()).unwrap(),
+            |mut t| t.step().unwrap(),
+            BatchSize::LargeInput,
+        )
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -1,0 +1,174 @@
+//! The networks, their padding invariants, checkpoints and determinism.
+
+use agents::{INTRUDER_FEATURES, OWNSHIP_FEATURES};
+use dfdx::prelude::*;
+use learning::batch::{infer, pad};
+use learning::checkpoint;
+use learning::{
+    CheckpointError, Framework, LearnedPolicy, Network, PpoConfig, TrainConfig, TrainError, Trainer,
+};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use scenarios::Scenario;
+
+fn rows(rng: &mut ChaCha8Rng, n: usize) -> Vec<f32> {
+    (0..n).map(|_| rng.gen_range(-1.0..1.0)).collect()
+}
+
+#[test]
+fn padding_never_changes_an_output() {
+    let dev = Cpu::seed_from_u64(0);
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    for framework in [Framework::Maasa, Framework::D2mavA] {
+        let net = Network::<f32, Cpu>::new(&dev);
+        let counts = [0usize, 2, 5];
+        let own: Vec<Vec<f32>> = counts.iter().map(|_| rows(&mut rng, OWNSHIP_FEATURES)).collect();
+        let intr: Vec<Vec<f32>> = counts.iter().map(|&c| rows(&mut rng, c * INTRUDER_FEATURES)).collect();
+        let tight = pad(&dev, 3, |i| &own[i], |i| &intr[i]);
+        // A fourth ownship with 9 intruders forces 9 slots on everyone.
+        let mut own4 = own.clone();
+        own4.push(rows(&mut rng, OWNSHIP_FEATURES));
+        let mut intr4 = intr.clone();
+        intr4.push(rows(&mut rng, 9 * INTRUDER_FEATURES));
+        let loose = pad(&dev, 4, |i| &own4[i], |i| &intr4[i]);
+        assert_eq!((tight.slots(), loose.slots()), (5, 9));
+        let (a, b) = (infer(&net, framework, &tight), infer(&net, framework, &loose));
+        for i in 0..3 {
+            for j in 0..3 {
+                assert!((a.probs[i][j] - b.probs[i][j]).abs() < 1e-6, "{framework:?} probs {i}");
+            }
+            assert!((a.values[i] - b.values[i]).abs() < 1e-5, "{framework:?} value {i}");
+            assert!(a.values[i].is_finite() && a.probs[i].iter().all(|p| p.is_finite()));
+            if let (Some(ia), Some(ib)) = (&a.intent, &b.intent) {
+                for s in 0..counts[i] {
+                    for j in 0..3 {
+                        assert!((ia[i * a.slots + s][j] - ib[i * b.slots + s][j]).abs() < 1e-6);
+                    }
+                }
+            }
+        }
+        assert_eq!(a.intent.is_some(), framework == Framework::Maasa);
+    }
+}
+
+#[test]
+fn an_ownship_alone_is_valid_input() {
+    let dev = Cpu::seed_from_u64(0);
+    let net = Network::<f32, Cpu>::new(&dev);
+    let own = vec![0.1f32; OWNSHIP_FEATURES];
+    let input = pad(&dev, 1, |_| &own, |_| &[]);
+    let out = infer(&net, Framework::Maasa, &input);
+    assert!(out.values[0].is_finite());
+    assert!((out.probs[0].iter().sum::<f32>() - 1.0).abs() < 1e-5);
+}
+
+fn tiny_config(workers: usize) -> TrainConfig {
+    TrainConfig {
+        ppo: PpoConfig { minibatch_size: 512, update_epochs: 1, ..PpoConfig::default() },
+        episodes_per_update: 2,
+        workers,
+        ..TrainConfig::new(Framework::Maasa, 4, 5)
+    }
+}
+
+fn scenario() -> Scenario {
+    // Case B with 6 aircraft an episode: small and quick, with crossings.
+    let mut s = Scenario::builtin("b").unwrap();
+    s.traffic.aircraft = 6;
+    s
+}
+
+fn probe(trainer: &Trainer) -> Vec<Vec<f32>> {
+    let dev = Cpu::default();
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let own = rows(&mut rng, 2 * OWNSHIP_FEATURES);
+    let intr = rows(&mut rng, 3 * INTRUDER_FEATURES);
+    let input = pad(
+        &dev,
+        2,
+        |i| &own[i * OWNSHIP_FEATURES..(i + 1) * OWNSHIP_FEATURES],
+        |i| if i == 0 { &intr } else { &[] },
+    );
+    trainer
+        .nets()
+        .iter()
+        .map(|n| {
+            let o = infer(n, Framework::Maasa, &input);
+            o.probs.iter().flatten().copied().chain(o.values).collect()
+        })
+        .collect()
+}
+
+#[test]
+fn results_do_not_depend_on_the_number_of_workers() {
+    let mut one = Trainer::new(scenario(), tiny_config(1)).unwrap();
+    let mut two = Trainer::new(scenario(), tiny_config(2)).unwrap();
+    let (r1, r2) = (one.step().unwrap(), two.step().unwrap());
+    assert_eq!(r1.episodes, r2.episodes);
+    assert_eq!(probe(&one), probe(&two));
+}
+
+#[test]
+fn checkpoints_round_trip_bit_for_bit_and_resume_exactly() {
+    let dir = std::env::temp_dir().join(format!("ckpt-{}", std::process::id()));
+    let path = dir.join("checkpoint.safetensors");
+    let mut a = Trainer::new(scenario(), tiny_config(2)).unwrap();
+    a.step().unwrap();
+    a.save(&path).unwrap();
+
+    // Loaded as policies: the same outputs, bit for bit.
+    let policies = LearnedPolicy::load_all(&path).unwrap();
+    assert_eq!(policies.len(), 3);
+    let ckpt = checkpoint::load(&path).unwrap();
+    assert_eq!(ckpt.meta.episode, 2);
+
+    // Resumed: the next update is the one the uninterrupted run makes.
+    let mut b = Trainer::resume(scenario(), tiny_config(2), &path).unwrap();
+    assert_eq!(probe(&a), probe(&b));
+    let (ra, rb) = (a.step().unwrap(), b.step().unwrap());
+    assert_eq!(ra.episodes, rb.episodes);
+    assert_eq!(probe(&a), probe(&b));
+
+    // A checkpoint of another framework is refused, naming the field.
+    let other = TrainConfig { framework: Framework::D2mavA, ..tiny_config(2) };
+    match Trainer::resume(scenario(), other, &path) {
+        Err(TrainError::Checkpoint(CheckpointError::Mismatch { field, .. })) => {
+            assert_eq!(field, "framework")
+        }
+        Err(e) => panic!("wrong error {e}"),
+        Ok(_) => panic!("accepted a mismatched checkpoint"),
+    }
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn bad_checkpoints_are_clear_errors_and_never_overwrite() {
+    let dir = std::env::temp_dir().join(format!("ckpt-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let good = dir.join("good.safetensors");
+    let mut t = Trainer::new(scenario(), tiny_config(1)).unwrap();
+    t.save(&good).unwrap();
+    let bytes = std::fs::read(&good).unwrap();
+
+    let truncated = dir.join("truncated.safetensors");
+    std::fs::write(&truncated, &bytes[..bytes.len() / 2]).unwrap();
+    let e = checkpoint::load(&truncated).err().unwrap();
+    assert!(matches!(e, CheckpointError::Corrupt { .. }), "{e}");
+    assert!(e.to_string().contains("truncated.safetensors"), "{e}");
+
+    let garbage = dir.join("garbage.safetensors");
+    std::fs::write(&garbage, b"not a checkpoint").unwrap();
+    assert!(matches!(checkpoint::load(&garbage), Err(CheckpointError::Corrupt { .. })));
+    let missing = dir.join("missing.safetensors");
+    let e = checkpoint::load(&missing).err().unwrap();
+    assert!(matches!(e, CheckpointError::Io { .. }) && e.to_string().contains("missing.safetensors"));
+
+    // The good file is untouched by the failed loads, and no temporary file is left behind.
+    assert_eq!(std::fs::read(&good).unwrap(), bytes);
+    assert!(std::fs::read_dir(&dir).unwrap().all(|e| !e
+        .unwrap()
+        .file_name()
+        .to_string_lossy()
+        .contains(".tmp")));
+    std::fs::remove_dir_all(dir).ok();
+}
