@@ -60,3 +60,70 @@ fn eval_prints_json_scores() {
     let (ok, _, err) = xtask(&["eval", "--scenario", "a", "--policy", "magic", "--episodes", "1"]);
     assert!(!ok && err.contains("unknown policy"), "{err}");
 }
+
+#[test]
+fn train_resume_and_evaluate_a_run() {
+    let dir = std::env::temp_dir().join(format!("xtask-train-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let sector = dir.join("small.toml");
+    std::fs::write(
+        &sector,
+        "name = \"small\"\n[traffic]\naircraft = 4\n[[routes]]\nid = \"e\"\nwaypoints = [{ lat = 41.0, lon = -93.4 }, { lat = 41.0, lon = -92.6 }]\n[[routes]]\nid = \"n\"\nwaypoints = [{ lat = 40.7, lon = -93.0 }, { lat = 41.3, lon = -93.0 }]\n",
+    )
+    .unwrap();
+    let run = dir.join("run");
+    let (s, r) = (sector.to_str().unwrap(), run.to_str().unwrap());
+    let (ok, _, err) = xtask(&[
+        "train",
+        "--scenario",
+        s,
+        "--episodes",
+        "4",
+        "--models",
+        "2",
+        "--out",
+        r,
+        "--quiet",
+        "--checkpoint-every",
+        "4",
+    ]);
+    assert!(ok, "{err}");
+    let (ok, _, err) = xtask(&[
+        "train",
+        "--scenario",
+        s,
+        "--episodes",
+        "8",
+        "--models",
+        "2",
+        "--out",
+        r,
+        "--quiet",
+        "--resume",
+    ]);
+    assert!(ok, "{err}");
+    let log = std::fs::read_to_string(run.join("episodes.csv")).unwrap();
+    let episodes: Vec<&str> = log.lines().skip(1).map(|l| l.split(',').next().unwrap()).collect();
+    assert_eq!(episodes, ["0", "1", "2", "3", "4", "5", "6", "7"], "one row per episode, none repeated");
+    let (ok, out, err) =
+        xtask(&["eval", "--scenario", s, "--policy", r, "--models", "2", "--episodes", "2", "--json"]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert!(v["mean_score"].as_f64().unwrap() <= 4.0);
+    // A mismatched resume is refused with the field named.
+    let (ok, _, err) = xtask(&[
+        "train",
+        "--scenario",
+        s,
+        "--episodes",
+        "9",
+        "--models",
+        "3",
+        "--out",
+        r,
+        "--quiet",
+        "--resume",
+    ]);
+    assert!(!ok && err.contains("models"), "{err}");
+    std::fs::remove_dir_all(dir).ok();
+}

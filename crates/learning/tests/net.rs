@@ -172,3 +172,44 @@ fn bad_checkpoints_are_clear_errors_and_never_overwrite() {
         .contains(".tmp")));
     std::fs::remove_dir_all(dir).ok();
 }
+
+#[test]
+fn a_non_finite_loss_stops_the_update() {
+    let dev = Cpu::seed_from_u64(0);
+    let mut net = Network::<f32, Cpu>::new(&dev);
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let n = 8;
+    let s = learning::rollout::Samples {
+        own: rows(&mut rng, n * OWNSHIP_FEATURES),
+        intruders: vec![],
+        offsets: vec![0; n + 1],
+        intruder_actions: vec![],
+        actions: vec![1; n],
+        logp: vec![-(3f32.ln()); n],
+        values: vec![0.0; n],
+        rewards: vec![0.0; n],
+        advantages: vec![0.5; n],
+        returns: vec![f32::NAN; n],
+    };
+    let mut opt = learning::params::Adam::new(Default::default(), Some(0.5));
+    let before = probe_net(&net);
+    let err = learning::ppo::update(
+        &mut net,
+        &mut opt,
+        &mut None,
+        Framework::Maasa,
+        &s,
+        &PpoConfig::default(),
+        &mut rng,
+    )
+    .unwrap_err();
+    assert_eq!(err.which, "value");
+    assert_eq!(probe_net(&net), before, "no update is applied from a non-finite loss");
+}
+
+fn probe_net(net: &Network<f32, Cpu>) -> Vec<f32> {
+    let dev = Cpu::default();
+    let own = vec![0.3f32; OWNSHIP_FEATURES];
+    let o = infer(net, Framework::Maasa, &pad(&dev, 1, |_| &own, |_| &[]));
+    o.probs.iter().flatten().copied().chain(o.values).collect()
+}
