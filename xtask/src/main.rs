@@ -3,6 +3,7 @@
 #![allow(clippy::print_stdout)]
 
 mod eval;
+mod reproduce;
 mod scenario;
 mod train;
 mod write;
@@ -35,11 +36,7 @@ enum Command {
     /// Test episodes of a policy (a baseline or a trained run folder) on a scenario.
     Eval(eval::EvalArgs),
     /// Runs the paper's experiments end to end.
-    Reproduce {
-        /// Budget profile: smoke, quick, default or paper.
-        #[arg(long, default_value = "quick")]
-        profile: String,
-    },
+    Reproduce(reproduce::ReproduceArgs),
 }
 
 fn main() -> Result<()> {
@@ -47,8 +44,6 @@ fn main() -> Result<()> {
         Command::Scenario(c) => scenario::run(c),
         Command::Train(args) => train::run(args),
         Command::Eval(args) => eval::run(args),
-        Command::Reproduce { profile } => anyhow::bail!(
-            "`reproduce --profile {profile}` needs the agents, learning and eval crates, which are not built yet"
-        ),
+        Command::Reproduce(args) => reproduce::run(args),
     }
 }

@@ -47,6 +47,9 @@ pub struct TrainArgs {
     /// Longest inter-arrival gap, minutes (sensitivity runs: 8, 10).
     #[arg(long)]
     pub interarrival_max: Option<f64>,
+    /// Aircraft per episode, instead of the sector file's.
+    #[arg(long)]
+    pub aircraft: Option<usize>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -66,6 +69,10 @@ pub fn scenario(args: &TrainArgs) -> Result<Scenario> {
     if let Some(max) = args.interarrival_max {
         s.traffic.interarrival_max = max * 60.0;
         s.traffic.validate().context("--interarrival-max")?;
+    }
+    if let Some(n) = args.aircraft {
+        s.traffic.aircraft = n;
+        s.traffic.validate().context("--aircraft")?;
     }
     Ok(s)
 }
@@ -163,6 +170,7 @@ pub fn train(args: &TrainArgs, mut progress: impl FnMut(&UpdateReport, u64)) -> 
             }
             csv.write_record(&row)?;
         }
+        csv.flush()?;
         progress(&report, trainer.episode());
         if trainer.episode() - last_saved >= args.checkpoint_every || trainer.episode() >= args.episodes {
             csv.flush()?;

@@ -127,3 +127,35 @@ fn train_resume_and_evaluate_a_run() {
     assert!(!ok && err.contains("models"), "{err}");
     std::fs::remove_dir_all(dir).ok();
 }
+
+#[test]
+fn reproduce_smoke_writes_every_table_and_figure() {
+    let dir = std::env::temp_dir().join(format!("xtask-smoke-{}", std::process::id()));
+    let (ok, _, err) = xtask(&["reproduce", "--profile", "smoke", "--out", dir.to_str().unwrap(), "--quiet"]);
+    assert!(ok, "{err}");
+    let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    for heading in
+        ["Table IV", "Table V ", "Table VI ", "Table VII", "Tables VIII–IX", "Real time", "Profile **Smoke**"]
+    {
+        assert!(report.contains(heading), "report lacks {heading}");
+    }
+    assert!(!report.contains("not run"), "smoke runs every cell:\n{report}");
+    for fig in ["fig4-airborne", "fig5-learning-a", "fig5-learning-d", "fig6-los-models"] {
+        for ext in ["png", "svg"] {
+            let f = dir.join("figures").join(format!("{fig}.{ext}"));
+            assert!(std::fs::metadata(&f).map(|m| m.len() > 1000).unwrap_or(false), "{}", f.display());
+        }
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["budget"]["profile"], "Smoke");
+    // 8 conditions × 2 frameworks × (train, test) + 4 cases × 3 baselines.
+    assert_eq!(std::fs::read_dir(dir.join("stages")).unwrap().count(), 44);
+    // A second run finds every stage done: no training log changes.
+    let log = dir.join("runs").join("a-m3-i6-maasa").join("episodes.csv");
+    let before = std::fs::read(&log).unwrap();
+    let (ok, _, err) = xtask(&["reproduce", "--profile", "smoke", "--out", dir.to_str().unwrap(), "--quiet"]);
+    assert!(ok, "{err}");
+    assert_eq!(std::fs::read(&log).unwrap(), before);
+    std::fs::remove_dir_all(dir).ok();
+}

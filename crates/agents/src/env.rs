@@ -206,6 +206,11 @@ impl Env {
         &self.prev
     }
 
+    /// The last step's transition.
+    pub fn transition(&self) -> &Transition {
+        &self.transition
+    }
+
     /// The model of an aircraft of this episode.
     pub fn model_of(&self, id: AircraftId) -> usize {
         self.model_of[id.0 as usize] as usize

@@ -24,5 +24,8 @@ pub mod reward;
 pub use env::{episode_seed, Decisions, Env, EnvConfig, EnvError, Outcome, Transition};
 pub use obs::{ModelBatch, Normalisation, Observation, INTRUDER_FEATURES, OWNSHIP_FEATURES};
 pub use policy::{HoldPolicy, Policy, RandomPolicy, RulePolicy};
-pub use record::{run_episode, AircraftState, EpisodeRecord, Flight, StepRecord};
+pub use record::{
+    play_episode, run_episode, AircraftState, EpisodeObserver, EpisodeRecord, EpisodeRecorder, Flight,
+    StepRecord, StepView,
+};
 pub use reward::RewardParams;

@@ -21,6 +21,13 @@ pub trait Policy: Send {
         actions: &mut [SpeedAdvisory],
         probs: Option<&mut [[f32; 3]]>,
     ) -> bool;
+
+    /// After [`Policy::act`] on `batch`: the policy's prediction of each
+    /// intruder's action distribution, one per intruder row of `batch`, if it
+    /// makes one (MAASA's intent head). Returns whether it wrote `out`.
+    fn predicted_intent(&self, _batch: &ModelBatch, _out: &mut Vec<[f32; 3]>) -> bool {
+        false
+    }
 }
 
 /// Uniformly random advisories, as the paper's random agent.

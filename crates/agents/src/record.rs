@@ -2,7 +2,8 @@
 //! the input of `eval` and of a replay. Serialisable (JSON) as a documented
 //! format: see [`EpisodeRecord`].
 
-use crate::env::{Decisions, Env, Outcome};
+use crate::env::{Decisions, Env, Outcome, Transition};
+use crate::obs::Observation;
 use crate::policy::Policy;
 use airspace::{AircraftId, Goal, LossOfSeparation, SpeedAdvisory};
 use rand::SeedableRng;
@@ -112,34 +113,111 @@ impl EpisodeRecord {
     }
 }
 
-/// Plays one episode with one policy per model and records it.
-pub fn run_episode(env: &mut Env, policies: &mut [Box<dyn Policy>], seed: u64) -> EpisodeRecord {
+/// What an [`EpisodeObserver`] sees of one step.
+pub struct StepView<'a> {
+    /// The observation the decisions were made on.
+    pub observation: &'a Observation,
+    /// The decisions (with each policy's distributions where exposed).
+    pub decisions: &'a Decisions,
+    /// Per model group, the policy's predicted intent per intruder row (empty
+    /// for a policy without an intent model).
+    pub intents: &'a [Vec<[f32; 3]>],
+    /// What the step did.
+    pub transition: &'a Transition,
+    /// The environment after the step.
+    pub env: &'a Env,
+}
+
+/// Watches an episode step by step.
+pub trait EpisodeObserver {
+    /// Called before each step, with the environment about to be stepped.
+    fn before_step(&mut self, _env: &Env) {}
+    /// Called after each step.
+    fn after_step(&mut self, step: &StepView<'_>);
+}
+
+/// Plays one episode with one policy per model, showing every step to `observer`.
+pub fn play_episode(
+    env: &mut Env,
+    policies: &mut [Box<dyn Policy>],
+    seed: u64,
+    observer: &mut dyn EpisodeObserver,
+) {
     assert_eq!(policies.len(), env.config().models.len(), "one policy per model");
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(POLICY_STREAM);
     env.reset(seed);
     let mut decisions = Decisions::default();
-    let mut steps = Vec::new();
-    let mut flights: Vec<Flight> = Vec::new();
+    let mut intents: Vec<Vec<[f32; 3]>> = vec![Vec::new(); policies.len()];
+    let mut probs: Vec<[f32; 3]> = Vec::new();
+    let mut obs = Observation::default();
     while !env.is_done() {
-        let obs = env.observation();
-        decisions.fit(obs);
+        obs.clone_from(env.observation());
+        decisions.fit(&obs);
         let norm = *env.normalisation();
         for (g, batch) in obs.groups.iter().enumerate() {
-            let mut probs = vec![[0.0f32; 3]; batch.len()];
+            probs.clear();
+            probs.resize(batch.len(), [0.0; 3]);
             if policies[g].act(batch, &norm, &mut rng, &mut decisions.actions[g], Some(&mut probs)) {
-                decisions.probs[g] = probs;
+                decisions.probs[g].clone_from(&probs);
+            }
+            intents[g].clear();
+            if !policies[g].predicted_intent(batch, &mut intents[g]) {
+                intents[g].clear();
             }
         }
-        let time = env.sim().time();
-        let mut aircraft: Vec<AircraftState> = Vec::with_capacity(env.sim().aircraft().len());
+        observer.before_step(env);
+        env.step(&decisions).expect("decisions fit the observation");
+        let transition = env.transition().clone();
+        observer.after_step(&StepView {
+            observation: &obs,
+            decisions: &decisions,
+            intents: &intents,
+            transition: &transition,
+            env,
+        });
+    }
+}
+
+/// Shows each step to two observers.
+impl<A: EpisodeObserver, B: EpisodeObserver> EpisodeObserver for (A, B) {
+    fn before_step(&mut self, env: &Env) {
+        self.0.before_step(env);
+        self.1.before_step(env);
+    }
+
+    fn after_step(&mut self, step: &StepView<'_>) {
+        self.0.after_step(step);
+        self.1.after_step(step);
+    }
+}
+
+/// Records every step of an episode into an [`EpisodeRecord`].
+#[derive(Debug, Default)]
+pub struct EpisodeRecorder {
+    steps: Vec<StepRecord>,
+    flights: Vec<Flight>,
+    pending: Vec<AircraftState>,
+    time: f64,
+}
+
+impl EpisodeObserver for EpisodeRecorder {
+    fn before_step(&mut self, env: &Env) {
+        self.time = env.sim().time();
+        self.pending.clear();
         for (i, a) in env.sim().aircraft().iter().enumerate() {
-            if flights.last().is_none_or(|f| f.id < a.id) {
+            if self.flights.last().is_none_or(|f| f.id < a.id) {
                 let (route, model) = (a.route, env.model_of(a.id));
-                flights.push(Flight { id: a.id, route, model, scheduled: a.scheduled, entered: a.entered });
+                self.flights.push(Flight {
+                    id: a.id,
+                    route,
+                    model,
+                    scheduled: a.scheduled,
+                    entered: a.entered,
+                });
             }
             let p = env.sim().position(i);
-            aircraft.push(AircraftState {
+            self.pending.push(AircraftState {
                 id: a.id,
                 route: a.route,
                 model: env.model_of(a.id),
@@ -154,29 +232,46 @@ pub fn run_episode(env: &mut Env, policies: &mut [Box<dyn Policy>], seed: u64) -
                 outcome: Outcome::Flying,
             });
         }
-        for (g, batch) in obs.groups.iter().enumerate() {
+    }
+
+    fn after_step(&mut self, step: &StepView<'_>) {
+        let mut aircraft = std::mem::take(&mut self.pending);
+        for (g, batch) in step.observation.groups.iter().enumerate() {
             for (k, &i) in batch.sim_index.iter().enumerate() {
-                aircraft[i as usize].advisory = decisions.actions[g][k];
+                let a = &mut aircraft[i as usize];
+                a.advisory = step.decisions.actions[g][k];
+                a.reward = step.transition.rewards[g][k];
+                a.outcome = step.transition.outcomes[g][k];
             }
         }
-        let sim_index: Vec<Vec<u32>> = obs.groups.iter().map(|b| b.sim_index.clone()).collect();
-        let t = env.step(&decisions).expect("decisions fit the observation");
-        for (g, idx) in sim_index.iter().enumerate() {
-            for (k, &i) in idx.iter().enumerate() {
-                aircraft[i as usize].reward = t.rewards[g][k];
-                aircraft[i as usize].outcome = t.outcomes[g][k];
-            }
+        let events = step.env.sim().events();
+        self.steps.push(StepRecord {
+            time: self.time,
+            aircraft,
+            losses: events.losses.clone(),
+            goals: events.goals.clone(),
+        });
+    }
+}
+
+impl EpisodeRecorder {
+    /// The record of the episode just played.
+    pub fn finish(self, env: &Env, policies: &[Box<dyn Policy>], seed: u64) -> EpisodeRecord {
+        EpisodeRecord {
+            scenario: env.scenario().name.clone(),
+            seed,
+            decision_step: env.scenario().sim.decision_step,
+            policies: policies.iter().map(|p| p.name()).collect(),
+            aircraft: env.scenario().traffic.aircraft,
+            flights: self.flights,
+            steps: self.steps,
         }
-        let events = env.sim().events();
-        steps.push(StepRecord { time, aircraft, losses: events.losses.clone(), goals: events.goals.clone() });
     }
-    EpisodeRecord {
-        scenario: env.scenario().name.clone(),
-        seed,
-        decision_step: env.scenario().sim.decision_step,
-        policies: policies.iter().map(|p| p.name()).collect(),
-        aircraft: env.scenario().traffic.aircraft,
-        flights,
-        steps,
-    }
+}
+
+/// Plays one episode with one policy per model and records it.
+pub fn run_episode(env: &mut Env, policies: &mut [Box<dyn Policy>], seed: u64) -> EpisodeRecord {
+    let mut rec = EpisodeRecorder::default();
+    play_episode(env, policies, seed, &mut rec);
+    rec.finish(env, policies, seed)
 }

@@ -15,13 +15,18 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod curves;
 mod episode;
+pub mod intent;
+pub mod plots;
 mod stats;
 
 pub use episode::{measure, EpisodeMetrics};
+pub use intent::IntentStats;
 pub use stats::Stats;
 
-use agents::{episode_seed, run_episode, Env, EnvConfig, Policy};
+use agents::{episode_seed, play_episode, Env, EnvConfig, EpisodeRecorder, Policy};
+use intent::IntentObserver;
 use rayon::prelude::*;
 use scenarios::Scenario;
 use serde::Serialize;
@@ -48,6 +53,8 @@ pub struct Evaluation {
     pub advisories: Stats,
     /// Mean delay per episode, s.
     pub delay_s: Stats,
+    /// Intent prediction quality, where the policies predict intent.
+    pub intent: Option<IntentStats>,
 }
 
 /// Runs `episodes` test episodes (in parallel; results do not depend on the
@@ -61,7 +68,7 @@ pub fn evaluate(
 ) -> Evaluation {
     let env = Env::new(scenario.clone(), config.clone()).expect("a valid environment config");
     let mut names = Vec::new();
-    let metrics: Vec<EpisodeMetrics> = (0..episodes as u64)
+    let results: Vec<(EpisodeMetrics, IntentObserver)> = (0..episodes as u64)
         .into_par_iter()
         .map_init(
             || {
@@ -69,11 +76,20 @@ pub fn evaluate(
                 (env.clone(), policies)
             },
             |(env, policies), i| {
-                let record = run_episode(env, policies, episode_seed(seed, i));
-                measure(&record, scenario)
+                let seed = episode_seed(seed, i);
+                let mut observers = (EpisodeRecorder::default(), IntentObserver::default());
+                play_episode(env, policies, seed, &mut observers);
+                let record = observers.0.finish(env, policies, seed);
+                (measure(&record, scenario), observers.1)
             },
         )
         .collect();
+    let mut intent = IntentObserver::default();
+    let mut metrics = Vec::with_capacity(results.len());
+    for (m, i) in results {
+        metrics.push(m);
+        intent.merge(i);
+    }
     names.extend((0..config.models.len()).map(|m| make_policy(m).name()));
     Evaluation {
         policies: names,
@@ -82,6 +98,7 @@ pub fn evaluate(
         min_separation_nmi: Stats::of(metrics.iter().map(|m| m.min_separation_nmi)),
         advisories: Stats::of(metrics.iter().map(|m| m.advisories as f64)),
         delay_s: Stats::of(metrics.iter().map(|m| m.mean_delay_s).filter(|d| d.is_finite())),
+        intent: intent.stats(),
         episodes: metrics,
     }
 }

@@ -20,12 +20,14 @@ pub struct LearnedPolicy {
     model: usize,
     /// Take the most likely advisory instead of sampling.
     pub greedy: bool,
+    /// The last batch's intent predictions, padded, and their slots per agent.
+    last_intent: Option<(Vec<[f32; 3]>, usize)>,
 }
 
 impl LearnedPolicy {
     /// A policy from a network.
     pub fn new(net: Arc<CpuNet>, framework: Framework, model: usize) -> Self {
-        Self { net, framework, model, greedy: false }
+        Self { net, framework, model, greedy: false, last_intent: None }
     }
 
     /// One policy per model of the checkpoint at `path`.
@@ -56,9 +58,11 @@ impl Policy for LearnedPolicy {
         probs: Option<&mut [[f32; 3]]>,
     ) -> bool {
         if batch.is_empty() {
+            self.last_intent = None;
             return probs.is_some();
         }
         let out = infer(&self.net, self.framework, &input_of(&Cpu::default(), batch));
+        self.last_intent = out.intent.clone().map(|v| (v, out.slots));
         for (a, p) in actions.iter_mut().zip(&out.probs) {
             let i = if self.greedy {
                 (0..3).max_by(|&x, &y| p[x].total_cmp(&p[y])).expect("three actions")
@@ -72,5 +76,15 @@ impl Policy for LearnedPolicy {
             return true;
         }
         false
+    }
+
+    fn predicted_intent(&self, batch: &ModelBatch, out: &mut Vec<[f32; 3]>) -> bool {
+        let Some((intent, slots)) = &self.last_intent else { return false };
+        out.clear();
+        for k in 0..batch.len() {
+            let r = batch.intruder_range(k);
+            out.extend_from_slice(&intent[k * slots..k * slots + r.len()]);
+        }
+        true
     }
 }
