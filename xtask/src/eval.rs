@@ -1,6 +1,6 @@
 //! `cargo xtask eval`: test episodes of a policy on a scenario.
 
-use agents::{EnvConfig, HoldPolicy, Policy, RandomPolicy, RewardParams, RulePolicy};
+use agents::{EnvConfig, RewardParams};
 use anyhow::{bail, Result};
 use clap::Args;
 use scenarios::Scenario;
@@ -26,6 +26,13 @@ pub struct EvalArgs {
     /// Machine-readable output.
     #[arg(long)]
     json: bool,
+    /// Also write the first N test episodes' records (JSON, replayable with
+    /// `cargo xtask replay --record`) into this folder.
+    #[arg(long, value_name = "DIR")]
+    save_records: Option<std::path::PathBuf>,
+    /// How many records --save-records writes.
+    #[arg(long, default_value_t = 1)]
+    records: usize,
 }
 
 #[derive(Serialize)]
@@ -47,23 +54,20 @@ pub fn run(args: EvalArgs) -> Result<()> {
     if !(1..=5).contains(&args.models) {
         bail!("--models must be 1 to 5 (the reward functions of Table III), got {}", args.models);
     }
-    let nominal = scenario.performance.speed_initial;
-    let make: Box<dyn Fn(usize) -> Box<dyn Policy> + Sync> = match args.policy.as_str() {
-        "random" => Box::new(|_| Box::new(RandomPolicy)),
-        "hold" => Box::new(|_| Box::new(HoldPolicy)),
-        "rule" => Box::new(move |_| Box::new(RulePolicy::new(nominal))),
-        dir if std::path::Path::new(dir).is_dir() => {
-            let learned =
-                learning::LearnedPolicy::load_all(&std::path::Path::new(dir).join(crate::train::CHECKPOINT))?;
-            if learned.len() != args.models {
-                bail!("{dir} holds {} models; pass --models {}", learned.len(), learned.len());
-            }
-            Box::new(move |m| Box::new(learned[m].clone()))
-        }
-        other => bail!("unknown policy `{other}`: expected random, hold, rule or a training run folder"),
-    };
+    let make = crate::policies::factory(&args.policy, &scenario, args.models)?;
     let config = EnvConfig { models: RewardParams::first(args.models), ..EnvConfig::default() };
     let e = eval::evaluate(&scenario, &config, &*make, args.episodes, args.seed);
+    if let Some(dir) = &args.save_records {
+        // Episodes are deterministic in their seed: replaying them gives the evaluated episodes.
+        let mut env = agents::Env::new(scenario.clone(), config.clone())?;
+        let mut policies: Vec<_> = (0..args.models).map(|m| make(m)).collect();
+        for i in 0..args.records.min(args.episodes) as u64 {
+            let seed = agents::episode_seed(args.seed, i);
+            let record = agents::run_episode(&mut env, &mut policies, seed);
+            let path = dir.join(format!("episode-{i}-seed-{seed}.json"));
+            crate::write::atomic(&path, serde_json::to_string(&record)?.as_bytes())?;
+        }
+    }
     let out = Output {
         scenario: &scenario.name,
         policy: &args.policy,

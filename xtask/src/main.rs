@@ -3,6 +3,8 @@
 #![allow(clippy::print_stdout)]
 
 mod eval;
+mod policies;
+mod replay;
 mod reproduce;
 mod scenario;
 mod train;
@@ -35,6 +37,8 @@ enum Command {
     Train(train::TrainArgs),
     /// Test episodes of a policy (a baseline or a trained run folder) on a scenario.
     Eval(eval::EvalArgs),
+    /// Writes an episode as a self-contained HTML replay (and a still SVG).
+    Replay(replay::ReplayArgs),
     /// Runs the paper's experiments end to end.
     Reproduce(reproduce::ReproduceArgs),
 }
@@ -44,6 +48,7 @@ fn main() -> Result<()> {
         Command::Scenario(c) => scenario::run(c),
         Command::Train(args) => train::run(args),
         Command::Eval(args) => eval::run(args),
+        Command::Replay(args) => replay::run(args),
         Command::Reproduce(args) => reproduce::run(args),
     }
 }

@@ -4,7 +4,7 @@
 
 use crate::train::{self, TrainArgs, LOG};
 use crate::write;
-use agents::{EnvConfig, HoldPolicy, Policy, RandomPolicy, RewardParams, RulePolicy};
+use agents::{EnvConfig, Policy, RewardParams, RulePolicy};
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use eval::curves::{first_convergence, rolling_mean};
@@ -211,17 +211,11 @@ impl Run<'_> {
             let targs = self.train_args(c, "maasa");
             let scenario = train::scenario(&targs)?;
             let config = EnvConfig { models: RewardParams::first(c.models), ..EnvConfig::default() };
-            let nominal = scenario.performance.speed_initial;
-            let make: Box<dyn Fn(usize) -> Box<dyn Policy> + Sync> = match policy {
-                "random" => Box::new(|_| Box::new(RandomPolicy)),
-                "hold" => Box::new(|_| Box::new(HoldPolicy)),
-                "rule" => Box::new(move |_| Box::new(RulePolicy::new(nominal))),
-                fw => {
-                    let dir = self.train_args(c, fw).out;
-                    let learned = LearnedPolicy::load_all(&dir.join(train::CHECKPOINT))?;
-                    Box::new(move |m| Box::new(learned[m].clone()))
-                }
+            let name = match policy {
+                "maasa" | "d2mav-a" => self.train_args(c, policy).out.display().to_string(),
+                baseline => baseline.to_owned(),
             };
+            let make = crate::policies::factory(&name, &scenario, c.models)?;
             let e = evaluate(&scenario, &config, &*make, self.budget.test_episodes, TEST_SEED_BASE);
             Ok(TestResult::of(&e))
         })

@@ -159,3 +159,52 @@ fn reproduce_smoke_writes_every_table_and_figure() {
     assert_eq!(std::fs::read(&log).unwrap(), before);
     std::fs::remove_dir_all(dir).ok();
 }
+
+#[test]
+fn eval_records_replay_without_simulating() {
+    let dir = std::env::temp_dir().join(format!("xtask-replay-{}", std::process::id()));
+    let records = dir.join("records");
+    let (ok, _, err) = xtask(&[
+        "eval",
+        "--scenario",
+        "b",
+        "--policy",
+        "hold",
+        "--episodes",
+        "2",
+        "--save-records",
+        records.to_str().unwrap(),
+        "--records",
+        "1",
+    ]);
+    assert!(ok, "{err}");
+    let record = std::fs::read_dir(&records).unwrap().next().unwrap().unwrap().path();
+    let html = dir.join("b.html");
+    let (ok, out, err) = xtask(&[
+        "replay",
+        "--scenario",
+        "b",
+        "--record",
+        record.to_str().unwrap(),
+        "--out",
+        html.to_str().unwrap(),
+        "--svg",
+        "600",
+    ]);
+    assert!(ok, "{err}");
+    assert!(out.contains("b.html") && out.contains("b.svg"), "{out}");
+    let page = std::fs::read_to_string(&html).unwrap();
+    assert!(page.starts_with("<!DOCTYPE html>") && page.contains("id=\"data\""));
+    assert!(std::fs::read_to_string(dir.join("b.svg")).unwrap().contains("class=\"aircraft\""));
+    let (ok, _, err) = xtask(&[
+        "replay",
+        "--scenario",
+        "b",
+        "--record",
+        html.to_str().unwrap(),
+        "--out",
+        html.to_str().unwrap(),
+    ]);
+    assert!(!ok && err.contains("not an episode record"), "{err}");
+    std::fs::remove_dir_all(dir).ok();
+}

@@ -19,6 +19,7 @@ pub mod curves;
 mod episode;
 pub mod intent;
 pub mod plots;
+pub mod replay;
 mod stats;
 
 pub use episode::{measure, EpisodeMetrics};

@@ -33,6 +33,15 @@ impl Frame {
 
 /// The SVG text of a map of the scenario's sector.
 pub fn draw_svg(scenario: &Scenario) -> String {
+    draw_svg_with(scenario, |_| String::new())
+}
+
+/// The map with extra SVG drawn on top: `overlay` gets the mapping from the
+/// planar frame (m) to drawing coordinates (px) and returns SVG elements.
+pub fn draw_svg_with(
+    scenario: &Scenario,
+    overlay: impl FnOnce(&dyn Fn(DVec2) -> (f64, f64)) -> String,
+) -> String {
     let sector = &scenario.sector;
     let (mut min, mut max) = (DVec2::INFINITY, DVec2::NEG_INFINITY);
     for p in sector.routes().iter().flat_map(|r| r.waypoints()) {
@@ -198,5 +207,10 @@ pub fn draw_svg(scenario: &Scenario) -> String {
                 .set("transform", format!("translate({},{y}) rotate(45)", WIDTH - 130.0)),
         )
         .add(Text::new("merge").set("x", WIDTH - 116.0).set("y", y + 5.0).set("font-size", 13));
-    doc.add(bar).add(legend).to_string()
+    let extra = overlay(&|p| frame.px(p));
+    let svg = doc.add(bar).add(legend).to_string();
+    match svg.trim_end().strip_suffix("</svg>") {
+        Some(body) if !extra.is_empty() => format!("{body}{extra}\n</svg>"),
+        _ => svg,
+    }
 }

@@ -26,7 +26,7 @@ mod error;
 pub mod file;
 
 pub use bluesky::bluesky_scenario;
-pub use draw::draw_svg;
+pub use draw::{draw_svg, draw_svg_with};
 pub use error::{Problem, ScenarioError};
 
 use airspace::units::to_nmi;
