@@ -60,7 +60,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
     if let Some(dir) = &args.save_records {
         // Episodes are deterministic in their seed: replaying them gives the evaluated episodes.
         let mut env = agents::Env::new(scenario.clone(), config.clone())?;
-        let mut policies: Vec<_> = (0..args.models).map(|m| make(m)).collect();
+        let mut policies: Vec<_> = (0..args.models).map(&make).collect();
         for i in 0..args.records.min(args.episodes) as u64 {
             let seed = agents::episode_seed(args.seed, i);
             let record = agents::run_episode(&mut env, &mut policies, seed);

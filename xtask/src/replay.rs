@@ -49,7 +49,7 @@ pub fn run(args: ReplayArgs) -> Result<()> {
             let make = crate::policies::factory(&args.policy, &scenario, args.models)?;
             let config = EnvConfig { models: RewardParams::first(args.models), ..EnvConfig::default() };
             let mut env = Env::new(scenario.clone(), config)?;
-            let mut policies: Vec<_> = (0..args.models).map(|m| make(m)).collect();
+            let mut policies: Vec<_> = (0..args.models).map(&make).collect();
             run_episode(&mut env, &mut policies, args.seed)
         }
     };
