@@ -171,6 +171,7 @@ impl Run<'_> {
             checkpoint_every: 20,
             interarrival_max: Some(c.interarrival_max),
             aircraft: self.budget.aircraft,
+            learning_rate: None,
             quiet: true,
         }
     }

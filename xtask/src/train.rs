@@ -50,6 +50,9 @@ pub struct TrainArgs {
     /// Aircraft per episode, instead of the sector file's.
     #[arg(long)]
     pub aircraft: Option<usize>,
+    /// Adam learning rate (the paper's Table I: 1e-4).
+    #[arg(long)]
+    pub learning_rate: Option<f64>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -85,6 +88,12 @@ pub fn config(args: &TrainArgs) -> Result<TrainConfig> {
     c.env = EnvConfig { models: RewardParams::first(args.models), ..EnvConfig::default() };
     if let Some(w) = args.workers {
         c.workers = w.max(1);
+    }
+    if let Some(lr) = args.learning_rate {
+        if !(lr.is_finite() && lr > 0.0) {
+            bail!("--learning-rate must be a positive number, got {lr}");
+        }
+        c.ppo.learning_rate = lr;
     }
     Ok(c)
 }
