@@ -55,6 +55,10 @@ struct Budget {
     aircraft: Option<usize>,
     cases: Vec<&'static str>,
     sweeps: bool,
+    /// Adam learning rate: the paper's 1e-4 at its budget; 1e-3 on short
+    /// budgets, where it learned faster on case A (measured: 46 against 42
+    /// mean score over episodes 300–350).
+    learning_rate: f64,
 }
 
 impl Budget {
@@ -68,14 +72,16 @@ impl Budget {
                 aircraft: Some(6),
                 cases: all,
                 sweeps: true,
+                learning_rate: 1e-3,
             },
             Profile::Quick => Budget {
                 profile: p,
-                train_episodes: 40,
+                train_episodes: 70,
                 test_episodes: 30,
                 aircraft: None,
                 cases: vec!["a"],
                 sweeps: false,
+                learning_rate: 1e-3,
             },
             Profile::Default => Budget {
                 profile: p,
@@ -84,6 +90,7 @@ impl Budget {
                 aircraft: None,
                 cases: all,
                 sweeps: true,
+                learning_rate: 1e-3,
             },
             Profile::Paper => Budget {
                 profile: p,
@@ -92,6 +99,7 @@ impl Budget {
                 aircraft: None,
                 cases: all,
                 sweeps: true,
+                learning_rate: 1e-4,
             },
         }
     }
@@ -171,7 +179,7 @@ impl Run<'_> {
             checkpoint_every: 20,
             interarrival_max: Some(c.interarrival_max),
             aircraft: self.budget.aircraft,
-            learning_rate: None,
+            learning_rate: Some(self.budget.learning_rate),
             quiet: true,
         }
     }
@@ -377,10 +385,11 @@ fn report(
     let _ = writeln!(md, "# Reproduction report\n");
     let _ = writeln!(
         md,
-        "Profile **{:?}**: {} training episodes per model set, {} test episodes per table cell{}, seeds: training 1, test base {TEST_SEED_BASE:#x}. Wall time {:.0} s. \
+        "Profile **{:?}**: {} training episodes per model set, learning rate {:e}, {} test episodes per table cell{}, seeds: training 1, test base {TEST_SEED_BASE:#x}. Wall time {:.0} s. \
          The paper trained 150,000 episodes and tested 200: a smaller budget is not a result to compare as equal.\n",
         budget.profile,
         budget.train_episodes,
+        budget.learning_rate,
         budget.test_episodes,
         budget.aircraft.map_or(String::new(), |n| format!(", **{n} aircraft an episode instead of 50**")),
         seconds
