@@ -76,7 +76,7 @@ impl Budget {
             },
             Profile::Quick => Budget {
                 profile: p,
-                train_episodes: 70,
+                train_episodes: 120,
                 test_episodes: 30,
                 aircraft: None,
                 cases: vec!["a"],
