@@ -424,13 +424,15 @@ fn report(
                 c.map_or("-".into(), |e| (e + 1).to_string())
             }
         };
+        let best =
+            |(_, b, ran): (Option<usize>, f64, bool)| if ran { format!("{b:.2}") } else { "not run".into() };
         let _ = writeln!(
             md,
-            "| {case} | {} | {} | {:.2} | {:.2} | {pm} | {pd} |",
+            "| {case} | {} | {} | {} | {} | {pm} | {pd} |",
             fmt(cells[0]),
             fmt(cells[1]),
-            cells[0].1,
-            cells[1].1
+            best(cells[0]),
+            best(cells[1])
         );
     }
 
