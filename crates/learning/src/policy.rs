@@ -13,7 +13,6 @@ use std::path::Path;
 use std::sync::Arc;
 
 /// One model of a checkpoint, acting by sampling its policy (or greedily).
-#[derive(Clone)]
 pub struct LearnedPolicy {
     net: Arc<CpuNet>,
     framework: Framework,
@@ -22,12 +21,22 @@ pub struct LearnedPolicy {
     pub greedy: bool,
     /// The last batch's intent predictions, padded, and their slots per agent.
     last_intent: Option<(Vec<[f32; 3]>, usize)>,
+    /// The device inputs are built on (kept: making one per step costs an RNG and a cache).
+    dev: Cpu,
+}
+
+impl Clone for LearnedPolicy {
+    /// Shares the weights; gets its own device, so clones used on different
+    /// threads do not contend for one allocation cache.
+    fn clone(&self) -> Self {
+        Self { greedy: self.greedy, ..Self::new(self.net.clone(), self.framework, self.model) }
+    }
 }
 
 impl LearnedPolicy {
     /// A policy from a network.
     pub fn new(net: Arc<CpuNet>, framework: Framework, model: usize) -> Self {
-        Self { net, framework, model, greedy: false, last_intent: None }
+        Self { net, framework, model, greedy: false, last_intent: None, dev: Cpu::default() }
     }
 
     /// One policy per model of the checkpoint at `path`.
@@ -61,7 +70,7 @@ impl Policy for LearnedPolicy {
             self.last_intent = None;
             return probs.is_some();
         }
-        let out = infer(&self.net, self.framework, &input_of(&Cpu::default(), batch));
+        let out = infer(&self.net, self.framework, &input_of(&self.dev, batch));
         self.last_intent = out.intent.clone().map(|v| (v, out.slots));
         for (a, p) in actions.iter_mut().zip(&out.probs) {
             let i = if self.greedy {
