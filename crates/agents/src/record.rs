@@ -150,10 +150,9 @@ pub fn play_episode(
     let mut decisions = Decisions::default();
     let mut intents: Vec<Vec<[f32; 3]>> = vec![Vec::new(); policies.len()];
     let mut probs: Vec<[f32; 3]> = Vec::new();
-    let mut obs = Observation::default();
     while !env.is_done() {
-        obs.clone_from(env.observation());
-        decisions.fit(&obs);
+        let obs = env.observation();
+        decisions.fit(obs);
         let norm = *env.normalisation();
         for (g, batch) in obs.groups.iter().enumerate() {
             probs.clear();
@@ -168,12 +167,14 @@ pub fn play_episode(
         }
         observer.before_step(env);
         env.step(&decisions).expect("decisions fit the observation");
-        let transition = env.transition().clone();
+        // The environment keeps the observation the step was taken from and its transition:
+        // borrow both instead of copying them every step.
+        let env: &Env = env;
         observer.after_step(&StepView {
-            observation: &obs,
+            observation: env.previous_observation(),
             decisions: &decisions,
             intents: &intents,
-            transition: &transition,
+            transition: env.transition(),
             env,
         });
     }

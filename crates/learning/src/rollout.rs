@@ -62,15 +62,21 @@ impl Samples {
         &self.intruder_actions[self.offsets[i] as usize..self.offsets[i + 1] as usize]
     }
 
-    /// Appends another set of samples.
-    pub fn append(&mut self, other: &Samples) {
-        let base = *self.offsets.last().unwrap_or(&0);
+    /// Appends observation rows: ownship rows, intruder rows and their
+    /// offsets (relative to `intruders`, starting at 0).
+    fn extend_rows(&mut self, own: &[f32], intruders: &[f32], offsets: &[u32]) {
         if self.offsets.is_empty() {
             self.offsets.push(0);
         }
-        self.offsets.extend(other.offsets.iter().skip(1).map(|o| o + base));
-        self.own.extend_from_slice(&other.own);
-        self.intruders.extend_from_slice(&other.intruders);
+        let base = *self.offsets.last().expect("starts with 0");
+        self.offsets.extend(offsets.iter().skip(1).map(|o| o + base));
+        self.own.extend_from_slice(own);
+        self.intruders.extend_from_slice(intruders);
+    }
+
+    /// Appends another set of samples.
+    pub fn append(&mut self, other: &Samples) {
+        self.extend_rows(&other.own, &other.intruders, &other.offsets);
         self.intruder_actions.extend_from_slice(&other.intruder_actions);
         self.actions.extend_from_slice(&other.actions);
         self.logp.extend_from_slice(&other.logp);
@@ -154,10 +160,7 @@ pub fn play(
                 });
             }
             decisions.probs[m] = out.probs;
-            s.own.extend_from_slice(&batch.ownship);
-            s.intruders.extend_from_slice(&batch.intruders);
-            let base = *s.offsets.last().expect("starts with 0");
-            s.offsets.extend(batch.offsets.iter().skip(1).map(|o| o + base));
+            s.extend_rows(&batch.ownship, &batch.intruders, &batch.offsets);
         }
         let t = env.step(&decisions).expect("decisions fit the observation");
         for (m, rewards) in t.rewards.iter().enumerate() {
