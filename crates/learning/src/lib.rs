@@ -20,6 +20,8 @@
 //! ```
 
 pub mod batch;
+mod kernels;
+pub mod ops;
 pub mod checkpoint;
 pub mod net;
 pub mod params;

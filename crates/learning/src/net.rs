@@ -3,7 +3,7 @@
 //!
 //! ```text
 //! ownship (B, 8)  ─ Linear 128 ─ Linear 128 ────────────────┬──────────── query ─┐
-//! intruders (B·K, 10) ─ Linear 128 ─ Linear 128 ─┬─────────┐ │                    │
+//! intruders (N, 10) ─ Linear 128 ─ Linear 128 ─┬─────────┐   │                    │
 //!            intent (MAASA): 3 × Linear 128 ─ Linear 3 ─ softmax ─┤              attention ─ pooled (B, 128)
 //!                                     [h, p] ─ Linear 128 ─ keys, values ──────────┘
 //! [ownship 128, pooled 128] ─ Linear 256 ─ Linear 256 ─┬─ policy (3)
@@ -11,17 +11,18 @@
 //! ```
 //!
 //! Every layer but the attention projections and the output heads is
-//! followed by a leaky ReLU of slope [`LEAKY_SLOPE`]. Intruders run as one
-//! flat `(B·K, F)` batch (dfdx loops over the batch of 3-D matmuls). A layer on
-//! a concatenation `[a, b]` is written as `W_a·a + W_b·b` (the same affine map
-//! as one Linear on the concatenated vector), which avoids realising the
-//! concatenation's runtime width. Attention is scaled dot-product with one
-//! query per ownship; padded intruder slots get a score of −10⁹ and their
-//! weight is then multiplied by the mask, so padding never gets weight and an
-//! ownship with no intruder pools to zero.
+//! followed by a leaky ReLU of slope [`LEAKY_SLOPE`]. Intruders are ragged:
+//! the `N` intruder rows of all `B` ownships run as one flat batch, and
+//! ownship `i` attends over its own rows only, so there is no padding and an
+//! ownship with no intruder pools to zero. A layer on a concatenation
+//! `[a, b]` is `W_a·a + W_b·b` (the same affine map as one Linear on the
+//! concatenated vector). Every layer runs as a fused operation of
+//! [`crate::ops`] on dfdx's tape; the weights are dfdx `Linear` modules, so
+//! dfdx's visitors, optimiser kernel and safetensors apply unchanged.
 
 use agents::{INTRUDER_FEATURES, OWNSHIP_FEATURES};
-use dfdx::nn::modules::{Linear, Module, ModuleVisitor, TensorCollection, UnbiasedLinear};
+use crate::ops::{attention_pool, linear, linear_on_data, linear_pair, Activation};
+use dfdx::nn::modules::{Linear, ModuleVisitor, TensorCollection, UnbiasedLinear};
 use dfdx::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -33,8 +34,6 @@ pub const HIDDEN: usize = 128;
 pub const TRUNK: usize = 256;
 /// Number of actions.
 pub const ACTIONS: usize = 3;
-/// Score given to padded intruder slots before the softmax.
-const MASKED_SCORE: f32 = -1e9;
 
 /// Which of the two networks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -149,44 +148,38 @@ where
     }
 }
 
-/// A minibatch of observations: `b` ownships, each with `k` intruder slots
-/// (padded; `mask` is 1 for a real intruder, 0 for padding).
+/// A minibatch of observations: `b` ownships and their intruders, ragged
+/// (ownship `i` has rows `offsets[i]..offsets[i + 1]` of `intruders`).
 #[derive(Debug, Clone)]
-pub struct NetInput<D: Device<f32>> {
+pub struct NetInput {
     /// Ownship rows, (b, 8).
-    pub own: Tensor<(usize, Const<OWNSHIP_FEATURES>), f32, D>,
-    /// Intruder rows, (b·k, 10), ownship-major.
-    pub intruders: Tensor<(usize, Const<INTRUDER_FEATURES>), f32, D>,
-    /// (b, k).
-    pub mask: Tensor<(usize, usize), f32, D>,
+    pub own: Tensor<(usize, Const<OWNSHIP_FEATURES>), f32, Cpu>,
+    /// Intruder rows, (n, 10), ownship-major.
+    pub intruders: Tensor<(usize, Const<INTRUDER_FEATURES>), f32, Cpu>,
+    /// Row offsets of each ownship's intruders, b + 1 of them.
+    pub offsets: Vec<u32>,
 }
 
-impl<D: Device<f32>> NetInput<D> {
+impl NetInput {
     /// Ownships in the batch.
     pub fn batch(&self) -> usize {
         self.own.shape().0
     }
 
-    /// Intruder slots per ownship.
-    pub fn slots(&self) -> usize {
-        self.mask.shape().1
+    /// Intruder rows in the batch.
+    pub fn intruder_rows(&self) -> usize {
+        self.intruders.shape().0
     }
 }
 
 /// The network's outputs.
-pub struct NetOutput<D: Device<f32>, T: Tape<f32, D>> {
+pub struct NetOutput<T: Tape<f32, Cpu>> {
     /// Policy logits, (b, 3).
-    pub logits: Tensor<(usize, Const<ACTIONS>), f32, D, T>,
+    pub logits: Tensor<(usize, Const<ACTIONS>), f32, Cpu, T>,
     /// State values, (b,).
-    pub value: Tensor<(usize,), f32, D, T>,
-    /// Intent logits per intruder slot (MAASA only), (b·k, 3).
-    pub intent: Option<Tensor<(usize, Const<ACTIONS>), f32, D, T>>,
-}
-
-fn leaky<S: Shape, D: Device<f32>, T: Tape<f32, D>>(x: Tensor<S, f32, D, T>) -> Tensor<S, f32, D, T> {
-    // slope·x + (1 − slope)·relu(x): two cheap element-wise passes in dfdx.
-    let linear = x.retaped::<T>() * LEAKY_SLOPE;
-    linear + x.relu() * (1.0 - LEAKY_SLOPE)
+    pub value: Tensor<(usize,), f32, Cpu, T>,
+    /// Intent logits per intruder row (MAASA only), (n, 3).
+    pub intent: Option<Tensor<(usize, Const<ACTIONS>), f32, Cpu, T>>,
 }
 
 impl<D: Device<f32>> Network<f32, D> {
@@ -194,43 +187,38 @@ impl<D: Device<f32>> Network<f32, D> {
     pub fn new(dev: &D) -> Self {
         Self::build(dev)
     }
+}
 
-    /// The forward pass. `T` is `NoneTape` for inference and `OwnedTape` for training.
-    pub fn forward<T: Tape<f32, D> + Merge<T>>(
+impl Network<f32, Cpu> {
+    /// The forward pass, on the fused operations of [`crate::ops`]. `T` is
+    /// `NoneTape` for inference and `OwnedTape` for training.
+    pub fn forward<T: Tape<f32, Cpu> + Merge<T>>(
         &self,
-        x: &NetInput<D>,
+        x: &NetInput,
         framework: Framework,
         tape: T,
-    ) -> NetOutput<D, T> {
-        let (b, k) = (x.batch(), x.slots());
-        let own = leaky(self.own2.forward(leaky(self.own1.forward(x.own.clone().put_tape(tape)))));
-        let h = leaky(self.int2.forward(leaky(self.int1.forward(x.intruders.retaped::<T>()))));
-        let (h, intent) = if framework.has_intent() {
-            let z = leaky(self.intent1.forward(h.retaped::<T>()));
-            let z = leaky(self.intent2.forward(z));
-            let z = leaky(self.intent3.forward(z));
-            let logits = self.intent_out.forward(z);
+    ) -> NetOutput<T> {
+        let leaky = Activation::Leaky(LEAKY_SLOPE);
+        let own = linear(&self.own2, linear_on_data(&self.own1, &x.own, leaky, tape), leaky);
+        let h = linear_on_data(&self.int1, &x.intruders, leaky, T::default());
+        let h = linear(&self.int2, h, leaky);
+        // Without intruder rows there is nothing to predict (and dfdx's softmax needs a row).
+        let (h, intent) = if framework.has_intent() && x.intruder_rows() > 0 {
+            let z = linear(&self.intent1, h.retaped::<T>(), leaky);
+            let z = linear(&self.intent2, z, leaky);
+            let z = linear(&self.intent3, z, leaky);
+            let logits = linear(&self.intent_out, z, Activation::Identity);
             let probs = logits.retaped::<T>().softmax::<Axis<1>>();
-            let merged = leaky(self.merge_h.forward(h) + self.merge_p.forward(probs));
-            (merged, Some(logits))
+            (linear_pair((&self.merge_h, h), (&self.merge_p, probs), leaky), Some(logits))
         } else {
             (h, None)
         };
-        let shape3 = (b, k, Const::<HIDDEN>);
-        let keys = self.key.forward(h.retaped::<T>()).reshape_like(&shape3);
-        let values = self.value.forward(h).reshape_like(&shape3);
-        let query = self.query.forward(own.retaped::<T>()).broadcast_like::<_, Axis<1>>(&shape3);
-        let scale = 1.0 / (HIDDEN as f32).sqrt();
-        let scores = (query * keys).sum::<(usize, usize), Axis<2>>() * scale;
-        let mask = x.mask.clone();
-        let penalty = (mask.clone() - 1.0) * (-MASKED_SCORE);
-        let weights = (scores + penalty).softmax::<Axis<1>>() * mask;
-        let pooled =
-            (weights.broadcast_like::<_, Axis<2>>(&shape3) * values).sum::<(usize, Const<HIDDEN>), Axis<1>>();
-        let trunk = leaky(self.fc1_own.forward(own) + self.fc1_ctx.forward(pooled));
-        let trunk = leaky(self.fc2.forward(trunk));
-        let value = self.value_head.forward(trunk.retaped::<T>()).reshape_like(&(b,));
-        let logits = self.policy.forward(trunk);
+        let pooled = attention_pool(own.retaped::<T>(), h, &x.offsets, (&self.query, &self.key, &self.value));
+        let trunk = linear_pair((&self.fc1_own, own), (&self.fc1_ctx, pooled), leaky);
+        let trunk = linear(&self.fc2, trunk, leaky);
+        let b = x.batch();
+        let value = linear(&self.value_head, trunk.retaped::<T>(), Activation::Identity).reshape_like(&(b,));
+        let logits = linear(&self.policy, trunk, Activation::Identity);
         NetOutput { logits, value, intent }
     }
 }

@@ -19,8 +19,8 @@ pub struct LearnedPolicy {
     model: usize,
     /// Take the most likely advisory instead of sampling.
     pub greedy: bool,
-    /// The last batch's intent predictions, padded, and their slots per agent.
-    last_intent: Option<(Vec<[f32; 3]>, usize)>,
+    /// The last batch's intent predictions, one per intruder row.
+    last_intent: Option<Vec<[f32; 3]>>,
     /// The device inputs are built on (kept: making one per step costs an RNG and a cache).
     dev: Cpu,
 }
@@ -70,8 +70,8 @@ impl Policy for LearnedPolicy {
             self.last_intent = None;
             return probs.is_some();
         }
-        let out = infer(&self.net, self.framework, &input_of(&self.dev, batch));
-        self.last_intent = out.intent.clone().map(|v| (v, out.slots));
+        let out = infer(&self.net, self.framework, &input_of(&self.dev, [batch]));
+        self.last_intent = out.intent;
         for (a, p) in actions.iter_mut().zip(&out.probs) {
             let i = if self.greedy {
                 (0..3).max_by(|&x, &y| p[x].total_cmp(&p[y])).expect("three actions")
@@ -87,13 +87,10 @@ impl Policy for LearnedPolicy {
         false
     }
 
-    fn predicted_intent(&self, batch: &ModelBatch, out: &mut Vec<[f32; 3]>) -> bool {
-        let Some((intent, slots)) = &self.last_intent else { return false };
+    fn predicted_intent(&self, _batch: &ModelBatch, out: &mut Vec<[f32; 3]>) -> bool {
+        let Some(intent) = &self.last_intent else { return false };
         out.clear();
-        for k in 0..batch.len() {
-            let r = batch.intruder_range(k);
-            out.extend_from_slice(&intent[k * slots..k * slots + r.len()]);
-        }
+        out.extend_from_slice(intent);
         true
     }
 }

@@ -3,7 +3,7 @@
 //! field of [`PpoConfig`]; the defaults are the paper's Table I where it
 //! gives one, CleanRL's otherwise.
 
-use crate::batch::pad;
+use crate::batch::gather;
 use crate::net::Framework;
 use crate::params::{Adam, CpuGrads, CpuNet};
 use crate::rollout::Samples;
@@ -131,14 +131,9 @@ pub fn update(
         let mut epoch_kl = (0.0f64, 0usize);
         for chunk in order.chunks(cfg.minibatch_size.max(1)) {
             let m = chunk.len();
-            let input = pad(&dev, m, |i| samples.own_row(chunk[i]), |i| samples.intruder_rows(chunk[i]));
-            let k = input.slots();
-            let mut labels = vec![0usize; m * k];
-            for (i, &s) in chunk.iter().enumerate() {
-                for (j, &a) in samples.intruder_labels(s).iter().enumerate() {
-                    labels[i * k + j] = a as usize;
-                }
-            }
+            let input = gather(&dev, m, |i| samples.own_row(chunk[i]), |i| samples.intruder_rows(chunk[i]));
+            let labels: Vec<usize> =
+                chunk.iter().flat_map(|&s| samples.intruder_labels(s)).map(|&a| a as usize).collect();
             let actions: Vec<usize> = chunk.iter().map(|&i| samples.actions[i] as usize).collect();
             let old_logp: Vec<f32> = chunk.iter().map(|&i| samples.logp[i]).collect();
             let old_v: Vec<f32> = chunk.iter().map(|&i| samples.values[i]).collect();
@@ -184,11 +179,10 @@ pub fn update(
             let (pl, vl, ent) = (policy_loss.array(), value_loss.array(), entropy.array());
             let mut loss = policy_loss + value_loss * cfg.vf_coef - entropy * cfg.ent_coef;
             let mut ce_value = 0.0;
-            if let Some(intent) = out.intent {
-                let mask = input.mask.clone().reshape_like(&(m * k,));
-                let count = mask.as_vec().iter().sum::<f32>().max(1.0);
-                let picked = intent.log_softmax::<Axis<1>>().select(dev.tensor_from_vec(labels, (m * k,)));
-                let ce = -(picked * mask).sum() / count;
+            if let Some(intent) = out.intent.filter(|_| !labels.is_empty()) {
+                let rows = labels.len();
+                let picked = intent.log_softmax::<Axis<1>>().select(dev.tensor_from_vec(labels, (rows,)));
+                let ce = -picked.mean();
                 ce_value = ce.array();
                 loss = loss + ce * cfg.intent_coef;
             }

@@ -1,11 +1,11 @@
-//! Playing one training episode with the current weights: batched inference
-//! per model per step, actions sampled from the policy, and each agent's
+//! Playing training episodes with the current weights, several in lockstep:
+//! one batched inference per model per step over all their agents, actions sampled from the policy, and each agent's
 //! trajectory turned into advantages (GAE) and returns.
 
 use crate::batch::{infer, input_of};
 use crate::net::Framework;
 use crate::params::CpuNet;
-use agents::{Decisions, Env, Outcome, INTRUDER_FEATURES, OWNSHIP_FEATURES};
+use agents::{Decisions, Env, ModelBatch, Outcome, INTRUDER_FEATURES, OWNSHIP_FEATURES};
 use airspace::SpeedAdvisory;
 use dfdx::prelude::*;
 use rand::Rng;
@@ -120,85 +120,132 @@ struct Link {
     outcome: Outcome,
 }
 
-/// Plays one episode with `nets[m]` acting for model `m`.
-pub fn play(
-    env: &mut Env,
+/// One episode in progress.
+struct Episode {
+    seed: u64,
+    samples: Vec<Samples>,
+    links: Vec<Link>,
+    decisions: Decisions,
+    score: usize,
+    los: usize,
+    bootstrap: Vec<f32>,
+}
+
+/// Plays one episode per environment in lockstep, `nets[m]` acting for
+/// model `m`: each step runs one batched inference per model over the agents
+/// of every unfinished episode. Episode `e` is reset with `seeds[e]` and
+/// samples its actions from `rngs[e]`, in the same order as if it were
+/// played alone.
+pub fn play<R: Rng>(
+    envs: &mut [Env],
     nets: &[CpuNet],
     framework: Framework,
-    seed: u64,
+    seeds: &[u64],
     gae: Gae,
-    rng: &mut impl Rng,
-) -> EpisodeRollout {
+    rngs: &mut [R],
+) -> Vec<EpisodeRollout> {
+    assert!(envs.len() == seeds.len() && envs.len() == rngs.len(), "one seed and one rng per environment");
     let dev = Cpu::default();
     let models = nets.len();
-    env.reset(seed);
-    let mut samples = vec![Samples { offsets: vec![0], ..Samples::default() }; models];
-    let mut links: Vec<Link> = Vec::new();
-    let mut decisions = Decisions::default();
-    let (mut score, mut los) = (0, 0);
-    let mut bootstrap: Vec<f32> = Vec::new();
-    while !env.is_done() {
-        let obs = env.observation();
-        decisions.fit(obs);
-        for (m, batch) in obs.groups.iter().enumerate() {
-            if batch.is_empty() {
+    let mut eps: Vec<Episode> = envs
+        .iter_mut()
+        .zip(seeds)
+        .map(|(env, &seed)| {
+            env.reset(seed);
+            Episode {
+                seed,
+                samples: vec![Samples { offsets: vec![0], ..Samples::default() }; models],
+                links: Vec::new(),
+                decisions: Decisions::default(),
+                score: 0,
+                los: 0,
+                bootstrap: Vec::new(),
+            }
+        })
+        .collect();
+    let mut live: Vec<usize> = (0..envs.len()).collect();
+    while !live.is_empty() {
+        for &e in &live {
+            eps[e].decisions.fit(envs[e].observation());
+        }
+        for m in 0..models {
+            let batches = || live.iter().map(|&e| &envs[e].observation().groups[m]);
+            if batches().all(ModelBatch::is_empty) {
                 continue;
             }
-            let out = infer(&nets[m], framework, &input_of(&dev, batch));
-            let s = &mut samples[m];
-            for (k, p) in out.probs.iter().enumerate() {
-                let a = sample(p, rng);
-                decisions.actions[m][k] = SpeedAdvisory::ALL[a];
-                s.actions.push(a as u8);
-                s.logp.push(p[a].max(1e-12).ln());
-                s.values.push(out.values[k]);
-                links.push(Link {
-                    model: m as u8,
-                    index: s.len() as u32 - 1,
-                    agent: batch.agents[k].0,
-                    outcome: Outcome::Flying,
-                });
-            }
-            decisions.probs[m] = out.probs;
-            s.extend_rows(&batch.ownship, &batch.intruders, &batch.offsets);
-        }
-        let t = env.step(&decisions).expect("decisions fit the observation");
-        for (m, rewards) in t.rewards.iter().enumerate() {
-            let s = &mut samples[m];
-            s.rewards.extend_from_slice(rewards);
-            s.intruder_actions.extend(t.intruder_actions[m].iter().map(|a| a.index() as u8));
-        }
-        // Outcomes, in the order the links were pushed (model by model).
-        let mut at = links.len() - t.outcomes.iter().map(Vec::len).sum::<usize>();
-        for outcomes in &t.outcomes {
-            for o in outcomes {
-                links[at].outcome = *o;
-                at += 1;
+            let out = infer(&nets[m], framework, &input_of(&dev, batches()));
+            let mut row = 0;
+            for (&e, batch) in live.iter().zip(batches()) {
+                let (ep, rng) = (&mut eps[e], &mut rngs[e]);
+                let s = &mut ep.samples[m];
+                let probs = &out.probs[row..row + batch.len()];
+                for (k, p) in probs.iter().enumerate() {
+                    let a = sample(p, rng);
+                    ep.decisions.actions[m][k] = SpeedAdvisory::ALL[a];
+                    s.actions.push(a as u8);
+                    s.logp.push(p[a].max(1e-12).ln());
+                    s.values.push(out.values[row + k]);
+                    ep.links.push(Link {
+                        model: m as u8,
+                        index: s.len() as u32 - 1,
+                        agent: batch.agents[k].0,
+                        outcome: Outcome::Flying,
+                    });
+                }
+                ep.decisions.probs[m].clear();
+                ep.decisions.probs[m].extend_from_slice(probs);
+                s.extend_rows(&batch.ownship, &batch.intruders, &batch.offsets);
+                row += batch.len();
             }
         }
-        let truncated = t.done && t.outcomes.iter().flatten().any(|o| *o == Outcome::Truncated);
-        score += env.sim().events().goals.len();
-        los += env.sim().events().losses.len();
-        if truncated {
-            // Cut episode: bootstrap from the value of each agent's next observation.
-            let obs = env.observation();
-            bootstrap.resize(env.sim().aircraft().last().map_or(0, |a| a.id.0 as usize + 1), 0.0);
-            for (m, batch) in obs.groups.iter().enumerate() {
-                if !batch.is_empty() {
-                    let out = infer(&nets[m], framework, &input_of(&dev, batch));
-                    for (k, id) in batch.agents.iter().enumerate() {
-                        bootstrap[id.0 as usize] = out.values[k];
+        for &e in &live {
+            let (env, ep) = (&mut envs[e], &mut eps[e]);
+            let t = env.step(&ep.decisions).expect("decisions fit the observation");
+            for (m, rewards) in t.rewards.iter().enumerate() {
+                let s = &mut ep.samples[m];
+                s.rewards.extend_from_slice(rewards);
+                s.intruder_actions.extend(t.intruder_actions[m].iter().map(|a| a.index() as u8));
+            }
+            // Outcomes, in the order the links were pushed (model by model).
+            let mut at = ep.links.len() - t.outcomes.iter().map(Vec::len).sum::<usize>();
+            for outcomes in &t.outcomes {
+                for o in outcomes {
+                    ep.links[at].outcome = *o;
+                    at += 1;
+                }
+            }
+            let truncated = t.done && t.outcomes.iter().flatten().any(|o| *o == Outcome::Truncated);
+            ep.score += env.sim().events().goals.len();
+            ep.los += env.sim().events().losses.len();
+            if truncated {
+                // Cut episode: bootstrap from the value of each agent's next observation.
+                let obs = env.observation();
+                ep.bootstrap.resize(env.sim().aircraft().last().map_or(0, |a| a.id.0 as usize + 1), 0.0);
+                for (m, batch) in obs.groups.iter().enumerate() {
+                    if !batch.is_empty() {
+                        let out = infer(&nets[m], framework, &input_of(&dev, [batch]));
+                        for (k, id) in batch.agents.iter().enumerate() {
+                            ep.bootstrap[id.0 as usize] = out.values[k];
+                        }
                     }
                 }
             }
         }
+        live.retain(|&e| !envs[e].is_done());
     }
-    advantages(&mut samples, &links, &bootstrap, gae);
-    let mean_reward = samples
-        .iter()
-        .map(|s| (!s.is_empty()).then(|| s.rewards.iter().map(|&r| r as f64).sum::<f64>() / s.len() as f64))
-        .collect();
-    EpisodeRollout { seed, samples, score, los_events: los, mean_reward }
+    eps.into_iter()
+        .map(|mut ep| {
+            advantages(&mut ep.samples, &ep.links, &ep.bootstrap, gae);
+            let mean_reward = ep
+                .samples
+                .iter()
+                .map(|s| {
+                    (!s.is_empty()).then(|| s.rewards.iter().map(|&r| r as f64).sum::<f64>() / s.len() as f64)
+                })
+                .collect();
+            EpisodeRollout { seed: ep.seed, samples: ep.samples, score: ep.score, los_events: ep.los, mean_reward }
+        })
+        .collect()
 }
 
 /// Draws an action index from a distribution.

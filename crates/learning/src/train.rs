@@ -13,7 +13,8 @@ use crate::rollout::{play, EpisodeRollout, Gae, Samples};
 use agents::{episode_seed, Env, EnvConfig, EnvError};
 use dfdx::optim::AdamConfig;
 use dfdx::prelude::*;
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
+use rayon::prelude::*;
 use rand_chacha::ChaCha8Rng;
 use scenarios::Scenario;
 use serde::{Deserialize, Serialize};
@@ -38,6 +39,11 @@ pub struct TrainConfig {
     pub episodes_per_update: usize,
     /// Threads playing episodes.
     pub workers: usize,
+    /// Episodes a worker plays in lockstep, batching inference over all
+    /// their agents. Episodes are grouped by index, not by worker, so results
+    /// do not depend on `workers`.
+    #[serde(default = "default_lockstep")]
+    pub lockstep: usize,
     /// Seed of everything.
     pub seed: u64,
 }
@@ -52,9 +58,14 @@ impl TrainConfig {
             episodes,
             episodes_per_update: 4,
             workers: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            lockstep: default_lockstep(),
             seed,
         }
     }
+}
+
+fn default_lockstep() -> usize {
+    2
 }
 
 /// Why training stopped.
@@ -127,7 +138,7 @@ impl Trainer {
         let adam = AdamConfig { lr: config.ppo.learning_rate, ..AdamConfig::default() };
         let opts = (0..models).map(|_| Adam::new(adam, config.ppo.max_grad_norm)).collect();
         Ok(Self {
-            envs: vec![env; config.workers.max(1)],
+            envs: vec![env; config.workers.max(1) * config.lockstep.max(1)],
             grads: vec![None; models],
             scenario,
             config,
@@ -215,23 +226,36 @@ impl Trainer {
         let first = self.episode;
         let gae = Gae { gamma: self.config.ppo.gamma, lambda: self.config.ppo.gae_lambda };
         let (nets, framework, base) = (&self.nets, self.config.framework, self.config.seed);
-        let workers = self.envs.len().min(count).max(1);
+        let lockstep = self.config.lockstep.max(1);
+        let groups: Vec<std::ops::Range<usize>> =
+            (0..count).step_by(lockstep).map(|g| g..(g + lockstep).min(count)).collect();
+        let workers = (self.envs.len() / lockstep).min(groups.len()).max(1);
         let mut results: Vec<Option<EpisodeRollout>> = vec![None; count];
         std::thread::scope(|scope| {
-            let handles: Vec<_> = self.envs[..workers]
-                .iter_mut()
+            let groups = &groups;
+            let handles: Vec<_> = self
+                .envs
+                .chunks_mut(lockstep)
+                .take(workers)
                 .enumerate()
-                .map(|(w, env)| {
+                .map(|(w, envs)| {
                     scope.spawn(move || {
-                        (w..count)
-                            .step_by(workers)
-                            .map(|i| {
-                                let seed = episode_seed(base, first + i as u64);
-                                let mut rng = ChaCha8Rng::seed_from_u64(seed);
-                                rng.set_stream(ACTION_STREAM);
-                                (i, play(env, nets, framework, seed, gae, &mut rng))
-                            })
-                            .collect::<Vec<_>>()
+                        let mut played = Vec::new();
+                        for g in groups.iter().skip(w).step_by(workers) {
+                            let seeds: Vec<u64> = g.clone().map(|i| episode_seed(base, first + i as u64)).collect();
+                            let mut rngs: Vec<ChaCha8Rng> = seeds
+                                .iter()
+                                .map(|&seed| {
+                                    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                                    rng.set_stream(ACTION_STREAM);
+                                    rng
+                                })
+                                .collect();
+                            let n = g.len();
+                            let r = play(&mut envs[..n], nets, framework, &seeds, gae, &mut rngs);
+                            played.extend(g.clone().zip(r));
+                        }
+                        played
                     })
                 })
                 .collect();
@@ -250,24 +274,31 @@ impl Trainer {
                 o.cfg.lr = self.config.ppo.learning_rate * frac.max(0.0);
             }
         }
-        let mut stats = Vec::with_capacity(self.nets.len());
-        for m in 0..self.nets.len() {
-            let mut all = Samples { offsets: vec![0], ..Samples::default() };
-            for r in &rollouts {
-                all.append(&r.samples[m]);
-            }
-            let s = update(
-                &mut self.nets[m],
-                &mut self.opts[m],
-                &mut self.grads[m],
-                framework,
-                &all,
-                &self.config.ppo,
-                &mut self.rng,
-            )
-            .map_err(|source| TrainError::NonFinite { model: m, source })?;
-            stats.push(s);
-        }
+        // Models are independent: update them in parallel, each shuffling
+        // with its own stream drawn from the learner's generator.
+        let seeds: Vec<u64> = (0..self.nets.len()).map(|_| self.rng.gen()).collect();
+        let ppo = &self.config.ppo;
+        let stats: Vec<Result<UpdateStats, NonFiniteLoss>> = self
+            .nets
+            .par_iter_mut()
+            .zip(&mut self.opts)
+            .zip(&mut self.grads)
+            .zip(seeds)
+            .enumerate()
+            .map(|(m, (((net, opt), grads), seed))| {
+                let mut all = Samples { offsets: vec![0], ..Samples::default() };
+                for r in &rollouts {
+                    all.append(&r.samples[m]);
+                }
+                let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                update(net, opt, grads, framework, &all, ppo, &mut rng)
+            })
+            .collect();
+        let stats = stats
+            .into_iter()
+            .enumerate()
+            .map(|(m, s)| s.map_err(|source| TrainError::NonFinite { model: m, source }))
+            .collect::<Result<Vec<_>, _>>()?;
         self.episode += count as u64;
         self.updates += 1;
         let episodes = rollouts

@@ -1,8 +1,8 @@
-//! The networks, their padding invariants, checkpoints and determinism.
+//! The networks, their batching invariants, checkpoints and determinism.
 
 use agents::{INTRUDER_FEATURES, OWNSHIP_FEATURES};
 use dfdx::prelude::*;
-use learning::batch::{infer, pad};
+use learning::batch::{gather, infer};
 use learning::checkpoint;
 use learning::{
     CheckpointError, Framework, LearnedPolicy, Network, PpoConfig, TrainConfig, TrainError, Trainer,
@@ -16,38 +16,34 @@ fn rows(rng: &mut ChaCha8Rng, n: usize) -> Vec<f32> {
 }
 
 #[test]
-fn padding_never_changes_an_output() {
+fn an_ownships_outputs_do_not_depend_on_the_rest_of_its_batch() {
     let dev = Cpu::seed_from_u64(0);
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     for framework in [Framework::Maasa, Framework::D2mavA] {
         let net = Network::<f32, Cpu>::new(&dev);
-        let counts = [0usize, 2, 5];
+        let counts = [0usize, 2, 5, 9];
         let own: Vec<Vec<f32>> = counts.iter().map(|_| rows(&mut rng, OWNSHIP_FEATURES)).collect();
         let intr: Vec<Vec<f32>> = counts.iter().map(|&c| rows(&mut rng, c * INTRUDER_FEATURES)).collect();
-        let tight = pad(&dev, 3, |i| &own[i], |i| &intr[i]);
-        // A fourth ownship with 9 intruders forces 9 slots on everyone.
-        let mut own4 = own.clone();
-        own4.push(rows(&mut rng, OWNSHIP_FEATURES));
-        let mut intr4 = intr.clone();
-        intr4.push(rows(&mut rng, 9 * INTRUDER_FEATURES));
-        let loose = pad(&dev, 4, |i| &own4[i], |i| &intr4[i]);
-        assert_eq!((tight.slots(), loose.slots()), (5, 9));
-        let (a, b) = (infer(&net, framework, &tight), infer(&net, framework, &loose));
-        for i in 0..3 {
+        let all = infer(&net, framework, &gather(&dev, 4, |i| &own[i], |i| &intr[i]));
+        let mut first_row = 0;
+        for i in 0..4 {
+            let alone = infer(&net, framework, &gather(&dev, 1, |_| &own[i], |_| &intr[i]));
             for j in 0..3 {
-                assert!((a.probs[i][j] - b.probs[i][j]).abs() < 1e-6, "{framework:?} probs {i}");
+                assert!((all.probs[i][j] - alone.probs[0][j]).abs() < 1e-5, "{framework:?} probs {i}");
             }
-            assert!((a.values[i] - b.values[i]).abs() < 1e-5, "{framework:?} value {i}");
-            assert!(a.values[i].is_finite() && a.probs[i].iter().all(|p| p.is_finite()));
-            if let (Some(ia), Some(ib)) = (&a.intent, &b.intent) {
+            assert!((all.values[i] - alone.values[0]).abs() < 1e-4, "{framework:?} value {i}");
+            assert!(all.values[i].is_finite() && all.probs[i].iter().all(|p| p.is_finite()));
+            if let (Some(ia), Some(ib)) = (&all.intent, &alone.intent) {
+                assert_eq!(ib.len(), counts[i]);
                 for s in 0..counts[i] {
                     for j in 0..3 {
-                        assert!((ia[i * a.slots + s][j] - ib[i * b.slots + s][j]).abs() < 1e-6);
+                        assert!((ia[first_row + s][j] - ib[s][j]).abs() < 1e-5);
                     }
                 }
             }
+            first_row += counts[i];
         }
-        assert_eq!(a.intent.is_some(), framework == Framework::Maasa);
+        assert_eq!(all.intent.is_some(), framework == Framework::Maasa);
     }
 }
 
@@ -56,7 +52,7 @@ fn an_ownship_alone_is_valid_input() {
     let dev = Cpu::seed_from_u64(0);
     let net = Network::<f32, Cpu>::new(&dev);
     let own = vec![0.1f32; OWNSHIP_FEATURES];
-    let input = pad(&dev, 1, |_| &own, |_| &[]);
+    let input = gather(&dev, 1, |_| &own, |_| &[]);
     let out = infer(&net, Framework::Maasa, &input);
     assert!(out.values[0].is_finite());
     assert!((out.probs[0].iter().sum::<f32>() - 1.0).abs() < 1e-5);
@@ -83,7 +79,7 @@ fn probe(trainer: &Trainer) -> Vec<Vec<f32>> {
     let mut rng = ChaCha8Rng::seed_from_u64(9);
     let own = rows(&mut rng, 2 * OWNSHIP_FEATURES);
     let intr = rows(&mut rng, 3 * INTRUDER_FEATURES);
-    let input = pad(
+    let input = gather(
         &dev,
         2,
         |i| &own[i * OWNSHIP_FEATURES..(i + 1) * OWNSHIP_FEATURES],
@@ -210,6 +206,6 @@ fn a_non_finite_loss_stops_the_update() {
 fn probe_net(net: &Network<f32, Cpu>) -> Vec<f32> {
     let dev = Cpu::default();
     let own = vec![0.3f32; OWNSHIP_FEATURES];
-    let o = infer(net, Framework::Maasa, &pad(&dev, 1, |_| &own, |_| &[]));
+    let o = infer(net, Framework::Maasa, &gather(&dev, 1, |_| &own, |_| &[]));
     o.probs.iter().flatten().copied().chain(o.values).collect()
 }

@@ -1,0 +1,250 @@
+//! CPU kernels behind the fused operations of [`crate::ops`]: matrix
+//! products on the `gemm` crate (runtime-dispatched AVX2 / AVX-512
+//! micro-kernels, split over rayon's threads when the product is large) and
+//! single-pass element-wise work, split over *fixed* row chunks so that
+//! results never depend on the number of threads.
+
+use rayon::prelude::*;
+
+/// Multiply-adds from which a product is worth splitting over threads.
+const PARALLEL_MACS: usize = 1 << 18;
+/// Elements from which element-wise work is split over threads.
+const PARALLEL_ELEMENTS: usize = 1 << 15;
+/// Rows per chunk of element-wise work and of column sums (fixed, for determinism).
+const CHUNK_ROWS: usize = 128;
+
+/// A strided view of a matrix: element (i, j) is `data[i·rs + j·cs]`.
+#[derive(Clone, Copy)]
+pub(crate) struct Mat<'a> {
+    data: &'a [f32],
+    rs: usize,
+    cs: usize,
+}
+
+impl<'a> Mat<'a> {
+    /// A row-major matrix with `cols` columns.
+    pub(crate) fn rows(data: &'a [f32], cols: usize) -> Self {
+        Self { data, rs: cols, cs: 1 }
+    }
+
+    /// The transpose of a row-major matrix with `cols` columns.
+    pub(crate) fn transposed(data: &'a [f32], cols: usize) -> Self {
+        Self { data, rs: 1, cs: cols }
+    }
+
+    fn fits(&self, rows: usize, cols: usize) -> bool {
+        rows == 0 || cols == 0 || (rows - 1) * self.rs + (cols - 1) * self.cs < self.data.len()
+    }
+}
+
+/// `dst (m×n, row-major) = a (m×k) · b (k×n)`, or `dst += a·b` when `accumulate`.
+#[allow(unsafe_code)]
+pub(crate) fn matmul(dst: &mut [f32], (m, n, k): (usize, usize, usize), a: Mat<'_>, b: Mat<'_>, accumulate: bool) {
+    assert!(dst.len() >= m * n, "matmul: destination too small");
+    assert!(a.fits(m, k) && b.fits(k, n), "matmul: operand too small");
+    if m == 0 || n == 0 {
+        return;
+    }
+    if k == 0 {
+        if !accumulate {
+            dst[..m * n].fill(0.0);
+        }
+        return;
+    }
+    let parallelism =
+        if m * n * k >= PARALLEL_MACS { gemm::Parallelism::Rayon(0) } else { gemm::Parallelism::None };
+    // SAFETY: gemm reads a[i·rs + j·cs] for i < m, j < k and b likewise for
+    // k × n, all in bounds (asserted above); it writes dst[i·n + j] for i < m,
+    // j < n, in bounds, and `dst` is an exclusive borrow, so it aliases neither.
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            dst.as_mut_ptr(),
+            1,
+            n as isize,
+            accumulate,
+            a.data.as_ptr(),
+            a.cs as isize,
+            a.rs as isize,
+            b.data.as_ptr(),
+            b.cs as isize,
+            b.rs as isize,
+            1.0,
+            1.0,
+            false,
+            false,
+            false,
+            parallelism,
+        )
+    }
+}
+
+/// Runs `f` over matching chunks of `CHUNK_ROWS` rows of `y` and `z` (both
+/// `cols` wide), in parallel when large.
+fn zip_row_chunks<B: Send>(y: &mut [f32], z: &mut [B], cols: usize, f: impl Fn(&mut [f32], &mut [B]) + Sync) {
+    let c = CHUNK_ROWS * cols.max(1);
+    if y.len() >= PARALLEL_ELEMENTS {
+        y.par_chunks_mut(c).zip(z.par_chunks_mut(c)).for_each(|(a, b)| f(a, b));
+    } else {
+        y.chunks_mut(c).zip(z.chunks_mut(c)).for_each(|(a, b)| f(a, b));
+    }
+}
+
+/// Adds `bias` to every row of `y` (`cols` wide), then applies the leaky ReLU
+/// of slope `slope` when given, recording in `positive` which outputs are
+/// above zero (the activation's derivative, for the backward pass).
+pub(crate) fn bias_activation(y: &mut [f32], cols: usize, bias: &[f32], slope: Option<f32>, positive: &mut [bool]) {
+    match slope {
+        Some(slope) => zip_row_chunks(y, &mut positive[..y.len()], cols, |y, p| {
+            for (row, p) in y.chunks_exact_mut(cols).zip(p.chunks_exact_mut(cols)) {
+                for ((v, b), p) in row.iter_mut().zip(bias).zip(p) {
+                    let z = *v + b;
+                    *p = z > 0.0;
+                    *v = if z > 0.0 { z } else { z * slope };
+                }
+            }
+        }),
+        None => zip_row_chunks(y, &mut vec![(); y.len()], cols, |y, _| {
+            for row in y.chunks_exact_mut(cols) {
+                row.iter_mut().zip(bias).for_each(|(v, b)| *v += b);
+            }
+        }),
+    }
+}
+
+/// Turns the gradient of a leaky ReLU's output into that of its input, in place.
+pub(crate) fn leaky_backward(g: &mut [f32], slope: f32, positive: &[bool]) {
+    let f = |(g, p): (&mut [f32], &[bool])| {
+        g.iter_mut().zip(p).for_each(|(g, &p)| *g = if p { *g } else { *g * slope });
+    };
+    let c = CHUNK_ROWS * 128;
+    if g.len() >= PARALLEL_ELEMENTS {
+        g.par_chunks_mut(c).zip(positive.par_chunks(c)).for_each(f);
+    } else {
+        g.chunks_mut(c).zip(positive.chunks(c)).for_each(f);
+    }
+}
+
+/// `dst[j] += Σ_rows src[r·cols + j]` over the rows with `keep[r]` (all when
+/// `None`), summed chunk by chunk in a fixed order.
+pub(crate) fn add_column_sums(dst: &mut [f32], src: &[f32], cols: usize, keep: Option<&[bool]>) {
+    let chunk = CHUNK_ROWS * cols;
+    let partial = |(c, rows): (usize, &[f32])| {
+        let mut s = vec![0.0f32; cols];
+        for (r, row) in rows.chunks_exact(cols).enumerate() {
+            if keep.is_none_or(|k| k[c * CHUNK_ROWS + r]) {
+                s.iter_mut().zip(row).for_each(|(s, v)| *s += v);
+            }
+        }
+        s
+    };
+    let partials: Vec<Vec<f32>> = if src.len() >= PARALLEL_ELEMENTS {
+        src.par_chunks(chunk).enumerate().map(partial).collect()
+    } else {
+        src.chunks(chunk).enumerate().map(partial).collect()
+    };
+    for p in partials {
+        dst.iter_mut().zip(&p).for_each(|(d, v)| *d += v);
+    }
+}
+
+fn dot(a: &[f32], b: &[f32]) -> f32 {
+    // Eight independent sums: the compiler keeps them in SIMD registers.
+    let mut acc = [0.0f32; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let tail: f32 = ca.remainder().iter().zip(cb.remainder()).map(|(x, y)| x * y).sum();
+    for (x, y) in ca.zip(cb) {
+        for i in 0..8 {
+            acc[i] += x[i] * y[i];
+        }
+    }
+    acc.iter().sum::<f32>() + tail
+}
+
+/// Splits `buf` (`width` values per row) into the row ranges of `offsets`.
+fn segments_mut<'a>(mut buf: &'a mut [f32], offsets: &[u32], width: usize) -> Vec<&'a mut [f32]> {
+    let mut out = Vec::with_capacity(offsets.len().saturating_sub(1));
+    for w in offsets.windows(2) {
+        let (seg, rest) = buf.split_at_mut((w[1] - w[0]) as usize * width);
+        out.push(seg);
+        buf = rest;
+    }
+    out
+}
+
+/// Shapes of one attention pooling: ownship `i` attends over rows
+/// `offsets[i]..offsets[i + 1]` of `h`, rows `d` wide.
+#[derive(Clone, Copy)]
+pub(crate) struct Segments<'a> {
+    pub(crate) offsets: &'a [u32],
+    pub(crate) d: usize,
+    pub(crate) scale: f32,
+}
+
+/// Softmax attention with one query row per ownship: `w` (one weight per
+/// row of `h`) and `pooled_i = Σ_j w_j h_j` (0 for an ownship with no row).
+pub(crate) fn attend(s: Segments<'_>, query: &[f32], h: &[f32], w: &mut [f32], pooled: &mut [f32]) {
+    let one = |i: usize, w: &mut [f32], out: &mut [f32]| {
+        let (a, d) = (s.offsets[i] as usize, s.d);
+        let q = &query[i * d..(i + 1) * d];
+        let mut max = f32::NEG_INFINITY;
+        for (j, wj) in w.iter_mut().enumerate() {
+            *wj = s.scale * dot(q, &h[(a + j) * d..(a + j + 1) * d]);
+            max = max.max(*wj);
+        }
+        let mut sum = 0.0;
+        for wj in w.iter_mut() {
+            *wj = (*wj - max).exp();
+            sum += *wj;
+        }
+        out.fill(0.0);
+        for (j, wj) in w.iter_mut().enumerate() {
+            *wj /= sum;
+            let row = &h[(a + j) * d..(a + j + 1) * d];
+            out.iter_mut().zip(row).for_each(|(o, v)| *o += *wj * v);
+        }
+    };
+    let ws = segments_mut(w, s.offsets, 1);
+    if h.len() >= PARALLEL_ELEMENTS {
+        pooled.par_chunks_mut(s.d).zip(ws).enumerate().for_each(|(i, (out, w))| one(i, w, out));
+    } else {
+        pooled.chunks_mut(s.d).zip(ws).enumerate().for_each(|(i, (out, w))| one(i, w, out));
+    }
+}
+
+/// The backward pass of [`attend`]: given the gradient of `pooled`, writes
+/// that of `query` and adds that of `h` to `dh`.
+pub(crate) fn attend_backward(
+    s: Segments<'_>,
+    (query, h, w): (&[f32], &[f32], &[f32]),
+    g_pooled: &[f32],
+    d_query: &mut [f32],
+    dh: &mut [f32],
+) {
+    let one = |i: usize, dq: &mut [f32], dh: &mut [f32]| {
+        let (a, d) = (s.offsets[i] as usize, s.d);
+        let (q, g) = (&query[i * d..(i + 1) * d], &g_pooled[i * d..(i + 1) * d]);
+        let n = dh.len() / d;
+        let row = |j: usize| &h[(a + j) * d..(a + j + 1) * d];
+        // dL/dw_j = g·h_j; through the softmax, dL/ds_j = w_j (g·h_j − Σ_l w_l g·h_l).
+        let mean: f32 = (0..n).map(|j| w[a + j] * dot(g, row(j))).sum();
+        dq.fill(0.0);
+        for j in 0..n {
+            let wj = w[a + j];
+            let ds = wj * (dot(g, row(j)) - mean) * s.scale;
+            let dhj = &mut dh[j * d..(j + 1) * d];
+            for c in 0..d {
+                dq[c] += ds * row(j)[c];
+                dhj[c] += wj * g[c] + ds * q[c];
+            }
+        }
+    };
+    let dhs = segments_mut(dh, s.offsets, s.d);
+    if h.len() >= PARALLEL_ELEMENTS {
+        d_query.par_chunks_mut(s.d).zip(dhs).enumerate().for_each(|(i, (dq, dh))| one(i, dq, dh));
+    } else {
+        d_query.chunks_mut(s.d).zip(dhs).enumerate().for_each(|(i, (dq, dh))| one(i, dq, dh));
+    }
+}

@@ -1,0 +1,245 @@
+//! Fused operations on dfdx's tape, each with its own forward and backward
+//! pass on the [`crate::kernels`] (gemm and single-pass element-wise work):
+//!
+//! - [`linear`] / [`linear_pair`]: `act(x·Wᵀ + b)` (or `act(a·Waᵀ + b·Wbᵀ + bias)`,
+//!   a layer on a concatenation `[a, b]`), with the leaky ReLU or no
+//!   activation: one matrix product per input, then bias and activation in
+//!   one pass; backward is two products per input and one pass;
+//! - [`attention_pool`]: the query, key and value projections and masked
+//!   scaled dot-product attention with one query per ownship over its own
+//!   (ragged) intruder rows.
+//!
+//! Plain dfdx runs the same maps as 3–10 separate single-threaded kernels,
+//! each with its own pass over memory. `tests/ops.rs` checks every op
+//! against the plain dfdx composition (values and gradients) and against
+//! finite differences.
+//!
+//! The attention is re-associated, exactly in real arithmetic: the score
+//! `q·(W_k h_j + b_k)` is `(W_kᵀ q)·h_j` plus a term constant over `j`, which
+//! the softmax cancels, and `Σ_j w_j (W_v h_j + b_v) = W_v (Σ_j w_j h_j) + b_v`
+//! (weights summing to 1, or to 0 for an ownship with no intruder). The key
+//! and value projections thus run once per ownship instead of once per
+//! intruder; `b_k` gets no gradient (its true gradient is 0).
+//!
+//! Inputs are read with one copy (dfdx 0.13 lends no view of a tensor's
+//! data); the copy is what the backward pass keeps.
+
+use crate::kernels::{
+    add_column_sums, attend, attend_backward, bias_activation, leaky_backward, matmul, Mat, Segments,
+};
+use dfdx::nn::modules::{Linear, UnbiasedLinear};
+use dfdx::prelude::*;
+use std::sync::Arc;
+
+type Grads = Gradients<f32, Cpu>;
+
+/// The activation after a fused linear layer.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Activation {
+    /// `max(x, slope·x)`.
+    Leaky(f32),
+    /// None (output heads, projections).
+    Identity,
+}
+
+impl Activation {
+    fn slope(self) -> Option<f32> {
+        match self {
+            Activation::Leaky(s) => Some(s),
+            Activation::Identity => None,
+        }
+    }
+}
+
+/// A tensor whose gradient an op's backward pass adds to.
+trait GradSlot {
+    fn slot<'g>(&self, grads: &'g mut Grads) -> Result<&'g mut [f32], CpuError>;
+}
+
+impl<S: Shape> GradSlot for Tensor<S, f32, Cpu> {
+    fn slot<'g>(&self, grads: &'g mut Grads) -> Result<&'g mut [f32], CpuError> {
+        Ok(grads.get_or_alloc_mut(self)?.as_mut_slice())
+    }
+}
+
+fn read<S: Shape, T>(t: &Tensor<S, f32, Cpu, T>) -> Vec<f32> {
+    let mut v = vec![0.0; t.shape().num_elements()];
+    t.copy_into(&mut v);
+    v
+}
+
+/// The gradient of an op's output, taken out of `grads` (only the op that
+/// made a tensor reads its gradient, after every consumer has added to it).
+fn take_output_grad<S: Shape>(grads: &mut Grads, out: &Tensor<S, f32, Cpu>) -> Result<Vec<f32>, CpuError> {
+    Ok(std::mem::take(&mut **grads.get_or_alloc_mut(out)?))
+}
+
+/// One input of a dense layer: its rows and the weight that maps them.
+struct Operand {
+    x: Vec<f32>,
+    cols: usize,
+    w: Vec<f32>,
+    x_slot: Option<Box<dyn GradSlot>>,
+    w_slot: Box<dyn GradSlot>,
+}
+
+impl Operand {
+    fn new<const I: usize, const O: usize, T>(
+        x: &Tensor<(usize, Const<I>), f32, Cpu, T>,
+        w: &Tensor<Rank2<O, I>, f32, Cpu>,
+        needs_grad: bool,
+    ) -> Self {
+        Self {
+            x: read(x),
+            cols: I,
+            w: read(w),
+            x_slot: needs_grad.then(|| Box::new(x.retaped::<NoneTape>()) as Box<dyn GradSlot>),
+            w_slot: Box::new(w.clone()),
+        }
+    }
+}
+
+/// `act(Σ_p x_p·W_pᵀ + bias)` on the tape `tape`.
+fn dense<const O: usize, T: Tape<f32, Cpu>>(
+    dev: &Cpu,
+    rows: usize,
+    parts: Vec<Operand>,
+    bias: &Tensor<Rank1<O>, f32, Cpu>,
+    act: Activation,
+    mut tape: T,
+) -> Tensor<(usize, Const<O>), f32, Cpu, T> {
+    let mut y = vec![0.0f32; rows * O];
+    for (p, part) in parts.iter().enumerate() {
+        let (x, w) = (Mat::rows(&part.x, part.cols), Mat::transposed(&part.w, part.cols));
+        matmul(&mut y, (rows, O, part.cols), x, w, p > 0);
+    }
+    let b = read(bias);
+    let mut positive = vec![false; if act.slope().is_some() { rows * O } else { 0 }];
+    bias_activation(&mut y, O, &b, act.slope(), &mut positive);
+    let out = dev.tensor_from_vec(y, (rows, Const::<O>));
+    if T::OWNS_TAPE {
+        let (out_id, bias) = (out.clone(), bias.clone());
+        tape.add_backward_op(move |grads| {
+            let mut dz = take_output_grad(grads, &out_id)?;
+            if let Some(slope) = act.slope() {
+                leaky_backward(&mut dz, slope, &positive);
+            }
+            add_column_sums(bias.slot(grads)?, &dz, O, None);
+            for p in &parts {
+                let dw = p.w_slot.slot(grads)?;
+                matmul(dw, (O, p.cols, rows), Mat::transposed(&dz, O), Mat::rows(&p.x, p.cols), true);
+                if let Some(s) = &p.x_slot {
+                    let dx = s.slot(grads)?;
+                    matmul(dx, (rows, p.cols, O), Mat::rows(&dz, O), Mat::rows(&p.w, p.cols), true);
+                }
+            }
+            Ok(())
+        });
+    }
+    out.put_tape(tape)
+}
+
+/// `act(x·Wᵀ + b)`, fused.
+pub fn linear<const I: usize, const O: usize, T: Tape<f32, Cpu>>(
+    layer: &Linear<I, O, f32, Cpu>,
+    x: Tensor<(usize, Const<I>), f32, Cpu, T>,
+    act: Activation,
+) -> Tensor<(usize, Const<O>), f32, Cpu, T> {
+    let rows = x.shape().0;
+    let parts = vec![Operand::new(&x, &layer.weight, true)];
+    let (x, tape) = x.split_tape();
+    dense(x.device(), rows, parts, &layer.bias, act, tape)
+}
+
+/// [`linear`] on input data, which needs no gradient (a network's first
+/// layer); its ops go on `tape`.
+pub fn linear_on_data<const I: usize, const O: usize, T: Tape<f32, Cpu>>(
+    layer: &Linear<I, O, f32, Cpu>,
+    x: &Tensor<(usize, Const<I>), f32, Cpu>,
+    act: Activation,
+    tape: T,
+) -> Tensor<(usize, Const<O>), f32, Cpu, T> {
+    let parts = vec![Operand::new(x, &layer.weight, false)];
+    dense(x.device(), x.shape().0, parts, &layer.bias, act, tape)
+}
+
+/// `act(a·Waᵀ + b·Wbᵀ + bias)`: one layer on the concatenation `[a, b]`, fused.
+pub fn linear_pair<const IA: usize, const IB: usize, const O: usize, T: Tape<f32, Cpu> + Merge<T>>(
+    (la, a): (&Linear<IA, O, f32, Cpu>, Tensor<(usize, Const<IA>), f32, Cpu, T>),
+    (lb, b): (&UnbiasedLinear<IB, O, f32, Cpu>, Tensor<(usize, Const<IB>), f32, Cpu, T>),
+    act: Activation,
+) -> Tensor<(usize, Const<O>), f32, Cpu, T> {
+    let rows = a.shape().0;
+    assert_eq!(rows, b.shape().0, "linear_pair: both inputs need the same rows");
+    let parts = vec![Operand::new(&a, &la.weight, true), Operand::new(&b, &lb.weight, true)];
+    let (a, ta) = a.split_tape();
+    let (_, tb) = b.split_tape();
+    dense(a.device(), rows, parts, &la.bias, act, ta.merge(tb))
+}
+
+/// Attention pooling: ownship `i` (row `i` of `own`) queries the rows
+/// `offsets[i]..offsets[i + 1]` of `h` through the `query`, `key` and
+/// `value` projections; the result is the value-weighted mean of its
+/// intruders, 0 for an ownship with none. Scores are scaled by `1/√D`.
+pub fn attention_pool<const D: usize, T: Tape<f32, Cpu> + Merge<T>>(
+    own: Tensor<(usize, Const<D>), f32, Cpu, T>,
+    h: Tensor<(usize, Const<D>), f32, Cpu, T>,
+    offsets: &[u32],
+    (query, key, value): (&Linear<D, D, f32, Cpu>, &Linear<D, D, f32, Cpu>, &Linear<D, D, f32, Cpu>),
+) -> Tensor<(usize, Const<D>), f32, Cpu, T> {
+    let (b, n) = (own.shape().0, h.shape().0);
+    assert_eq!(offsets.len(), b + 1, "attention_pool: one offset per ownship, plus one");
+    assert_eq!(offsets[b] as usize, n, "attention_pool: offsets end at the number of rows");
+    let (x_own, x_h) = (read(&own), read(&h));
+    let (wq, bq, wk) = (read(&query.weight), read(&query.bias), read(&key.weight));
+    let (wv, bv) = (read(&value.weight), read(&value.bias));
+    let seg = Segments { offsets, d: D, scale: 1.0 / (D as f32).sqrt() };
+    // q = own·W_qᵀ + b_q; the query in intruder space is W_kᵀ q.
+    let mut q = vec![0.0; b * D];
+    matmul(&mut q, (b, D, D), Mat::rows(&x_own, D), Mat::transposed(&wq, D), false);
+    bias_activation(&mut q, D, &bq, None, &mut []);
+    let mut qk = vec![0.0; b * D];
+    matmul(&mut qk, (b, D, D), Mat::rows(&q, D), Mat::rows(&wk, D), false);
+    let (mut w, mut mean_h) = (vec![0.0; n], vec![0.0; b * D]);
+    attend(seg, &qk, &x_h, &mut w, &mut mean_h);
+    let has: Vec<bool> = offsets.windows(2).map(|o| o[1] > o[0]).collect();
+    let mut y = vec![0.0; b * D];
+    matmul(&mut y, (b, D, D), Mat::rows(&mean_h, D), Mat::transposed(&wv, D), false);
+    for (row, _) in y.chunks_exact_mut(D).zip(&has).filter(|(_, h)| **h) {
+        row.iter_mut().zip(&bv).for_each(|(y, b)| *y += b);
+    }
+
+    let (own, t_own) = own.split_tape();
+    let (h, t_h) = h.split_tape();
+    let mut tape = t_own.merge(t_h);
+    let out = own.device().tensor_from_vec(y, (b, Const::<D>));
+    if T::OWNS_TAPE {
+        let offsets: Arc<[u32]> = offsets.into();
+        let out_id = out.clone();
+        let params = [query.weight.clone(), key.weight.clone(), value.weight.clone()];
+        let biases = [query.bias.clone(), value.bias.clone()];
+        tape.add_backward_op(move |grads| {
+            let seg = Segments { offsets: &offsets, ..seg };
+            let [wq_t, wk_t, wv_t] = &params;
+            let [bq_t, bv_t] = &biases;
+            let g = take_output_grad(grads, &out_id)?;
+            // pooled = mean_h·W_vᵀ + b_v (ownships with intruders).
+            matmul(wv_t.slot(grads)?, (D, D, b), Mat::transposed(&g, D), Mat::rows(&mean_h, D), true);
+            add_column_sums(bv_t.slot(grads)?, &g, D, Some(&has));
+            let mut g_mean = vec![0.0; b * D];
+            matmul(&mut g_mean, (b, D, D), Mat::rows(&g, D), Mat::rows(&wv, D), false);
+            let mut g_qk = vec![0.0; b * D];
+            attend_backward(seg, (&qk, &x_h, &w), &g_mean, &mut g_qk, h.slot(grads)?);
+            // qk = q·W_k.
+            matmul(wk_t.slot(grads)?, (D, D, b), Mat::transposed(&q, D), Mat::rows(&g_qk, D), true);
+            let mut g_q = vec![0.0; b * D];
+            matmul(&mut g_q, (b, D, D), Mat::rows(&g_qk, D), Mat::transposed(&wk, D), false);
+            // q = own·W_qᵀ + b_q.
+            matmul(wq_t.slot(grads)?, (D, D, b), Mat::transposed(&g_q, D), Mat::rows(&x_own, D), true);
+            add_column_sums(bq_t.slot(grads)?, &g_q, D, None);
+            matmul(own.slot(grads)?, (b, D, D), Mat::rows(&g_q, D), Mat::rows(&wq, D), true);
+            Ok(())
+        });
+    }
+    out.put_tape(tape)
+}
