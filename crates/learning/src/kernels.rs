@@ -4,12 +4,13 @@
 //! single-pass element-wise work, split over *fixed* row chunks so that
 //! results never depend on the number of threads.
 
+use multiversion::multiversion;
 use rayon::prelude::*;
 
 /// Multiply-adds from which a product is worth splitting over threads.
 const PARALLEL_MACS: usize = 1 << 18;
 /// Elements from which element-wise work is split over threads.
-const PARALLEL_ELEMENTS: usize = 1 << 15;
+const PARALLEL_ELEMENTS: usize = 1 << 18;
 /// Rows per chunk of element-wise work and of column sums (fixed, for determinism).
 const CHUNK_ROWS: usize = 128;
 
@@ -81,8 +82,8 @@ pub(crate) fn matmul(dst: &mut [f32], (m, n, k): (usize, usize, usize), a: Mat<'
     }
 }
 
-/// Runs `f` over matching chunks of `CHUNK_ROWS` rows of `y` and `z` (both
-/// `cols` wide), in parallel when large.
+/// Runs `f` on chunks of `CHUNK_ROWS` rows of `y` (`cols` wide) and the
+/// matching chunks of `z`, in parallel when large.
 fn zip_row_chunks<B: Send>(y: &mut [f32], z: &mut [B], cols: usize, f: impl Fn(&mut [f32], &mut [B]) + Sync) {
     let c = CHUNK_ROWS * cols.max(1);
     if y.len() >= PARALLEL_ELEMENTS {
@@ -92,52 +93,70 @@ fn zip_row_chunks<B: Send>(y: &mut [f32], z: &mut [B], cols: usize, f: impl Fn(&
     }
 }
 
-/// Adds `bias` to every row of `y` (`cols` wide), then applies the leaky ReLU
-/// of slope `slope` when given, recording in `positive` which outputs are
-/// above zero (the activation's derivative, for the backward pass).
-pub(crate) fn bias_activation(y: &mut [f32], cols: usize, bias: &[f32], slope: Option<f32>, positive: &mut [bool]) {
-    match slope {
-        Some(slope) => zip_row_chunks(y, &mut positive[..y.len()], cols, |y, p| {
-            for (row, p) in y.chunks_exact_mut(cols).zip(p.chunks_exact_mut(cols)) {
-                for ((v, b), p) in row.iter_mut().zip(bias).zip(p) {
-                    let z = *v + b;
-                    *p = z > 0.0;
-                    *v = if z > 0.0 { z } else { z * slope };
-                }
-            }
+#[multiversion(targets("x86_64+avx512f+avx512bw+avx512vl", "x86_64+avx2+fma"))]
+fn add_bias(y: &mut [f32], bias: &[f32], slope: Option<f32>) {
+    for row in y.chunks_exact_mut(bias.len()) {
+        match slope {
+            Some(slope) => row.iter_mut().zip(bias).for_each(|(v, b)| {
+                let z = *v + *b;
+                *v = if z > 0.0 { z } else { z * slope };
+            }),
+            None => row.iter_mut().zip(bias).for_each(|(v, b)| *v += *b),
+        }
+    }
+}
+
+#[multiversion(targets("x86_64+avx512f+avx512bw+avx512vl", "x86_64+avx2+fma"))]
+fn sign_mask(y: &[f32], positive: &mut [u8]) {
+    positive.iter_mut().zip(y).for_each(|(p, y)| *p = (*y > 0.0) as u8);
+}
+
+#[multiversion(targets("x86_64+avx512f+avx512bw+avx512vl", "x86_64+avx2+fma"))]
+fn scale_negative(g: &mut [f32], positive: &[u8], slope: f32) {
+    g.iter_mut().zip(positive).for_each(|(g, &p)| *g = if p != 0 { *g } else { *g * slope });
+}
+
+/// Adds `bias` to every row of `y`, then applies the leaky ReLU of slope
+/// `slope` when given. With `positive`, records which outputs are above 0
+/// (where the activation's derivative is 1, for the backward pass).
+pub(crate) fn bias_activation(y: &mut [f32], bias: &[f32], slope: Option<f32>, positive: Option<&mut [u8]>) {
+    let cols = bias.len();
+    match positive {
+        Some(p) => zip_row_chunks(y, &mut p[..], cols, |y, p| {
+            add_bias(y, bias, slope);
+            sign_mask(y, p);
         }),
-        None => zip_row_chunks(y, &mut vec![(); y.len()], cols, |y, _| {
-            for row in y.chunks_exact_mut(cols) {
-                row.iter_mut().zip(bias).for_each(|(v, b)| *v += b);
-            }
-        }),
+        None => zip_row_chunks(y, &mut vec![(); y.len()], cols, |y, _| add_bias(y, bias, slope)),
     }
 }
 
 /// Turns the gradient of a leaky ReLU's output into that of its input, in place.
-pub(crate) fn leaky_backward(g: &mut [f32], slope: f32, positive: &[bool]) {
-    let f = |(g, p): (&mut [f32], &[bool])| {
-        g.iter_mut().zip(p).for_each(|(g, &p)| *g = if p { *g } else { *g * slope });
-    };
+pub(crate) fn leaky_backward(g: &mut [f32], slope: f32, positive: &[u8]) {
     let c = CHUNK_ROWS * 128;
     if g.len() >= PARALLEL_ELEMENTS {
-        g.par_chunks_mut(c).zip(positive.par_chunks(c)).for_each(f);
+        g.par_chunks_mut(c).zip(positive.par_chunks(c)).for_each(|(g, p)| scale_negative(g, p, slope));
     } else {
-        g.chunks_mut(c).zip(positive.chunks(c)).for_each(f);
+        scale_negative(g, positive, slope);
+    }
+}
+
+#[multiversion(targets("x86_64+avx512f+avx512bw+avx512vl", "x86_64+avx2+fma"))]
+fn add_rows(acc: &mut [f32], rows: &[f32], keep: Option<&[bool]>) {
+    for (r, row) in rows.chunks_exact(acc.len()).enumerate() {
+        if keep.is_none_or(|k| k[r]) {
+            acc.iter_mut().zip(row).for_each(|(s, v)| *s += *v);
+        }
     }
 }
 
 /// `dst[j] += Σ_rows src[r·cols + j]` over the rows with `keep[r]` (all when
 /// `None`), summed chunk by chunk in a fixed order.
-pub(crate) fn add_column_sums(dst: &mut [f32], src: &[f32], cols: usize, keep: Option<&[bool]>) {
+pub(crate) fn add_column_sums(dst: &mut [f32], src: &[f32], keep: Option<&[bool]>) {
+    let cols = dst.len();
     let chunk = CHUNK_ROWS * cols;
     let partial = |(c, rows): (usize, &[f32])| {
         let mut s = vec![0.0f32; cols];
-        for (r, row) in rows.chunks_exact(cols).enumerate() {
-            if keep.is_none_or(|k| k[c * CHUNK_ROWS + r]) {
-                s.iter_mut().zip(row).for_each(|(s, v)| *s += v);
-            }
-        }
+        add_rows(&mut s, rows, keep.map(|k| &k[c * CHUNK_ROWS..(c * CHUNK_ROWS + rows.len() / cols)]));
         s
     };
     let partials: Vec<Vec<f32>> = if src.len() >= PARALLEL_ELEMENTS {
@@ -150,6 +169,7 @@ pub(crate) fn add_column_sums(dst: &mut [f32], src: &[f32], cols: usize, keep: O
     }
 }
 
+#[multiversion(targets("x86_64+avx512f+avx512bw+avx512vl", "x86_64+avx2+fma"))]
 fn dot(a: &[f32], b: &[f32]) -> f32 {
     // Eight independent sums: the compiler keeps them in SIMD registers.
     let mut acc = [0.0f32; 8];
@@ -161,6 +181,12 @@ fn dot(a: &[f32], b: &[f32]) -> f32 {
         }
     }
     acc.iter().sum::<f32>() + tail
+}
+
+/// `y += a·x`.
+#[multiversion(targets("x86_64+avx512f+avx512bw+avx512vl", "x86_64+avx2+fma"))]
+fn axpy(y: &mut [f32], a: f32, x: &[f32]) {
+    y.iter_mut().zip(x).for_each(|(y, x)| *y += a * x);
 }
 
 /// Splits `buf` (`width` values per row) into the row ranges of `offsets`.
@@ -202,8 +228,7 @@ pub(crate) fn attend(s: Segments<'_>, query: &[f32], h: &[f32], w: &mut [f32], p
         out.fill(0.0);
         for (j, wj) in w.iter_mut().enumerate() {
             *wj /= sum;
-            let row = &h[(a + j) * d..(a + j + 1) * d];
-            out.iter_mut().zip(row).for_each(|(o, v)| *o += *wj * v);
+            axpy(out, *wj, &h[(a + j) * d..(a + j + 1) * d]);
         }
     };
     let ws = segments_mut(w, s.offsets, 1);
@@ -235,10 +260,9 @@ pub(crate) fn attend_backward(
             let wj = w[a + j];
             let ds = wj * (dot(g, row(j)) - mean) * s.scale;
             let dhj = &mut dh[j * d..(j + 1) * d];
-            for c in 0..d {
-                dq[c] += ds * row(j)[c];
-                dhj[c] += wj * g[c] + ds * q[c];
-            }
+            axpy(dq, ds, row(j));
+            axpy(dhj, wj, g);
+            axpy(dhj, ds, q);
         }
     };
     let dhs = segments_mut(dh, s.offsets, s.d);

@@ -114,8 +114,9 @@ fn dense<const O: usize, T: Tape<f32, Cpu>>(
         matmul(&mut y, (rows, O, part.cols), x, w, p > 0);
     }
     let b = read(bias);
-    let mut positive = vec![false; if act.slope().is_some() { rows * O } else { 0 }];
-    bias_activation(&mut y, O, &b, act.slope(), &mut positive);
+    // The activation's derivative, kept for the backward pass only.
+    let mut positive = vec![0u8; if act.slope().is_some() && T::OWNS_TAPE { rows * O } else { 0 }];
+    bias_activation(&mut y, &b, act.slope(), (!positive.is_empty()).then_some(&mut positive[..]));
     let out = dev.tensor_from_vec(y, (rows, Const::<O>));
     if T::OWNS_TAPE {
         let (out_id, bias) = (out.clone(), bias.clone());
@@ -124,7 +125,7 @@ fn dense<const O: usize, T: Tape<f32, Cpu>>(
             if let Some(slope) = act.slope() {
                 leaky_backward(&mut dz, slope, &positive);
             }
-            add_column_sums(bias.slot(grads)?, &dz, O, None);
+            add_column_sums(bias.slot(grads)?, &dz, None);
             for p in &parts {
                 let dw = p.w_slot.slot(grads)?;
                 matmul(dw, (O, p.cols, rows), Mat::transposed(&dz, O), Mat::rows(&p.x, p.cols), true);
@@ -197,7 +198,7 @@ pub fn attention_pool<const D: usize, T: Tape<f32, Cpu> + Merge<T>>(
     // q = own·W_qᵀ + b_q; the query in intruder space is W_kᵀ q.
     let mut q = vec![0.0; b * D];
     matmul(&mut q, (b, D, D), Mat::rows(&x_own, D), Mat::transposed(&wq, D), false);
-    bias_activation(&mut q, D, &bq, None, &mut []);
+    bias_activation(&mut q, &bq, None, None);
     let mut qk = vec![0.0; b * D];
     matmul(&mut qk, (b, D, D), Mat::rows(&q, D), Mat::rows(&wk, D), false);
     let (mut w, mut mean_h) = (vec![0.0; n], vec![0.0; b * D]);
@@ -225,7 +226,7 @@ pub fn attention_pool<const D: usize, T: Tape<f32, Cpu> + Merge<T>>(
             let g = take_output_grad(grads, &out_id)?;
             // pooled = mean_h·W_vᵀ + b_v (ownships with intruders).
             matmul(wv_t.slot(grads)?, (D, D, b), Mat::transposed(&g, D), Mat::rows(&mean_h, D), true);
-            add_column_sums(bv_t.slot(grads)?, &g, D, Some(&has));
+            add_column_sums(bv_t.slot(grads)?, &g, Some(&has));
             let mut g_mean = vec![0.0; b * D];
             matmul(&mut g_mean, (b, D, D), Mat::rows(&g, D), Mat::rows(&wv, D), false);
             let mut g_qk = vec![0.0; b * D];
@@ -236,7 +237,7 @@ pub fn attention_pool<const D: usize, T: Tape<f32, Cpu> + Merge<T>>(
             matmul(&mut g_q, (b, D, D), Mat::rows(&g_qk, D), Mat::transposed(&wk, D), false);
             // q = own·W_qᵀ + b_q.
             matmul(wq_t.slot(grads)?, (D, D, b), Mat::transposed(&g_q, D), Mat::rows(&x_own, D), true);
-            add_column_sums(bq_t.slot(grads)?, &g_q, D, None);
+            add_column_sums(bq_t.slot(grads)?, &g_q, None);
             matmul(own.slot(grads)?, (b, D, D), Mat::rows(&g_q, D), Mat::rows(&wq, D), true);
             Ok(())
         });
