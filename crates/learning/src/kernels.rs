@@ -33,14 +33,59 @@ impl<'a> Mat<'a> {
         Self { data, rs: 1, cs: cols }
     }
 
+    /// The view starting `k` steps along its columns (`along_cols`) or rows.
+    fn skip(self, k: usize, along_cols: bool) -> Self {
+        let off = k * if along_cols { self.cs } else { self.rs };
+        Self { data: &self.data[off.min(self.data.len())..], ..self }
+    }
+
     fn fits(&self, rows: usize, cols: usize) -> bool {
         rows == 0 || cols == 0 || (rows - 1) * self.rs + (cols - 1) * self.cs < self.data.len()
     }
 }
 
+/// Depth of one slice of a long product (weight gradients sum over every row).
+const K_SLICE: usize = 2048;
+
 /// `dst (m×n, row-major) = a (m×k) · b (k×n)`, or `dst += a·b` when `accumulate`.
-#[allow(unsafe_code)]
+///
+/// A product much deeper than wide (a weight gradient, summed over
+/// thousands of rows) is split into fixed slices of depth `K_SLICE`, run in
+/// parallel and added in order: gemm alone parallelises only over the
+/// output, which is small here.
 pub(crate) fn matmul(dst: &mut [f32], (m, n, k): (usize, usize, usize), a: Mat<'_>, b: Mat<'_>, accumulate: bool) {
+    if k >= 2 * K_SLICE && k >= 8 * m.max(n) {
+        assert!(dst.len() >= m * n && a.fits(m, k) && b.fits(k, n), "matmul: operand too small");
+        let partials: Vec<Vec<f32>> = (0..k.div_ceil(K_SLICE))
+            .into_par_iter()
+            .map(|s| {
+                let (k0, depth) = (s * K_SLICE, K_SLICE.min(k - s * K_SLICE));
+                let mut p = vec![0.0; m * n];
+                gemm_call(&mut p, (m, n, depth), a.skip(k0, true), b.skip(k0, false), false, false);
+                p
+            })
+            .collect();
+        let dst = &mut dst[..m * n];
+        if !accumulate {
+            dst.fill(0.0);
+        }
+        for p in partials {
+            dst.iter_mut().zip(&p).for_each(|(d, v)| *d += v);
+        }
+        return;
+    }
+    gemm_call(dst, (m, n, k), a, b, accumulate, m * n * k >= PARALLEL_MACS);
+}
+
+#[allow(unsafe_code)]
+fn gemm_call(
+    dst: &mut [f32],
+    (m, n, k): (usize, usize, usize),
+    a: Mat<'_>,
+    b: Mat<'_>,
+    accumulate: bool,
+    parallel: bool,
+) {
     assert!(dst.len() >= m * n, "matmul: destination too small");
     assert!(a.fits(m, k) && b.fits(k, n), "matmul: operand too small");
     if m == 0 || n == 0 {
@@ -52,8 +97,7 @@ pub(crate) fn matmul(dst: &mut [f32], (m, n, k): (usize, usize, usize), a: Mat<'
         }
         return;
     }
-    let parallelism =
-        if m * n * k >= PARALLEL_MACS { gemm::Parallelism::Rayon(0) } else { gemm::Parallelism::None };
+    let parallelism = if parallel { gemm::Parallelism::Rayon(0) } else { gemm::Parallelism::None };
     // SAFETY: gemm reads a[i·rs + j·cs] for i < m, j < k and b likewise for
     // k × n, all in bounds (asserted above); it writes dst[i·n + j] for i < m,
     // j < n, in bounds, and `dst` is an exclusive borrow, so it aliases neither.

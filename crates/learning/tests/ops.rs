@@ -60,7 +60,7 @@ fn finite_difference(grad: &[f32], x: &[f32], rng: &mut ChaCha8Rng, loss: impl F
 fn linear_matches_dfdx_and_finite_differences() {
     let dev = Cpu::seed_from_u64(0);
     let mut rng = ChaCha8Rng::seed_from_u64(1);
-    for (rows, act) in [(5, Activation::Leaky(SLOPE)), (3000, Activation::Leaky(SLOPE)), (7, Activation::Identity)]
+    for (rows, act) in [(5, Activation::Leaky(SLOPE)), (4500, Activation::Leaky(SLOPE)), (7, Activation::Identity)]
     {
         let layer: Linear<D, D, f32, Cpu> = dev.build_module::<builders::Linear<D, D>, f32>();
         let xv = random(&mut rng, rows * D);
