@@ -49,7 +49,7 @@ fn finite_difference(grad: &[f32], x: &[f32], rng: &mut ChaCha8Rng, loss: impl F
     for _ in 0..32 {
         d[rng.gen_range(0..x.len())] = rng.gen_range(-1.0..1.0);
     }
-    let eps = 1e-3f32;
+    let eps = 1e-4f32;
     let shifted = |s: f32| x.iter().zip(&d).map(|(x, d)| x + s * d).collect::<Vec<_>>();
     let numeric = (loss(&shifted(eps)) - loss(&shifted(-eps))) / (2.0 * eps as f64);
     let analytic: f64 = grad.iter().zip(&d).map(|(g, d)| *g as f64 * *d as f64).sum();
