@@ -6,7 +6,7 @@
 use agents::{INTRUDER_FEATURES, OWNSHIP_FEATURES};
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use dfdx::prelude::*;
-use learning::batch::{gather, infer};
+use learning::infer::{Frozen, Rows, Workspace};
 use learning::params::Adam;
 use learning::ppo::update;
 use learning::rollout::Samples;
@@ -47,10 +47,11 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("inference");
     for b in [1usize, 32, 256] {
         let s = samples(b);
-        let input = gather(&dev, b, |i| s.own_row(i), |i| s.intruder_rows(i));
+        let rows = Rows { own: s.own.clone(), intruders: s.intruders.clone(), offsets: s.offsets.clone() };
+        let (frozen, mut ws) = (Frozen::new(&net, Framework::Maasa), Workspace::default());
         g.throughput(Throughput::Elements(b as u64));
         g.bench_function(format!("maasa_b{b}_k{K}"), |bench| {
-            bench.iter(|| infer(&net, Framework::Maasa, &input))
+            bench.iter(|| frozen.infer(&rows, &mut ws).values[0])
         });
     }
     g.finish();

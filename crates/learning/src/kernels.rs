@@ -53,7 +53,13 @@ const K_SLICE: usize = 2048;
 /// thousands of rows) is split into fixed slices of depth `K_SLICE`, run in
 /// parallel and added in order: gemm alone parallelises only over the
 /// output, which is small here.
-pub(crate) fn matmul(dst: &mut [f32], (m, n, k): (usize, usize, usize), a: Mat<'_>, b: Mat<'_>, accumulate: bool) {
+pub(crate) fn matmul(
+    dst: &mut [f32],
+    (m, n, k): (usize, usize, usize),
+    a: Mat<'_>,
+    b: Mat<'_>,
+    accumulate: bool,
+) {
     if k >= 2 * K_SLICE && k >= 8 * m.max(n) {
         assert!(dst.len() >= m * n && a.fits(m, k) && b.fits(k, n), "matmul: operand too small");
         let partials: Vec<Vec<f32>> = (0..k.div_ceil(K_SLICE))
@@ -315,4 +321,100 @@ pub(crate) fn attend_backward(
     } else {
         d_query.chunks_mut(s.d).zip(dhs).enumerate().for_each(|(i, (dq, dh))| one(i, dq, dh));
     }
+}
+
+/// `buf[..n]`, growing `buf` if needed (reused buffers allocate only to grow).
+pub(crate) fn fit(buf: &mut Vec<f32>, n: usize) -> &mut [f32] {
+    if buf.len() < n {
+        buf.resize(n, 0.0);
+    }
+    &mut buf[..n]
+}
+
+/// One input of a dense layer: `x` (rows × `cols`, row-major) and the
+/// weight `w` (outputs × `cols`, row-major) that maps it.
+#[derive(Clone, Copy)]
+pub(crate) struct DenseInput<'a> {
+    pub(crate) x: &'a [f32],
+    pub(crate) w: &'a [f32],
+    pub(crate) cols: usize,
+}
+
+/// `y = act(Σ x·wᵀ + bias)` over `rows` rows, `bias.len()` outputs each
+/// (leaky ReLU of slope `slope`, or none), recording the activation's
+/// derivative in `positive` when given.
+pub(crate) fn dense(
+    y: &mut [f32],
+    rows: usize,
+    inputs: &[DenseInput<'_>],
+    bias: &[f32],
+    slope: Option<f32>,
+    positive: Option<&mut [u8]>,
+) {
+    let out = bias.len();
+    for (p, i) in inputs.iter().enumerate() {
+        matmul(y, (rows, out, i.cols), Mat::rows(i.x, i.cols), Mat::transposed(i.w, i.cols), p > 0);
+    }
+    bias_activation(&mut y[..rows * out], bias, slope, positive);
+}
+
+/// The weights of an attention pooling (row-major, `d × d` and `d`).
+#[derive(Clone, Copy)]
+pub(crate) struct AttentionWeights<'a> {
+    pub(crate) wq: &'a [f32],
+    pub(crate) bq: &'a [f32],
+    pub(crate) wk: &'a [f32],
+    pub(crate) wv: &'a [f32],
+    pub(crate) bv: &'a [f32],
+}
+
+/// The intermediate values of an attention pooling, kept for its backward pass.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct AttentionState {
+    /// The queries, `own·W_qᵀ + b_q` (b × d).
+    pub(crate) q: Vec<f32>,
+    /// The queries in intruder space, `q·W_k` (b × d).
+    pub(crate) qk: Vec<f32>,
+    /// The attention weight of each intruder row (n).
+    pub(crate) w: Vec<f32>,
+    /// The weighted mean of each ownship's rows of `h` (b × d).
+    pub(crate) mean_h: Vec<f32>,
+}
+
+/// Attention pooling (see [`crate::ops::attention_pool`]): `pooled_i =
+/// W_v (Σ_j w_ij h_j) + b_v` over ownship `i`'s rows of `h`, 0 with none.
+pub(crate) fn attention(
+    own: &[f32],
+    h: &[f32],
+    seg: Segments<'_>,
+    p: AttentionWeights<'_>,
+    st: &mut AttentionState,
+    pooled: &mut [f32],
+) {
+    let (b, d) = (seg.offsets.len() - 1, seg.d);
+    let n = seg.offsets[b] as usize;
+    let q = fit(&mut st.q, b * d);
+    dense(q, b, &[DenseInput { x: own, w: p.wq, cols: d }], p.bq, None, None);
+    let qk = fit(&mut st.qk, b * d);
+    matmul(qk, (b, d, d), Mat::rows(q, d), Mat::rows(p.wk, d), false);
+    let (w, mean_h) = (fit(&mut st.w, n), fit(&mut st.mean_h, b * d));
+    attend(seg, qk, &h[..n * d], w, mean_h);
+    let pooled = &mut pooled[..b * d];
+    matmul(pooled, (b, d, d), Mat::rows(mean_h, d), Mat::transposed(p.wv, d), false);
+    for (row, o) in pooled.chunks_exact_mut(d).zip(seg.offsets.windows(2)) {
+        if o[1] > o[0] {
+            row.iter_mut().zip(p.bv).for_each(|(y, b)| *y += b);
+        }
+    }
+}
+
+/// Row-wise softmax of 3 logits.
+pub(crate) fn softmax3(logits: &[f32], out: &mut Vec<[f32; 3]>) {
+    out.clear();
+    out.extend(logits.chunks_exact(3).map(|l| {
+        let m = l[0].max(l[1]).max(l[2]);
+        let e = [(l[0] - m).exp(), (l[1] - m).exp(), (l[2] - m).exp()];
+        let s = e[0] + e[1] + e[2];
+        [e[0] / s, e[1] / s, e[2] / s]
+    }));
 }

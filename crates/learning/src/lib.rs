@@ -20,10 +20,11 @@
 //! ```
 
 pub mod batch;
-mod kernels;
-pub mod ops;
 pub mod checkpoint;
+pub mod infer;
+mod kernels;
 pub mod net;
+pub mod ops;
 pub mod params;
 mod policy;
 pub mod ppo;

@@ -20,8 +20,8 @@
 //! [`crate::ops`] on dfdx's tape; the weights are dfdx `Linear` modules, so
 //! dfdx's visitors, optimiser kernel and safetensors apply unchanged.
 
-use agents::{INTRUDER_FEATURES, OWNSHIP_FEATURES};
 use crate::ops::{attention_pool, linear, linear_on_data, linear_pair, Activation};
+use agents::{INTRUDER_FEATURES, OWNSHIP_FEATURES};
 use dfdx::nn::modules::{Linear, ModuleVisitor, TensorCollection, UnbiasedLinear};
 use dfdx::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -64,24 +64,24 @@ impl Framework {
 /// and merge layers unused.
 #[derive(Debug, Clone)]
 pub struct Network<E: Dtype, D: Device<E>> {
-    own1: Linear<OWNSHIP_FEATURES, HIDDEN, E, D>,
-    own2: Linear<HIDDEN, HIDDEN, E, D>,
-    int1: Linear<INTRUDER_FEATURES, HIDDEN, E, D>,
-    int2: Linear<HIDDEN, HIDDEN, E, D>,
-    intent1: Linear<HIDDEN, HIDDEN, E, D>,
-    intent2: Linear<HIDDEN, HIDDEN, E, D>,
-    intent3: Linear<HIDDEN, HIDDEN, E, D>,
-    intent_out: Linear<HIDDEN, ACTIONS, E, D>,
-    merge_h: Linear<HIDDEN, HIDDEN, E, D>,
-    merge_p: UnbiasedLinear<ACTIONS, HIDDEN, E, D>,
-    query: Linear<HIDDEN, HIDDEN, E, D>,
-    key: Linear<HIDDEN, HIDDEN, E, D>,
-    value: Linear<HIDDEN, HIDDEN, E, D>,
-    fc1_own: Linear<HIDDEN, TRUNK, E, D>,
-    fc1_ctx: UnbiasedLinear<HIDDEN, TRUNK, E, D>,
-    fc2: Linear<TRUNK, TRUNK, E, D>,
-    policy: Linear<TRUNK, ACTIONS, E, D>,
-    value_head: Linear<TRUNK, 1, E, D>,
+    pub(crate) own1: Linear<OWNSHIP_FEATURES, HIDDEN, E, D>,
+    pub(crate) own2: Linear<HIDDEN, HIDDEN, E, D>,
+    pub(crate) int1: Linear<INTRUDER_FEATURES, HIDDEN, E, D>,
+    pub(crate) int2: Linear<HIDDEN, HIDDEN, E, D>,
+    pub(crate) intent1: Linear<HIDDEN, HIDDEN, E, D>,
+    pub(crate) intent2: Linear<HIDDEN, HIDDEN, E, D>,
+    pub(crate) intent3: Linear<HIDDEN, HIDDEN, E, D>,
+    pub(crate) intent_out: Linear<HIDDEN, ACTIONS, E, D>,
+    pub(crate) merge_h: Linear<HIDDEN, HIDDEN, E, D>,
+    pub(crate) merge_p: UnbiasedLinear<ACTIONS, HIDDEN, E, D>,
+    pub(crate) query: Linear<HIDDEN, HIDDEN, E, D>,
+    pub(crate) key: Linear<HIDDEN, HIDDEN, E, D>,
+    pub(crate) value: Linear<HIDDEN, HIDDEN, E, D>,
+    pub(crate) fc1_own: Linear<HIDDEN, TRUNK, E, D>,
+    pub(crate) fc1_ctx: UnbiasedLinear<HIDDEN, TRUNK, E, D>,
+    pub(crate) fc2: Linear<TRUNK, TRUNK, E, D>,
+    pub(crate) policy: Linear<TRUNK, ACTIONS, E, D>,
+    pub(crate) value_head: Linear<TRUNK, 1, E, D>,
 }
 
 impl<E, D: Device<E>> TensorCollection<E, D> for Network<E, D>

@@ -25,7 +25,8 @@
 //! data); the copy is what the backward pass keeps.
 
 use crate::kernels::{
-    add_column_sums, attend, attend_backward, bias_activation, leaky_backward, matmul, Mat, Segments,
+    self, add_column_sums, attend_backward, leaky_backward, matmul, AttentionState, AttentionWeights,
+    DenseInput, Mat, Segments,
 };
 use dfdx::nn::modules::{Linear, UnbiasedLinear};
 use dfdx::prelude::*;
@@ -109,14 +110,13 @@ fn dense<const O: usize, T: Tape<f32, Cpu>>(
     mut tape: T,
 ) -> Tensor<(usize, Const<O>), f32, Cpu, T> {
     let mut y = vec![0.0f32; rows * O];
-    for (p, part) in parts.iter().enumerate() {
-        let (x, w) = (Mat::rows(&part.x, part.cols), Mat::transposed(&part.w, part.cols));
-        matmul(&mut y, (rows, O, part.cols), x, w, p > 0);
-    }
-    let b = read(bias);
+    let inputs: Vec<DenseInput<'_>> =
+        parts.iter().map(|p| DenseInput { x: &p.x, w: &p.w, cols: p.cols }).collect();
     // The activation's derivative, kept for the backward pass only.
     let mut positive = vec![0u8; if act.slope().is_some() && T::OWNS_TAPE { rows * O } else { 0 }];
-    bias_activation(&mut y, &b, act.slope(), (!positive.is_empty()).then_some(&mut positive[..]));
+    let record = (!positive.is_empty()).then_some(&mut positive[..]);
+    kernels::dense(&mut y, rows, &inputs, &read(bias), act.slope(), record);
+    drop(inputs);
     let out = dev.tensor_from_vec(y, (rows, Const::<O>));
     if T::OWNS_TAPE {
         let (out_id, bias) = (out.clone(), bias.clone());
@@ -195,20 +195,11 @@ pub fn attention_pool<const D: usize, T: Tape<f32, Cpu> + Merge<T>>(
     let (wq, bq, wk) = (read(&query.weight), read(&query.bias), read(&key.weight));
     let (wv, bv) = (read(&value.weight), read(&value.bias));
     let seg = Segments { offsets, d: D, scale: 1.0 / (D as f32).sqrt() };
-    // q = own·W_qᵀ + b_q; the query in intruder space is W_kᵀ q.
-    let mut q = vec![0.0; b * D];
-    matmul(&mut q, (b, D, D), Mat::rows(&x_own, D), Mat::transposed(&wq, D), false);
-    bias_activation(&mut q, &bq, None, None);
-    let mut qk = vec![0.0; b * D];
-    matmul(&mut qk, (b, D, D), Mat::rows(&q, D), Mat::rows(&wk, D), false);
-    let (mut w, mut mean_h) = (vec![0.0; n], vec![0.0; b * D]);
-    attend(seg, &qk, &x_h, &mut w, &mut mean_h);
-    let has: Vec<bool> = offsets.windows(2).map(|o| o[1] > o[0]).collect();
+    let mut st = AttentionState::default();
     let mut y = vec![0.0; b * D];
-    matmul(&mut y, (b, D, D), Mat::rows(&mean_h, D), Mat::transposed(&wv, D), false);
-    for (row, _) in y.chunks_exact_mut(D).zip(&has).filter(|(_, h)| **h) {
-        row.iter_mut().zip(&bv).for_each(|(y, b)| *y += b);
-    }
+    let weights = AttentionWeights { wq: &wq, bq: &bq, wk: &wk, wv: &wv, bv: &bv };
+    kernels::attention(&x_own, &x_h, seg, weights, &mut st, &mut y);
+    let has: Vec<bool> = offsets.windows(2).map(|o| o[1] > o[0]).collect();
 
     let (own, t_own) = own.split_tape();
     let (h, t_h) = h.split_tape();
@@ -223,6 +214,7 @@ pub fn attention_pool<const D: usize, T: Tape<f32, Cpu> + Merge<T>>(
             let seg = Segments { offsets: &offsets, ..seg };
             let [wq_t, wk_t, wv_t] = &params;
             let [bq_t, bv_t] = &biases;
+            let AttentionState { q, qk, w, mean_h } = &st;
             let g = take_output_grad(grads, &out_id)?;
             // pooled = mean_h·W_vᵀ + b_v (ownships with intruders).
             matmul(wv_t.slot(grads)?, (D, D, b), Mat::transposed(&g, D), Mat::rows(&mean_h, D), true);

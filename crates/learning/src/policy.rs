@@ -1,7 +1,7 @@
 //! A trained model as an [`agents::Policy`].
 
-use crate::batch::{infer, input_of};
 use crate::checkpoint::{load, CheckpointError};
+use crate::infer::{Frozen, Rows, Workspace};
 use crate::net::{Framework, Network};
 use crate::params::CpuNet;
 use crate::rollout::sample;
@@ -14,29 +14,32 @@ use std::sync::Arc;
 
 /// One model of a checkpoint, acting by sampling its policy (or greedily).
 pub struct LearnedPolicy {
-    net: Arc<CpuNet>,
-    framework: Framework,
+    net: Arc<Frozen>,
     model: usize,
     /// Take the most likely advisory instead of sampling.
     pub greedy: bool,
     /// The last batch's intent predictions, one per intruder row.
     last_intent: Option<Vec<[f32; 3]>>,
-    /// The device inputs are built on (kept: making one per step costs an RNG and a cache).
-    dev: Cpu,
+    rows: Rows,
+    ws: Workspace,
 }
 
 impl Clone for LearnedPolicy {
-    /// Shares the weights; gets its own device, so clones used on different
-    /// threads do not contend for one allocation cache.
+    /// Shares the weights; gets its own buffers.
     fn clone(&self) -> Self {
-        Self { greedy: self.greedy, ..Self::new(self.net.clone(), self.framework, self.model) }
+        Self { greedy: self.greedy, ..Self::new(self.net.clone(), self.model) }
     }
 }
 
 impl LearnedPolicy {
+    /// A policy from frozen weights, acting as model `model`.
+    pub fn new(net: Arc<Frozen>, model: usize) -> Self {
+        Self { net, model, greedy: false, last_intent: None, rows: Rows::default(), ws: Workspace::default() }
+    }
+
     /// A policy from a network.
-    pub fn new(net: Arc<CpuNet>, framework: Framework, model: usize) -> Self {
-        Self { net, framework, model, greedy: false, last_intent: None, dev: Cpu::default() }
+    pub fn from_net(net: &CpuNet, framework: Framework, model: usize) -> Self {
+        Self::new(Arc::new(Frozen::new(net, framework)), model)
     }
 
     /// One policy per model of the checkpoint at `path`.
@@ -47,7 +50,7 @@ impl LearnedPolicy {
             .map(|m| {
                 let mut net = Network::new(&dev);
                 ckpt.restore_net(m, &mut net, path)?;
-                Ok(LearnedPolicy::new(Arc::new(net), ckpt.meta.framework, m))
+                Ok(LearnedPolicy::from_net(&net, ckpt.meta.framework, m))
             })
             .collect()
     }
@@ -55,7 +58,7 @@ impl LearnedPolicy {
 
 impl Policy for LearnedPolicy {
     fn name(&self) -> String {
-        format!("{}-model{}", self.framework.name(), self.model)
+        format!("{}-model{}", self.net.framework().name(), self.model)
     }
 
     fn act(
@@ -70,9 +73,17 @@ impl Policy for LearnedPolicy {
             self.last_intent = None;
             return probs.is_some();
         }
-        let out = infer(&self.net, self.framework, &input_of(&self.dev, [batch]));
-        self.last_intent = out.intent;
-        for (a, p) in actions.iter_mut().zip(&out.probs) {
+        self.rows.clear();
+        self.rows.push(batch);
+        let out = self.net.infer(&self.rows, &mut self.ws);
+        match (out.intent, &mut self.last_intent) {
+            (Some(i), Some(last)) => {
+                last.clear();
+                last.extend_from_slice(i);
+            }
+            (i, last) => *last = i.map(<[_]>::to_vec),
+        }
+        for (a, p) in actions.iter_mut().zip(out.probs) {
             let i = if self.greedy {
                 (0..3).max_by(|&x, &y| p[x].total_cmp(&p[y])).expect("three actions")
             } else {
@@ -81,7 +92,7 @@ impl Policy for LearnedPolicy {
             *a = SpeedAdvisory::ALL[i];
         }
         if let Some(dst) = probs {
-            dst.copy_from_slice(&out.probs);
+            dst.copy_from_slice(out.probs);
             return true;
         }
         false

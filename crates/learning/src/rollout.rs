@@ -2,12 +2,9 @@
 //! one batched inference per model per step over all their agents, actions sampled from the policy, and each agent's
 //! trajectory turned into advantages (GAE) and returns.
 
-use crate::batch::{infer, input_of};
-use crate::net::Framework;
-use crate::params::CpuNet;
-use agents::{Decisions, Env, ModelBatch, Outcome, INTRUDER_FEATURES, OWNSHIP_FEATURES};
+use crate::infer::{Frozen, Rows, Workspace};
+use agents::{Decisions, Env, Outcome, INTRUDER_FEATURES, OWNSHIP_FEATURES};
 use airspace::SpeedAdvisory;
-use dfdx::prelude::*;
 use rand::Rng;
 
 /// Transitions of one model, flat (the PPO learner's input).
@@ -133,20 +130,20 @@ struct Episode {
 
 /// Plays one episode per environment in lockstep, `nets[m]` acting for
 /// model `m`: each step runs one batched inference per model over the agents
-/// of every unfinished episode. Episode `e` is reset with `seeds[e]` and
+/// of every unfinished episode (batches `lockstep` times larger than one
+/// episode's, which run closer to the matrix kernels' peak). Episode `e` is reset with `seeds[e]` and
 /// samples its actions from `rngs[e]`, in the same order as if it were
 /// played alone.
 pub fn play<R: Rng>(
     envs: &mut [Env],
-    nets: &[CpuNet],
-    framework: Framework,
+    nets: &[Frozen],
     seeds: &[u64],
     gae: Gae,
     rngs: &mut [R],
 ) -> Vec<EpisodeRollout> {
     assert!(envs.len() == seeds.len() && envs.len() == rngs.len(), "one seed and one rng per environment");
-    let dev = Cpu::default();
     let models = nets.len();
+    let (mut rows, mut ws) = (Rows::default(), Workspace::default());
     let mut eps: Vec<Episode> = envs
         .iter_mut()
         .zip(seeds)
@@ -170,10 +167,12 @@ pub fn play<R: Rng>(
         }
         for m in 0..models {
             let batches = || live.iter().map(|&e| &envs[e].observation().groups[m]);
-            if batches().all(ModelBatch::is_empty) {
+            rows.clear();
+            batches().for_each(|b| rows.push(b));
+            if rows.is_empty() {
                 continue;
             }
-            let out = infer(&nets[m], framework, &input_of(&dev, batches()));
+            let out = nets[m].infer(&rows, &mut ws);
             let mut row = 0;
             for (&e, batch) in live.iter().zip(batches()) {
                 let (ep, rng) = (&mut eps[e], &mut rngs[e]);
@@ -223,7 +222,9 @@ pub fn play<R: Rng>(
                 ep.bootstrap.resize(env.sim().aircraft().last().map_or(0, |a| a.id.0 as usize + 1), 0.0);
                 for (m, batch) in obs.groups.iter().enumerate() {
                     if !batch.is_empty() {
-                        let out = infer(&nets[m], framework, &input_of(&dev, [batch]));
+                        rows.clear();
+                        rows.push(batch);
+                        let out = nets[m].infer(&rows, &mut ws);
                         for (k, id) in batch.agents.iter().enumerate() {
                             ep.bootstrap[id.0 as usize] = out.values[k];
                         }
@@ -243,7 +244,13 @@ pub fn play<R: Rng>(
                     (!s.is_empty()).then(|| s.rewards.iter().map(|&r| r as f64).sum::<f64>() / s.len() as f64)
                 })
                 .collect();
-            EpisodeRollout { seed: ep.seed, samples: ep.samples, score: ep.score, los_events: ep.los, mean_reward }
+            EpisodeRollout {
+                seed: ep.seed,
+                samples: ep.samples,
+                score: ep.score,
+                los_events: ep.los,
+                mean_reward,
+            }
         })
         .collect()
 }

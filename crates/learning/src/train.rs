@@ -6,6 +6,7 @@
 //! only).
 
 use crate::checkpoint::{self, CheckpointError, Meta};
+use crate::infer::Frozen;
 use crate::net::{Framework, Network};
 use crate::params::{orthogonal_init, Adam, CpuGrads, CpuNet};
 use crate::ppo::{update, NonFiniteLoss, PpoConfig, UpdateStats};
@@ -14,8 +15,8 @@ use agents::{episode_seed, Env, EnvConfig, EnvError};
 use dfdx::optim::AdamConfig;
 use dfdx::prelude::*;
 use rand::{Rng, SeedableRng};
-use rayon::prelude::*;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 use scenarios::Scenario;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -225,7 +226,9 @@ impl Trainer {
         let count = (self.config.episodes_per_update as u64).min(left) as usize;
         let first = self.episode;
         let gae = Gae { gamma: self.config.ppo.gamma, lambda: self.config.ppo.gae_lambda };
-        let (nets, framework, base) = (&self.nets, self.config.framework, self.config.seed);
+        let (framework, base) = (self.config.framework, self.config.seed);
+        let frozen: Vec<Frozen> = self.nets.iter().map(|n| Frozen::new(n, framework)).collect();
+        let nets = &frozen;
         let lockstep = self.config.lockstep.max(1);
         let groups: Vec<std::ops::Range<usize>> =
             (0..count).step_by(lockstep).map(|g| g..(g + lockstep).min(count)).collect();
@@ -242,7 +245,8 @@ impl Trainer {
                     scope.spawn(move || {
                         let mut played = Vec::new();
                         for g in groups.iter().skip(w).step_by(workers) {
-                            let seeds: Vec<u64> = g.clone().map(|i| episode_seed(base, first + i as u64)).collect();
+                            let seeds: Vec<u64> =
+                                g.clone().map(|i| episode_seed(base, first + i as u64)).collect();
                             let mut rngs: Vec<ChaCha8Rng> = seeds
                                 .iter()
                                 .map(|&seed| {
@@ -252,7 +256,7 @@ impl Trainer {
                                 })
                                 .collect();
                             let n = g.len();
-                            let r = play(&mut envs[..n], nets, framework, &seeds, gae, &mut rngs);
+                            let r = play(&mut envs[..n], nets, &seeds, gae, &mut rngs);
                             played.extend(g.clone().zip(r));
                         }
                         played

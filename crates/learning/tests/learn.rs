@@ -2,6 +2,7 @@
 
 use agents::{EnvConfig, HoldPolicy, Policy, RandomPolicy, RewardParams};
 use eval::evaluate;
+use learning::infer::Frozen;
 use learning::{Framework, LearnedPolicy, PpoConfig, TrainConfig, Trainer};
 use scenarios::Scenario;
 use std::sync::Arc;
@@ -43,11 +44,11 @@ fn a_trained_policy_avoids_the_loss_that_hold_suffers() {
     while trainer.episode() < 400 {
         trainer.step().unwrap();
     }
-    let net = Arc::new(trainer.nets()[0].clone());
+    let net = Arc::new(Frozen::new(&trainer.nets()[0], Framework::Maasa));
     let learned = evaluate(
         &scenario,
         &env,
-        &|m| Box::new(LearnedPolicy::new(net.clone(), Framework::Maasa, m)) as Box<dyn Policy>,
+        &|m| Box::new(LearnedPolicy::new(net.clone(), m)) as Box<dyn Policy>,
         20,
         99,
     );

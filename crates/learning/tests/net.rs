@@ -2,8 +2,9 @@
 
 use agents::{INTRUDER_FEATURES, OWNSHIP_FEATURES};
 use dfdx::prelude::*;
-use learning::batch::{gather, infer};
+use learning::batch::gather;
 use learning::checkpoint;
+use learning::infer::{Frozen, Rows, Workspace};
 use learning::{
     CheckpointError, Framework, LearnedPolicy, Network, PpoConfig, TrainConfig, TrainError, Trainer,
 };
@@ -15,6 +16,61 @@ fn rows(rng: &mut ChaCha8Rng, n: usize) -> Vec<f32> {
     (0..n).map(|_| rng.gen_range(-1.0..1.0)).collect()
 }
 
+/// Inference outputs, owned: (probs, values, intent).
+struct Out {
+    probs: Vec<[f32; 3]>,
+    values: Vec<f32>,
+    intent: Option<Vec<[f32; 3]>>,
+}
+
+fn infer(net: &Network<f32, Cpu>, framework: Framework, rows: &Rows) -> Out {
+    let mut ws = Workspace::default();
+    let o = Frozen::new(net, framework).infer(rows, &mut ws);
+    Out { probs: o.probs.to_vec(), values: o.values.to_vec(), intent: o.intent.map(<[_]>::to_vec) }
+}
+
+/// Ownships `own[i]` with intruder rows `intr[i]`.
+fn batch(own: &[&[f32]], intr: &[&[f32]]) -> Rows {
+    let mut r = Rows { offsets: vec![0], ..Rows::default() };
+    for (o, x) in own.iter().zip(intr) {
+        r.own.extend_from_slice(o);
+        r.intruders.extend_from_slice(x);
+        r.offsets.push((r.intruders.len() / INTRUDER_FEATURES) as u32);
+    }
+    r
+}
+
+#[test]
+fn frozen_inference_matches_the_taped_forward_pass() {
+    let dev = Cpu::seed_from_u64(3);
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    for framework in [Framework::Maasa, Framework::D2mavA] {
+        let net = Network::<f32, Cpu>::new(&dev);
+        let counts = [3usize, 0, 7, 1];
+        let own: Vec<Vec<f32>> = counts.iter().map(|_| rows(&mut rng, OWNSHIP_FEATURES)).collect();
+        let intr: Vec<Vec<f32>> = counts.iter().map(|&c| rows(&mut rng, c * INTRUDER_FEATURES)).collect();
+        let frozen = infer(
+            &net,
+            framework,
+            &batch(&[&own[0], &own[1], &own[2], &own[3]], &[&intr[0], &intr[1], &intr[2], &intr[3]]),
+        );
+        let taped = net.forward(&gather(&dev, 4, |i| &own[i], |i| &intr[i]), framework, NoneTape);
+        let probs = taped.logits.softmax::<Axis<1>>().as_vec();
+        for (a, b) in frozen.probs.iter().flatten().zip(&probs) {
+            assert!((a - b).abs() < 1e-6, "{framework:?}: probs {a} vs {b}");
+        }
+        for (a, b) in frozen.values.iter().zip(taped.value.as_vec()) {
+            assert!((a - b).abs() < 1e-5, "{framework:?}: values {a} vs {b}");
+        }
+        assert_eq!(frozen.intent.is_some(), taped.intent.is_some());
+        if let (Some(a), Some(b)) = (frozen.intent, taped.intent) {
+            for (a, b) in a.iter().flatten().zip(b.softmax::<Axis<1>>().as_vec()) {
+                assert!((a - b).abs() < 1e-6, "intent {a} vs {b}");
+            }
+        }
+    }
+}
+
 #[test]
 fn an_ownships_outputs_do_not_depend_on_the_rest_of_its_batch() {
     let dev = Cpu::seed_from_u64(0);
@@ -24,10 +80,11 @@ fn an_ownships_outputs_do_not_depend_on_the_rest_of_its_batch() {
         let counts = [0usize, 2, 5, 9];
         let own: Vec<Vec<f32>> = counts.iter().map(|_| rows(&mut rng, OWNSHIP_FEATURES)).collect();
         let intr: Vec<Vec<f32>> = counts.iter().map(|&c| rows(&mut rng, c * INTRUDER_FEATURES)).collect();
-        let all = infer(&net, framework, &gather(&dev, 4, |i| &own[i], |i| &intr[i]));
+        let (o, x): (Vec<&[f32]>, Vec<&[f32]>) = own.iter().zip(&intr).map(|(o, x)| (&o[..], &x[..])).unzip();
+        let all = infer(&net, framework, &batch(&o, &x));
         let mut first_row = 0;
         for i in 0..4 {
-            let alone = infer(&net, framework, &gather(&dev, 1, |_| &own[i], |_| &intr[i]));
+            let alone = infer(&net, framework, &batch(&[&own[i]], &[&intr[i]]));
             for j in 0..3 {
                 assert!((all.probs[i][j] - alone.probs[0][j]).abs() < 1e-5, "{framework:?} probs {i}");
             }
@@ -52,8 +109,7 @@ fn an_ownship_alone_is_valid_input() {
     let dev = Cpu::seed_from_u64(0);
     let net = Network::<f32, Cpu>::new(&dev);
     let own = vec![0.1f32; OWNSHIP_FEATURES];
-    let input = gather(&dev, 1, |_| &own, |_| &[]);
-    let out = infer(&net, Framework::Maasa, &input);
+    let out = infer(&net, Framework::Maasa, &batch(&[&own], &[&[]]));
     assert!(out.values[0].is_finite());
     assert!((out.probs[0].iter().sum::<f32>() - 1.0).abs() < 1e-5);
 }
@@ -75,16 +131,10 @@ fn scenario() -> Scenario {
 }
 
 fn probe(trainer: &Trainer) -> Vec<Vec<f32>> {
-    let dev = Cpu::default();
     let mut rng = ChaCha8Rng::seed_from_u64(9);
     let own = rows(&mut rng, 2 * OWNSHIP_FEATURES);
     let intr = rows(&mut rng, 3 * INTRUDER_FEATURES);
-    let input = gather(
-        &dev,
-        2,
-        |i| &own[i * OWNSHIP_FEATURES..(i + 1) * OWNSHIP_FEATURES],
-        |i| if i == 0 { &intr } else { &[] },
-    );
+    let input = batch(&[&own[..OWNSHIP_FEATURES], &own[OWNSHIP_FEATURES..]], &[&intr, &[]]);
     trainer
         .nets()
         .iter()
@@ -204,8 +254,7 @@ fn a_non_finite_loss_stops_the_update() {
 }
 
 fn probe_net(net: &Network<f32, Cpu>) -> Vec<f32> {
-    let dev = Cpu::default();
     let own = vec![0.3f32; OWNSHIP_FEATURES];
-    let o = infer(net, Framework::Maasa, &gather(&dev, 1, |_| &own, |_| &[]));
+    let o = infer(net, Framework::Maasa, &batch(&[&own], &[&[]]));
     o.probs.iter().flatten().copied().chain(o.values).collect()
 }

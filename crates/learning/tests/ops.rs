@@ -30,7 +30,10 @@ fn close(a: &[f32], b: &[f32], what: &str) {
 }
 
 /// `Σ y·r`: a loss whose gradient with respect to `y` is the fixed `r`.
-fn weighted_sum<T: Tape<f32, Cpu>>(y: Tensor<(usize, Const<D>), f32, Cpu, T>, r: &[f32]) -> Tensor<Rank0, f32, Cpu, T> {
+fn weighted_sum<T: Tape<f32, Cpu>>(
+    y: Tensor<(usize, Const<D>), f32, Cpu, T>,
+    r: &[f32],
+) -> Tensor<Rank0, f32, Cpu, T> {
     let rows = y.shape().0;
     let r = y.device().tensor_from_vec(r.to_vec(), (rows, Const::<D>));
     (y * r).sum()
@@ -44,7 +47,13 @@ fn loss_f64<T: Tape<f32, Cpu>>(y: Tensor<(usize, Const<D>), f32, Cpu, T>, r: &[f
 /// Checks the directional derivative `⟨∇L, d⟩` against `(L(x + εd) − L(x − εd)) / 2ε`
 /// along a direction `d` on 32 random coordinates (few enough that hardly
 /// any leaky ReLU kink lies within ±ε).
-fn finite_difference(grad: &[f32], x: &[f32], rng: &mut ChaCha8Rng, loss: impl Fn(&[f32]) -> f64, what: &str) {
+fn finite_difference(
+    grad: &[f32],
+    x: &[f32],
+    rng: &mut ChaCha8Rng,
+    loss: impl Fn(&[f32]) -> f64,
+    what: &str,
+) {
     let mut d = vec![0.0f32; x.len()];
     for _ in 0..32 {
         d[rng.gen_range(0..x.len())] = rng.gen_range(-1.0..1.0);
@@ -53,14 +62,18 @@ fn finite_difference(grad: &[f32], x: &[f32], rng: &mut ChaCha8Rng, loss: impl F
     let shifted = |s: f32| x.iter().zip(&d).map(|(x, d)| x + s * d).collect::<Vec<_>>();
     let numeric = (loss(&shifted(eps)) - loss(&shifted(-eps))) / (2.0 * eps as f64);
     let analytic: f64 = grad.iter().zip(&d).map(|(g, d)| *g as f64 * *d as f64).sum();
-    assert!(relative_eq!(numeric, analytic, epsilon = 1e-2, max_relative = 1e-2), "{what}: {numeric} vs {analytic}");
+    assert!(
+        relative_eq!(numeric, analytic, epsilon = 1e-2, max_relative = 1e-2),
+        "{what}: {numeric} vs {analytic}"
+    );
 }
 
 #[test]
 fn linear_matches_dfdx_and_finite_differences() {
     let dev = Cpu::seed_from_u64(0);
     let mut rng = ChaCha8Rng::seed_from_u64(1);
-    for (rows, act) in [(5, Activation::Leaky(SLOPE)), (4500, Activation::Leaky(SLOPE)), (7, Activation::Identity)]
+    for (rows, act) in
+        [(5, Activation::Leaky(SLOPE)), (4500, Activation::Leaky(SLOPE)), (7, Activation::Identity)]
     {
         let layer: Linear<D, D, f32, Cpu> = dev.build_module::<builders::Linear<D, D>, f32>();
         let xv = random(&mut rng, rows * D);

@@ -1,0 +1,234 @@
+//! Tape-free batched inference: a network's weights frozen into plain
+//! arrays ([`Frozen`]) and run on the same kernels as the fused operations,
+//! in reusable buffers ([`Workspace`]), so that acting allocates nothing once
+//! the buffers have grown to the largest batch. Rollouts freeze the weights
+//! once per update; `tests/net.rs` checks [`Frozen::infer`] against
+//! [`Network::forward`].
+//!
+//! ```
+//! use dfdx::prelude::*;
+//! use learning::infer::{Frozen, Rows, Workspace};
+//! use learning::{Framework, Network};
+//!
+//! let net = Network::<f32, Cpu>::new(&Cpu::default());
+//! let frozen = Frozen::new(&net, Framework::Maasa);
+//! // One ownship with one intruder.
+//! let rows = Rows { own: vec![0.1; 8], intruders: vec![0.2; 10], offsets: vec![0, 1] };
+//! let mut ws = Workspace::default();
+//! let out = frozen.infer(&rows, &mut ws);
+//! assert!((out.probs[0].iter().sum::<f32>() - 1.0).abs() < 1e-5);
+//! assert_eq!(out.intent.map(|i| i.len()), Some(1));
+//! ```
+
+use crate::kernels::{self, fit, AttentionState, AttentionWeights, DenseInput, Segments};
+use crate::net::{Framework, Network, HIDDEN, LEAKY_SLOPE, TRUNK};
+use agents::{ModelBatch, INTRUDER_FEATURES, OWNSHIP_FEATURES};
+use dfdx::nn::modules::{Linear, UnbiasedLinear};
+use dfdx::prelude::*;
+
+/// Ragged observation rows: ownship `i` has intruder rows
+/// `offsets[i]..offsets[i + 1]`.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Rows {
+    /// Ownship rows, 8 values each.
+    pub own: Vec<f32>,
+    /// Intruder rows, 10 values each, ownship-major.
+    pub intruders: Vec<f32>,
+    /// One more than the ownships, starting at 0.
+    pub offsets: Vec<u32>,
+}
+
+impl Rows {
+    /// Ownships.
+    pub fn len(&self) -> usize {
+        self.own.len() / OWNSHIP_FEATURES
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.own.is_empty()
+    }
+
+    /// Empties the rows, keeping their memory.
+    pub fn clear(&mut self) {
+        self.own.clear();
+        self.intruders.clear();
+        self.offsets.clear();
+    }
+
+    /// Appends the agents of one batch.
+    pub fn push(&mut self, batch: &ModelBatch) {
+        if self.offsets.is_empty() {
+            self.offsets.push(0);
+        }
+        let base = (self.intruders.len() / INTRUDER_FEATURES) as u32;
+        self.own.extend_from_slice(&batch.ownship);
+        self.intruders.extend_from_slice(&batch.intruders);
+        self.offsets.extend(batch.offsets.iter().skip(1).map(|r| r + base));
+    }
+}
+
+/// One layer's weights: `w` (outputs × inputs, row-major) and the bias (empty: none).
+#[derive(Debug, Clone)]
+struct Layer {
+    w: Vec<f32>,
+    b: Vec<f32>,
+    cols: usize,
+}
+
+fn values<S: Shape>(t: &Tensor<S, f32, Cpu>) -> Vec<f32> {
+    let mut v = vec![0.0; t.shape().num_elements()];
+    t.copy_into(&mut v);
+    v
+}
+
+impl Layer {
+    fn of<const I: usize, const O: usize>(l: &Linear<I, O, f32, Cpu>) -> Self {
+        Self { w: values(&l.weight), b: values(&l.bias), cols: I }
+    }
+
+    fn unbiased<const I: usize, const O: usize>(l: &UnbiasedLinear<I, O, f32, Cpu>) -> Self {
+        Self { w: values(&l.weight), b: Vec::new(), cols: I }
+    }
+
+    fn on<'a>(&'a self, x: &'a [f32]) -> DenseInput<'a> {
+        DenseInput { x, w: &self.w, cols: self.cols }
+    }
+}
+
+/// A network's weights, copied out of dfdx, for inference.
+#[derive(Debug, Clone)]
+pub struct Frozen {
+    framework: Framework,
+    layers: Vec<Layer>,
+}
+
+// Indices into `Frozen::layers`, in `Network`'s field order.
+const OWN1: usize = 0;
+const OWN2: usize = 1;
+const INT1: usize = 2;
+const INT2: usize = 3;
+const INTENT: [usize; 3] = [4, 5, 6];
+const INTENT_OUT: usize = 7;
+const MERGE_H: usize = 8;
+const MERGE_P: usize = 9;
+const QUERY: usize = 10;
+const KEY: usize = 11;
+const VALUE: usize = 12;
+const FC1_OWN: usize = 13;
+const FC1_CTX: usize = 14;
+const FC2: usize = 15;
+const POLICY: usize = 16;
+const VALUE_HEAD: usize = 17;
+
+/// Reusable buffers of [`Frozen::infer`].
+#[derive(Debug, Clone, Default)]
+pub struct Workspace {
+    own: [Vec<f32>; 2],
+    h: [Vec<f32>; 3],
+    intent_logits: Vec<f32>,
+    attention: AttentionState,
+    pooled: Vec<f32>,
+    trunk: [Vec<f32>; 2],
+    logits: Vec<f32>,
+    values: Vec<f32>,
+    probs: Vec<[f32; 3]>,
+    intent: Vec<[f32; 3]>,
+}
+
+/// What [`Frozen::infer`] computed, borrowed from its [`Workspace`].
+#[derive(Debug, Clone, Copy)]
+pub struct Inference<'a> {
+    /// (decelerate, hold, accelerate) per ownship.
+    pub probs: &'a [[f32; 3]],
+    /// Value per ownship.
+    pub values: &'a [f32],
+    /// Predicted distribution of each intruder row, if MAASA.
+    pub intent: Option<&'a [[f32; 3]]>,
+}
+
+impl Frozen {
+    /// Copies the weights of `net`.
+    pub fn new(net: &Network<f32, Cpu>, framework: Framework) -> Self {
+        let layers = vec![
+            Layer::of(&net.own1),
+            Layer::of(&net.own2),
+            Layer::of(&net.int1),
+            Layer::of(&net.int2),
+            Layer::of(&net.intent1),
+            Layer::of(&net.intent2),
+            Layer::of(&net.intent3),
+            Layer::of(&net.intent_out),
+            Layer::of(&net.merge_h),
+            Layer::unbiased(&net.merge_p),
+            Layer::of(&net.query),
+            Layer::of(&net.key),
+            Layer::of(&net.value),
+            Layer::of(&net.fc1_own),
+            Layer::unbiased(&net.fc1_ctx),
+            Layer::of(&net.fc2),
+            Layer::of(&net.policy),
+            Layer::of(&net.value_head),
+        ];
+        Self { framework, layers }
+    }
+
+    /// The network's framework.
+    pub fn framework(&self) -> Framework {
+        self.framework
+    }
+
+    /// Action distributions, values and (MAASA) intent distributions of `rows`.
+    pub fn infer<'w>(&self, rows: &Rows, ws: &'w mut Workspace) -> Inference<'w> {
+        let l = &self.layers;
+        let (b, offsets) = (rows.len(), rows.offsets.as_slice());
+        assert_eq!(offsets.len(), b + 1, "Rows: one offset per ownship, plus one");
+        let n = offsets[b] as usize;
+        let leaky = Some(LEAKY_SLOPE);
+        let Workspace { own, h, intent_logits, attention, pooled, trunk, logits, values, probs, intent } = ws;
+        let dense = |y: &mut Vec<f32>, rows: usize, inputs: &[DenseInput<'_>], bias: &[f32], slope| {
+            let y = fit(y, rows * bias.len());
+            kernels::dense(y, rows, inputs, bias, slope, None);
+        };
+        let [o1, o2] = own;
+        dense(o1, b, &[l[OWN1].on(&rows.own)], &l[OWN1].b, leaky);
+        dense(o2, b, &[l[OWN2].on(&o1[..b * HIDDEN])], &l[OWN2].b, leaky);
+        let [h1, h2, h3] = h;
+        dense(h1, n, &[l[INT1].on(&rows.intruders)], &l[INT1].b, leaky);
+        dense(h2, n, &[l[INT2].on(&h1[..n * HIDDEN])], &l[INT2].b, leaky);
+        let mut keys = &h2[..n * HIDDEN];
+        intent.clear();
+        if self.framework.has_intent() && n > 0 {
+            dense(h1, n, &[l[INTENT[0]].on(&h2[..n * HIDDEN])], &l[INTENT[0]].b, leaky);
+            dense(h3, n, &[l[INTENT[1]].on(&h1[..n * HIDDEN])], &l[INTENT[1]].b, leaky);
+            dense(h1, n, &[l[INTENT[2]].on(&h3[..n * HIDDEN])], &l[INTENT[2]].b, leaky);
+            dense(intent_logits, n, &[l[INTENT_OUT].on(&h1[..n * HIDDEN])], &l[INTENT_OUT].b, None);
+            kernels::softmax3(&intent_logits[..n * 3], intent);
+            let p = intent.as_flattened();
+            dense(h3, n, &[l[MERGE_H].on(&h2[..n * HIDDEN]), l[MERGE_P].on(p)], &l[MERGE_H].b, leaky);
+            keys = &h3[..n * HIDDEN];
+        }
+        let seg = Segments { offsets, d: HIDDEN, scale: 1.0 / (HIDDEN as f32).sqrt() };
+        let weights = AttentionWeights {
+            wq: &l[QUERY].w,
+            bq: &l[QUERY].b,
+            wk: &l[KEY].w,
+            wv: &l[VALUE].w,
+            bv: &l[VALUE].b,
+        };
+        let pooled = fit(pooled, b * HIDDEN);
+        kernels::attention(&o2[..b * HIDDEN], keys, seg, weights, attention, pooled);
+        let [t1, t2] = trunk;
+        let own = &o2[..b * HIDDEN];
+        dense(t1, b, &[l[FC1_OWN].on(own), l[FC1_CTX].on(pooled)], &l[FC1_OWN].b, leaky);
+        dense(t2, b, &[l[FC2].on(&t1[..b * TRUNK])], &l[FC2].b, leaky);
+        dense(logits, b, &[l[POLICY].on(&t2[..b * TRUNK])], &l[POLICY].b, None);
+        dense(values, b, &[l[VALUE_HEAD].on(&t2[..b * TRUNK])], &l[VALUE_HEAD].b, None);
+        kernels::softmax3(&logits[..b * 3], probs);
+        Inference {
+            probs,
+            values: &values[..b],
+            intent: self.framework.has_intent().then_some(intent.as_slice()),
+        }
+    }
+}
