@@ -8,7 +8,7 @@ use multiversion::multiversion;
 use rayon::prelude::*;
 
 /// Multiply-adds from which a product is worth splitting over threads.
-const PARALLEL_MACS: usize = 1 << 18;
+const PARALLEL_MACS: usize = 1 << 23;
 /// Elements from which element-wise work is split over threads.
 const PARALLEL_ELEMENTS: usize = 1 << 18;
 /// Rows per chunk of element-wise work and of column sums (fixed, for determinism).
