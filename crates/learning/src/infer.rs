@@ -20,7 +20,7 @@
 //! assert_eq!(out.intent.map(|i| i.len()), Some(1));
 //! ```
 
-use crate::kernels::{self, fit, AttentionState, AttentionWeights, DenseInput, Segments};
+use crate::kernels::{self, AttentionState, AttentionWeights, DenseInput, Segments};
 use crate::net::{Framework, Network, HIDDEN, LEAKY_SLOPE, TRUNK};
 use agents::{ModelBatch, INTRUDER_FEATURES, OWNSHIP_FEATURES};
 use dfdx::nn::modules::{Linear, UnbiasedLinear};
@@ -187,7 +187,6 @@ impl Frozen {
         let leaky = Some(LEAKY_SLOPE);
         let Workspace { own, h, intent_logits, attention, pooled, trunk, logits, values, probs, intent } = ws;
         let dense = |y: &mut Vec<f32>, rows: usize, inputs: &[DenseInput<'_>], bias: &[f32], slope| {
-            let y = fit(y, rows * bias.len());
             kernels::dense(y, rows, inputs, bias, slope, None);
         };
         let [o1, o2] = own;
@@ -216,8 +215,8 @@ impl Frozen {
             wv: &l[VALUE].w,
             bv: &l[VALUE].b,
         };
-        let pooled = fit(pooled, b * HIDDEN);
         kernels::attention(&o2[..b * HIDDEN], keys, seg, weights, attention, pooled);
+        let pooled = &pooled[..b * HIDDEN];
         let [t1, t2] = trunk;
         let own = &o2[..b * HIDDEN];
         dense(t1, b, &[l[FC1_OWN].on(own), l[FC1_CTX].on(pooled)], &l[FC1_OWN].b, leaky);

@@ -83,6 +83,56 @@ pub(crate) fn matmul(
     gemm_call(dst, (m, n, k), a, b, accumulate, m * n * k >= PARALLEL_MACS);
 }
 
+/// `dst[..m·n] = a·b`. A `dst` already long enough is overwritten in place;
+/// a shorter one is regrown without first being zeroed (gemm writes every
+/// element), which saves a pass over memory per fresh output.
+#[allow(unsafe_code)]
+pub(crate) fn matmul_into(dst: &mut Vec<f32>, (m, n, k): (usize, usize, usize), a: Mat<'_>, b: Mat<'_>) {
+    let len = m * n;
+    let sliced = k >= 2 * K_SLICE && k >= 8 * m.max(n);
+    if dst.len() >= len || k == 0 || sliced {
+        if dst.len() < len {
+            dst.resize(len, 0.0);
+        }
+        matmul(&mut dst[..len], (m, n, k), a, b, false);
+        return;
+    }
+    assert!(a.fits(m, k) && b.fits(k, n), "matmul: operand too small");
+    dst.clear();
+    dst.reserve(len);
+    let out = &mut dst.spare_capacity_mut()[..len];
+    let parallelism =
+        if len * k >= PARALLEL_MACS { gemm::Parallelism::Rayon(0) } else { gemm::Parallelism::None };
+    // SAFETY: as in `gemm_call`; `out` holds m·n elements. With `read_dst`
+    // false gemm never reads the destination (it takes alpha as 0, and every
+    // path tests alpha before reading) and, with k > 0, writes every element,
+    // so all `len` elements are initialised before `set_len`.
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            out.as_mut_ptr().cast::<f32>(),
+            1,
+            n as isize,
+            false,
+            a.data.as_ptr(),
+            a.cs as isize,
+            a.rs as isize,
+            b.data.as_ptr(),
+            b.cs as isize,
+            b.rs as isize,
+            1.0,
+            1.0,
+            false,
+            false,
+            false,
+            parallelism,
+        );
+        dst.set_len(len);
+    }
+}
+
 #[allow(unsafe_code)]
 fn gemm_call(
     dst: &mut [f32],
@@ -344,7 +394,7 @@ pub(crate) struct DenseInput<'a> {
 /// (leaky ReLU of slope `slope`, or none), recording the activation's
 /// derivative in `positive` when given.
 pub(crate) fn dense(
-    y: &mut [f32],
+    y: &mut Vec<f32>,
     rows: usize,
     inputs: &[DenseInput<'_>],
     bias: &[f32],
@@ -352,10 +402,18 @@ pub(crate) fn dense(
     positive: Option<&mut [u8]>,
 ) {
     let out = bias.len();
-    for (p, i) in inputs.iter().enumerate() {
-        matmul(y, (rows, out, i.cols), Mat::rows(i.x, i.cols), Mat::transposed(i.w, i.cols), p > 0);
+    fn view<'a>(i: &DenseInput<'a>) -> (Mat<'a>, Mat<'a>) {
+        (Mat::rows(i.x, i.cols), Mat::transposed(i.w, i.cols))
     }
-    bias_activation(&mut y[..rows * out], bias, slope, positive);
+    let (first, rest) = inputs.split_first().expect("a dense layer has an input");
+    let (x, w) = view(first);
+    matmul_into(y, (rows, out, first.cols), x, w);
+    let y = &mut y[..rows * out];
+    for i in rest {
+        let (x, w) = view(i);
+        matmul(y, (rows, out, i.cols), x, w, true);
+    }
+    bias_activation(y, bias, slope, positive);
 }
 
 /// The weights of an attention pooling (row-major, `d × d` and `d`).
@@ -389,18 +447,16 @@ pub(crate) fn attention(
     seg: Segments<'_>,
     p: AttentionWeights<'_>,
     st: &mut AttentionState,
-    pooled: &mut [f32],
+    pooled: &mut Vec<f32>,
 ) {
     let (b, d) = (seg.offsets.len() - 1, seg.d);
     let n = seg.offsets[b] as usize;
-    let q = fit(&mut st.q, b * d);
-    dense(q, b, &[DenseInput { x: own, w: p.wq, cols: d }], p.bq, None, None);
-    let qk = fit(&mut st.qk, b * d);
-    matmul(qk, (b, d, d), Mat::rows(q, d), Mat::rows(p.wk, d), false);
+    dense(&mut st.q, b, &[DenseInput { x: own, w: p.wq, cols: d }], p.bq, None, None);
+    matmul_into(&mut st.qk, (b, d, d), Mat::rows(&st.q, d), Mat::rows(p.wk, d));
     let (w, mean_h) = (fit(&mut st.w, n), fit(&mut st.mean_h, b * d));
-    attend(seg, qk, &h[..n * d], w, mean_h);
+    attend(seg, &st.qk[..b * d], &h[..n * d], w, mean_h);
+    matmul_into(pooled, (b, d, d), Mat::rows(mean_h, d), Mat::transposed(p.wv, d));
     let pooled = &mut pooled[..b * d];
-    matmul(pooled, (b, d, d), Mat::rows(mean_h, d), Mat::transposed(p.wv, d), false);
     for (row, o) in pooled.chunks_exact_mut(d).zip(seg.offsets.windows(2)) {
         if o[1] > o[0] {
             row.iter_mut().zip(p.bv).for_each(|(y, b)| *y += b);

@@ -109,7 +109,7 @@ fn dense<const O: usize, T: Tape<f32, Cpu>>(
     act: Activation,
     mut tape: T,
 ) -> Tensor<(usize, Const<O>), f32, Cpu, T> {
-    let mut y = vec![0.0f32; rows * O];
+    let mut y = Vec::new();
     let inputs: Vec<DenseInput<'_>> =
         parts.iter().map(|p| DenseInput { x: &p.x, w: &p.w, cols: p.cols }).collect();
     // The activation's derivative, kept for the backward pass only.
@@ -196,7 +196,7 @@ pub fn attention_pool<const D: usize, T: Tape<f32, Cpu> + Merge<T>>(
     let (wv, bv) = (read(&value.weight), read(&value.bias));
     let seg = Segments { offsets, d: D, scale: 1.0 / (D as f32).sqrt() };
     let mut st = AttentionState::default();
-    let mut y = vec![0.0; b * D];
+    let mut y = Vec::new();
     let weights = AttentionWeights { wq: &wq, bq: &bq, wk: &wk, wv: &wv, bv: &bv };
     kernels::attention(&x_own, &x_h, seg, weights, &mut st, &mut y);
     let has: Vec<bool> = offsets.windows(2).map(|o| o[1] > o[0]).collect();
