@@ -2,6 +2,7 @@
 //! place that prints or reads arguments; everything it does is a library call.
 #![allow(clippy::print_stdout)]
 
+mod bench;
 mod eval;
 mod policies;
 mod replay;
@@ -41,6 +42,9 @@ enum Command {
     Replay(replay::ReplayArgs),
     /// Runs the paper's experiments end to end.
     Reproduce(reproduce::ReproduceArgs),
+    /// Learning speed: inference, PPO step and end-to-end training, ours
+    /// against PyTorch's when it is installed.
+    Bench(bench::BenchArgs),
 }
 
 fn main() -> Result<()> {
@@ -50,5 +54,6 @@ fn main() -> Result<()> {
         Command::Eval(args) => eval::run(args),
         Command::Replay(args) => replay::run(args),
         Command::Reproduce(args) => reproduce::run(args),
+        Command::Bench(args) => bench::run(args),
     }
 }

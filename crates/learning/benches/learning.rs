@@ -3,15 +3,14 @@
 //! training throughput on case A (agent-steps per second, learning included).
 #![allow(missing_docs)]
 
-use agents::{INTRUDER_FEATURES, OWNSHIP_FEATURES};
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use dfdx::prelude::*;
-use learning::infer::{Frozen, Rows, Workspace};
+use learning::infer::{Frozen, Workspace};
 use learning::params::Adam;
 use learning::ppo::update;
 use learning::rollout::Samples;
 use learning::{Framework, Network, PpoConfig, TrainConfig, Trainer};
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use scenarios::Scenario;
 use std::time::Duration;
@@ -21,33 +20,12 @@ static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 const K: usize = 10;
 
-fn random_rows(rng: &mut ChaCha8Rng, n: usize) -> Vec<f32> {
-    (0..n).map(|_| rng.gen_range(-1.0..1.0)).collect()
-}
-
-fn samples(n: usize) -> Samples {
-    let mut rng = ChaCha8Rng::seed_from_u64(0);
-    Samples {
-        own: random_rows(&mut rng, n * OWNSHIP_FEATURES),
-        intruders: random_rows(&mut rng, n * K * INTRUDER_FEATURES),
-        offsets: (0..=n as u32).map(|i| i * K as u32).collect(),
-        intruder_actions: (0..n * K).map(|_| rng.gen_range(0..3)).collect(),
-        actions: (0..n).map(|_| rng.gen_range(0..3)).collect(),
-        logp: vec![-(3f32.ln()); n],
-        values: random_rows(&mut rng, n),
-        rewards: random_rows(&mut rng, n),
-        advantages: random_rows(&mut rng, n),
-        returns: random_rows(&mut rng, n),
-    }
-}
-
 fn bench(c: &mut Criterion) {
     let dev = Cpu::seed_from_u64(0);
     let net = Network::<f32, Cpu>::new(&dev);
     let mut g = c.benchmark_group("inference");
     for b in [1usize, 32, 256] {
-        let s = samples(b);
-        let rows = Rows { own: s.own.clone(), intruders: s.intruders.clone(), offsets: s.offsets.clone() };
+        let rows = Samples::synthetic(b, K, 0).rows();
         let (frozen, mut ws) = (Frozen::new(&net, Framework::Maasa), Workspace::default());
         g.throughput(Throughput::Elements(b as u64));
         g.bench_function(format!("maasa_b{b}_k{K}"), |bench| {
@@ -58,7 +36,7 @@ fn bench(c: &mut Criterion) {
 
     let mut g = c.benchmark_group("training");
     g.sample_size(10).measurement_time(Duration::from_secs(20));
-    let s = samples(2048);
+    let s = Samples::synthetic(2048, K, 0);
     let cfg = PpoConfig { update_epochs: 1, minibatch_size: 2048, ..PpoConfig::default() };
     g.throughput(Throughput::Elements(2048));
     g.bench_function("ppo_step_2048_k10", |bench| {

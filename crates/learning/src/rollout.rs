@@ -71,6 +71,38 @@ impl Samples {
         self.intruders.extend_from_slice(intruders);
     }
 
+    /// `n` synthetic samples, each with `k` intruders, every feature uniform
+    /// in [-1, 1] (for benchmarks: the network's cost does not depend on
+    /// the values).
+    pub fn synthetic(n: usize, k: usize, seed: u64) -> Samples {
+        use rand::SeedableRng;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut uniform = |n: usize| (0..n).map(|_| rng.gen_range(-1.0f32..1.0)).collect::<Vec<_>>();
+        let (own, intruders) = (uniform(n * OWNSHIP_FEATURES), uniform(n * k * INTRUDER_FEATURES));
+        let (values, rewards, advantages, returns) = (uniform(n), uniform(n), uniform(n), uniform(n));
+        Samples {
+            own,
+            intruders,
+            offsets: (0..=n as u32).map(|i| i * k as u32).collect(),
+            intruder_actions: (0..n * k).map(|i| (i % 3) as u8).collect(),
+            actions: (0..n).map(|i| (i % 3) as u8).collect(),
+            logp: vec![-(3f32.ln()); n],
+            values,
+            rewards,
+            advantages,
+            returns,
+        }
+    }
+
+    /// The samples' observations as inference rows.
+    pub fn rows(&self) -> crate::infer::Rows {
+        crate::infer::Rows {
+            own: self.own.clone(),
+            intruders: self.intruders.clone(),
+            offsets: self.offsets.clone(),
+        }
+    }
+
     /// Appends another set of samples.
     pub fn append(&mut self, other: &Samples) {
         self.extend_rows(&other.own, &other.intruders, &other.offsets);

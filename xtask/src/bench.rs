@@ -1,0 +1,195 @@
+//! `cargo xtask bench`: learning speed, ours and PyTorch's, measured in one
+//! run on this machine and reported as ratios.
+//!
+//! Our figures: batched inference of the MAASA network (K intruders per
+//! ownship) at B = 1, 32 and 256; one PPO step on 2,048 samples; end-to-end
+//! training on case A (rollouts and learning, agent-steps per second).
+//! PyTorch's: the same network and PPO step (`bench/torch_maasa.py`), when
+//! `import torch` works with the given Python. Every figure is the median of
+//! `--reps` timings after a warm-up.
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use learning::infer::{Frozen, Workspace};
+use learning::params::Adam;
+use learning::ppo::update;
+use learning::rollout::Samples;
+use learning::{Framework, Network, PpoConfig, TrainConfig, Trainer};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use scenarios::Scenario;
+use serde::Serialize;
+use std::path::PathBuf;
+use std::process::Command;
+use std::time::Instant;
+
+#[derive(Args)]
+pub struct BenchArgs {
+    /// Intruders per ownship.
+    #[arg(long, default_value_t = 10)]
+    slots: usize,
+    /// Timings per figure (the median is reported).
+    #[arg(long, default_value_t = 20)]
+    reps: usize,
+    /// Training updates timed end to end (2 episodes of case A each).
+    #[arg(long, default_value_t = 3)]
+    updates: usize,
+    /// The Python to run the PyTorch side with.
+    #[arg(long, default_value = "python3")]
+    python: String,
+    /// Skip PyTorch.
+    #[arg(long)]
+    no_torch: bool,
+    /// Also write the figures as JSON here.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+}
+
+const BATCHES: [usize; 3] = [1, 32, 256];
+const PPO_SAMPLES: usize = 2048;
+
+#[derive(Serialize)]
+struct Figures {
+    threads: usize,
+    slots: usize,
+    /// Seconds per batched inference, per B.
+    inference_s: Vec<(usize, f64)>,
+    ppo_step_s: f64,
+    /// Agent-steps per second, case A, learning included.
+    case_a_agent_steps_per_s: f64,
+    torch: Option<TorchFigures>,
+}
+
+#[derive(Serialize, serde::Deserialize)]
+struct TorchFigures {
+    torch: String,
+    threads: usize,
+    inference_s: std::collections::BTreeMap<String, f64>,
+    ppo_step_s: f64,
+}
+
+fn median(mut f: impl FnMut(), reps: usize) -> f64 {
+    f();
+    let mut t: Vec<f64> = (0..reps.max(1))
+        .map(|_| {
+            let s = Instant::now();
+            f();
+            s.elapsed().as_secs_f64()
+        })
+        .collect();
+    t.sort_by(f64::total_cmp);
+    t[t.len() / 2]
+}
+
+fn torch(args: &BenchArgs, threads: usize) -> Result<Option<TorchFigures>> {
+    if args.no_torch {
+        return Ok(None);
+    }
+    let probe = Command::new(&args.python).args(["-c", "import torch"]).output();
+    if !probe.is_ok_and(|o| o.status.success()) {
+        println!("PyTorch: not importable with `{}` (pass --python); our figures only", args.python);
+        return Ok(None);
+    }
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("bench/torch_maasa.py");
+    let out = Command::new(&args.python)
+        .arg(&script)
+        .args(["--threads", &threads.to_string(), "--slots", &args.slots.to_string()])
+        .args(["--samples", &PPO_SAMPLES.to_string(), "--reps", &args.reps.to_string()])
+        .output()
+        .with_context(|| format!("cannot run {} {}", args.python, script.display()))?;
+    if !out.status.success() {
+        bail!("{} failed:\n{}", script.display(), String::from_utf8_lossy(&out.stderr));
+    }
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let line = stdout.lines().last().unwrap_or_default();
+    let figures =
+        serde_json::from_str(line).with_context(|| format!("{} printed {line:?}", script.display()))?;
+    Ok(Some(figures))
+}
+
+pub fn run(args: BenchArgs) -> Result<()> {
+    let threads = rayon::current_num_threads();
+    let dev = dfdx::prelude::Cpu::default();
+    let net = Network::new(&dev);
+    let frozen = Frozen::new(&net, Framework::Maasa);
+    let mut ws = Workspace::default();
+    let inference_s: Vec<(usize, f64)> = BATCHES
+        .iter()
+        .map(|&b| {
+            let rows = Samples::synthetic(b, args.slots, 0).rows();
+            let reps = args.reps.max(2000 / b);
+            (b, median(|| _ = std::hint::black_box(frozen.infer(&rows, &mut ws).values[0]), reps))
+        })
+        .collect();
+
+    let samples = Samples::synthetic(PPO_SAMPLES, args.slots, 0);
+    let cfg = PpoConfig { update_epochs: 1, minibatch_size: PPO_SAMPLES, ..PpoConfig::default() };
+    let (mut n, mut opt, mut grads) = (net.clone(), Adam::new(Default::default(), Some(0.5)), None);
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let ppo_step_s = median(
+        || {
+            update(&mut n, &mut opt, &mut grads, Framework::Maasa, &samples, &cfg, &mut rng)
+                .expect("finite losses on synthetic samples");
+        },
+        args.reps,
+    );
+
+    let config = TrainConfig { episodes_per_update: 2, ..TrainConfig::new(Framework::Maasa, 1_000_000, 3) };
+    let mut trainer = Trainer::new(Scenario::builtin("a")?, config)?;
+    trainer.step()?;
+    let mut rates: Vec<f64> = (0..args.updates.max(1))
+        .map(|_| {
+            let start = Instant::now();
+            let r = trainer.step()?;
+            let steps: usize = r.episodes.iter().map(|e| e.1.agent_steps).sum();
+            Ok(steps as f64 / start.elapsed().as_secs_f64())
+        })
+        .collect::<Result<_>>()?;
+    rates.sort_by(f64::total_cmp);
+    let case_a = rates[rates.len() / 2];
+
+    let torch = torch(&args, threads)?;
+    println!("Learning speed, {threads} threads, K = {} intruders (medians)", args.slots);
+    match &torch {
+        Some(t) => println!("PyTorch {} on {} threads, same run\n", t.torch, t.threads),
+        None => println!(),
+    }
+    println!("{:<34} {:>14} {:>14} {:>10}", "figure", "ours", "PyTorch", "speed-up");
+    for &(b, s) in &inference_s {
+        let theirs = torch.as_ref().and_then(|t| t.inference_s.get(&b.to_string()).copied());
+        let per_s = |s: f64| format!("{:.1}k/s", b as f64 / s / 1e3);
+        println!(
+            "{:<34} {:>14} {:>14} {:>10}",
+            format!("inference B={b} (decisions/s)"),
+            per_s(s),
+            theirs.map_or("-".into(), per_s),
+            theirs.map_or("-".into(), |t| format!("{:.2}x", t / s)),
+        );
+        println!(
+            "{:<34} {:>14}",
+            format!("  ms per decision at B={b}"),
+            format!("{:.4}", s * 1e3 / b as f64)
+        );
+    }
+    let theirs = torch.as_ref().map(|t| t.ppo_step_s);
+    println!(
+        "{:<34} {:>14} {:>14} {:>10}",
+        format!("PPO step on {PPO_SAMPLES} samples (ms)"),
+        format!("{:.1}", ppo_step_s * 1e3),
+        theirs.map_or("-".into(), |t| format!("{:.1}", t * 1e3)),
+        theirs.map_or("-".into(), |t| format!("{:.2}x", t / ppo_step_s)),
+    );
+    println!("{:<34} {:>14}", "case A training (agent-steps/s)", format!("{case_a:.0}"));
+    let figures = Figures {
+        threads,
+        slots: args.slots,
+        inference_s,
+        ppo_step_s,
+        case_a_agent_steps_per_s: case_a,
+        torch,
+    };
+    if let Some(path) = &args.json {
+        crate::write::atomic(path, serde_json::to_string_pretty(&figures)?.as_bytes())?;
+    }
+    Ok(())
+}
