@@ -68,15 +68,20 @@ struct TorchFigures {
     ppo_step_s: f64,
 }
 
+/// The median of at least `reps` timings of `f`, taken for at least half a
+/// second after half a second of warm-up (threads spun up, buffers grown,
+/// clocks settled).
 fn median(mut f: impl FnMut(), reps: usize) -> f64 {
-    f();
-    let mut t: Vec<f64> = (0..reps.max(1))
-        .map(|_| {
-            let s = Instant::now();
-            f();
-            s.elapsed().as_secs_f64()
-        })
-        .collect();
+    let warm = Instant::now();
+    while warm.elapsed().as_secs_f64() < 0.5 {
+        f();
+    }
+    let (start, mut t) = (Instant::now(), Vec::new());
+    while t.len() < reps.max(1) || start.elapsed().as_secs_f64() < 0.5 {
+        let s = Instant::now();
+        f();
+        t.push(s.elapsed().as_secs_f64());
+    }
     t.sort_by(f64::total_cmp);
     t[t.len() / 2]
 }
@@ -117,8 +122,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         .iter()
         .map(|&b| {
             let rows = Samples::synthetic(b, args.slots, 0).rows();
-            let reps = args.reps.max(2000 / b);
-            (b, median(|| _ = std::hint::black_box(frozen.infer(&rows, &mut ws).values[0]), reps))
+            (b, median(|| _ = std::hint::black_box(frozen.infer(&rows, &mut ws).values[0]), args.reps))
         })
         .collect();
 

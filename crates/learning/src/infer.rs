@@ -134,7 +134,13 @@ pub struct Workspace {
     values: Vec<f32>,
     probs: Vec<[f32; 3]>,
     intent: Vec<[f32; 3]>,
+    /// The two halves of a large batch, each with its own buffers.
+    halves: Option<Box<[(Rows, Workspace); 2]>>,
 }
+
+/// Ownships from which a batch is run as two halves on two threads: one
+/// fork per inference costs less than threading each of its ~30 kernels.
+const SPLIT_FROM: usize = 32;
 
 /// What [`Frozen::infer`] computed, borrowed from its [`Workspace`].
 #[derive(Debug, Clone, Copy)]
@@ -180,12 +186,51 @@ impl Frozen {
 
     /// Action distributions, values and (MAASA) intent distributions of `rows`.
     pub fn infer<'w>(&self, rows: &Rows, ws: &'w mut Workspace) -> Inference<'w> {
+        let b = rows.len();
+        assert_eq!(rows.offsets.len(), b + 1, "Rows: one offset per ownship, plus one");
+        if b < SPLIT_FROM {
+            self.run(rows, ws);
+        } else {
+            let halves = ws.halves.get_or_insert_with(Default::default);
+            let [(ra, wa), (rb, wb)] = &mut **halves;
+            // Always split at the middle ownship, so results do not depend on the thread count.
+            for (r, range) in [(&mut *ra, 0..b / 2), (&mut *rb, b / 2..b)] {
+                let (first, last) = (rows.offsets[range.start], rows.offsets[range.end]);
+                r.clear();
+                r.own.extend_from_slice(
+                    &rows.own[range.start * OWNSHIP_FEATURES..range.end * OWNSHIP_FEATURES],
+                );
+                r.intruders.extend_from_slice(
+                    &rows.intruders[first as usize * INTRUDER_FEATURES..last as usize * INTRUDER_FEATURES],
+                );
+                r.offsets.extend(rows.offsets[range.start..=range.end].iter().map(|o| o - first));
+            }
+            rayon::join(|| self.run(ra, wa), || self.run(rb, wb));
+            ws.probs.clear();
+            ws.values.clear();
+            ws.intent.clear();
+            for (r, w) in [(&*ra, &*wa), (&*rb, &*wb)] {
+                ws.probs.extend_from_slice(&w.probs);
+                ws.values.extend_from_slice(&w.values[..r.len()]);
+                ws.intent.extend_from_slice(&w.intent);
+            }
+        }
+        Inference {
+            probs: &ws.probs,
+            values: &ws.values[..b],
+            intent: self.framework.has_intent().then_some(ws.intent.as_slice()),
+        }
+    }
+
+    /// The forward pass of `rows`, leaving its outputs in `ws`.
+    fn run(&self, rows: &Rows, ws: &mut Workspace) {
         let l = &self.layers;
         let (b, offsets) = (rows.len(), rows.offsets.as_slice());
-        assert_eq!(offsets.len(), b + 1, "Rows: one offset per ownship, plus one");
         let n = offsets[b] as usize;
         let leaky = Some(LEAKY_SLOPE);
-        let Workspace { own, h, intent_logits, attention, pooled, trunk, logits, values, probs, intent } = ws;
+        let Workspace {
+            own, h, intent_logits, attention, pooled, trunk, logits, values, probs, intent, ..
+        } = ws;
         let dense = |y: &mut Vec<f32>, rows: usize, inputs: &[DenseInput<'_>], bias: &[f32], slope| {
             kernels::dense(y, rows, inputs, bias, slope, None);
         };
@@ -224,10 +269,5 @@ impl Frozen {
         dense(logits, b, &[l[POLICY].on(&t2[..b * TRUNK])], &l[POLICY].b, None);
         dense(values, b, &[l[VALUE_HEAD].on(&t2[..b * TRUNK])], &l[VALUE_HEAD].b, None);
         kernels::softmax3(&logits[..b * 3], probs);
-        Inference {
-            probs,
-            values: &values[..b],
-            intent: self.framework.has_intent().then_some(intent.as_slice()),
-        }
     }
 }

@@ -33,6 +33,10 @@ use dfdx::prelude::*;
 use std::sync::Arc;
 
 type Grads = Gradients<f32, Cpu>;
+/// A batch of rows, `I` wide, on tape `T`.
+pub type Batch<const I: usize, T> = Tensor<(usize, Const<I>), f32, Cpu, T>;
+/// A square layer.
+type Square<const D: usize> = Linear<D, D, f32, Cpu>;
 
 /// The activation after a fused linear layer.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -166,8 +170,8 @@ pub fn linear_on_data<const I: usize, const O: usize, T: Tape<f32, Cpu>>(
 
 /// `act(a·Waᵀ + b·Wbᵀ + bias)`: one layer on the concatenation `[a, b]`, fused.
 pub fn linear_pair<const IA: usize, const IB: usize, const O: usize, T: Tape<f32, Cpu> + Merge<T>>(
-    (la, a): (&Linear<IA, O, f32, Cpu>, Tensor<(usize, Const<IA>), f32, Cpu, T>),
-    (lb, b): (&UnbiasedLinear<IB, O, f32, Cpu>, Tensor<(usize, Const<IB>), f32, Cpu, T>),
+    (la, a): (&Linear<IA, O, f32, Cpu>, Batch<IA, T>),
+    (lb, b): (&UnbiasedLinear<IB, O, f32, Cpu>, Batch<IB, T>),
     act: Activation,
 ) -> Tensor<(usize, Const<O>), f32, Cpu, T> {
     let rows = a.shape().0;
@@ -186,7 +190,7 @@ pub fn attention_pool<const D: usize, T: Tape<f32, Cpu> + Merge<T>>(
     own: Tensor<(usize, Const<D>), f32, Cpu, T>,
     h: Tensor<(usize, Const<D>), f32, Cpu, T>,
     offsets: &[u32],
-    (query, key, value): (&Linear<D, D, f32, Cpu>, &Linear<D, D, f32, Cpu>, &Linear<D, D, f32, Cpu>),
+    (query, key, value): (&Square<D>, &Square<D>, &Square<D>),
 ) -> Tensor<(usize, Const<D>), f32, Cpu, T> {
     let (b, n) = (own.shape().0, h.shape().0);
     assert_eq!(offsets.len(), b + 1, "attention_pool: one offset per ownship, plus one");
@@ -217,14 +221,14 @@ pub fn attention_pool<const D: usize, T: Tape<f32, Cpu> + Merge<T>>(
             let AttentionState { q, qk, w, mean_h } = &st;
             let g = take_output_grad(grads, &out_id)?;
             // pooled = mean_h·W_vᵀ + b_v (ownships with intruders).
-            matmul(wv_t.slot(grads)?, (D, D, b), Mat::transposed(&g, D), Mat::rows(&mean_h, D), true);
+            matmul(wv_t.slot(grads)?, (D, D, b), Mat::transposed(&g, D), Mat::rows(mean_h, D), true);
             add_column_sums(bv_t.slot(grads)?, &g, Some(&has));
             let mut g_mean = vec![0.0; b * D];
             matmul(&mut g_mean, (b, D, D), Mat::rows(&g, D), Mat::rows(&wv, D), false);
             let mut g_qk = vec![0.0; b * D];
-            attend_backward(seg, (&qk, &x_h, &w), &g_mean, &mut g_qk, h.slot(grads)?);
+            attend_backward(seg, (qk, &x_h, w), &g_mean, &mut g_qk, h.slot(grads)?);
             // qk = q·W_k.
-            matmul(wk_t.slot(grads)?, (D, D, b), Mat::transposed(&q, D), Mat::rows(&g_qk, D), true);
+            matmul(wk_t.slot(grads)?, (D, D, b), Mat::transposed(q, D), Mat::rows(&g_qk, D), true);
             let mut g_q = vec![0.0; b * D];
             matmul(&mut g_q, (b, D, D), Mat::rows(&g_qk, D), Mat::transposed(&wk, D), false);
             // q = own·W_qᵀ + b_q.

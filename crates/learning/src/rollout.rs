@@ -197,14 +197,14 @@ pub fn play<R: Rng>(
         for &e in &live {
             eps[e].decisions.fit(envs[e].observation());
         }
-        for m in 0..models {
+        for (m, net) in nets.iter().enumerate() {
             let batches = || live.iter().map(|&e| &envs[e].observation().groups[m]);
             rows.clear();
             batches().for_each(|b| rows.push(b));
             if rows.is_empty() {
                 continue;
             }
-            let out = nets[m].infer(&rows, &mut ws);
+            let out = net.infer(&rows, &mut ws);
             let mut row = 0;
             for (&e, batch) in live.iter().zip(batches()) {
                 let (ep, rng) = (&mut eps[e], &mut rngs[e]);

@@ -146,12 +146,23 @@ fn probe(trainer: &Trainer) -> Vec<Vec<f32>> {
 }
 
 #[test]
-fn results_do_not_depend_on_the_number_of_workers() {
-    let mut one = Trainer::new(scenario(), tiny_config(1)).unwrap();
-    let mut two = Trainer::new(scenario(), tiny_config(2)).unwrap();
-    let (r1, r2) = (one.step().unwrap(), two.step().unwrap());
-    assert_eq!(r1.episodes, r2.episodes);
-    assert_eq!(probe(&one), probe(&two));
+fn results_do_not_depend_on_the_number_of_threads() {
+    // Two lockstep groups of two episodes: one worker plays both, or two one each;
+    // the learner's kernels run on a pool of one thread or of two.
+    let run = |workers: usize, threads: usize| {
+        let config = TrainConfig { episodes_per_update: 4, lockstep: 2, ..tiny_config(workers) };
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            let mut t = Trainer::new(scenario(), config).unwrap();
+            let r = t.step().unwrap();
+            (r.episodes, probe(&t))
+        })
+    };
+    let reference = run(1, 1);
+    assert_eq!(reference.0.len(), 4);
+    assert_eq!(run(2, 1), reference);
+    assert_eq!(run(2, 2), reference);
+    assert_eq!(run(1, 2), reference);
 }
 
 #[test]

@@ -13,6 +13,7 @@ use rand_chacha::ChaCha8Rng;
 type Owned = OwnedTape<f32, Cpu>;
 const SLOPE: f32 = 0.2;
 const D: usize = 16;
+type Square = Linear<D, D, f32, Cpu>;
 
 fn random(rng: &mut ChaCha8Rng, n: usize) -> Vec<f32> {
     (0..n).map(|_| rng.gen_range(-1.0..1.0)).collect()
@@ -154,7 +155,7 @@ fn plain_attention<T: Tape<f32, Cpu> + Merge<T>>(
     own: Tensor<(usize, Const<D>), f32, Cpu, T>,
     h_padded: Tensor<(usize, Const<D>), f32, Cpu, T>,
     mask: Tensor<(usize, usize), f32, Cpu>,
-    (q, k, v): (&Linear<D, D, f32, Cpu>, &Linear<D, D, f32, Cpu>, &Linear<D, D, f32, Cpu>),
+    (q, k, v): (&Square, &Square, &Square),
 ) -> Tensor<(usize, Const<D>), f32, Cpu, T> {
     let (b, slots) = *mask.shape();
     let shape3 = (b, slots, Const::<D>);
@@ -237,4 +238,30 @@ fn attention_pool_matches_dfdx_and_finite_differences() {
         };
         finite_difference(&gf.get(&own).as_vec(), &ov, &mut rng, loss_own, "d_own");
     }
+}
+
+#[test]
+fn results_are_the_same_on_one_thread_or_two() {
+    // Sizes above every threading threshold: threaded products, sliced
+    // weight gradients, parallel element-wise passes, split inference.
+    let compute = || {
+        let dev = Cpu::seed_from_u64(6);
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let layer: Linear<128, 128, f32, Cpu> = dev.build_module::<builders::Linear<128, 128>, f32>();
+        let rows = 9000;
+        let x = dev.tensor_from_vec(random(&mut rng, rows * 128), (rows, Const::<128>));
+        let y = linear(&layer, x.leaky_trace(), Activation::Leaky(SLOPE));
+        let r = dev.tensor_from_vec(random(&mut rng, rows * 128), (rows, Const::<128>));
+        let ys = y.as_vec();
+        let g = (y * r).sum().backward();
+        let net = learning::Network::<f32, Cpu>::new(&dev);
+        let frozen = learning::infer::Frozen::new(&net, learning::Framework::Maasa);
+        let batch = learning::rollout::Samples::synthetic(300, 10, 8).rows();
+        let mut ws = learning::infer::Workspace::default();
+        let out = frozen.infer(&batch, &mut ws);
+        let inferred: Vec<f32> = out.probs.iter().flatten().chain(out.values).copied().collect();
+        (ys, g.get(&x).as_vec(), g.get(&layer.weight).as_vec(), g.get(&layer.bias).as_vec(), inferred)
+    };
+    let pool = |n| rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap();
+    assert!(pool(1).install(compute) == pool(2).install(compute), "bit-for-bit the same");
 }
