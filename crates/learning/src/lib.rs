@@ -1,5 +1,7 @@
-//! MAASA and D2MAV-A in dfdx: the networks ([`net`]), heterogeneous PPO
-//! with GAE and the joint intent loss ([`ppo`]), parallel rollouts
+//! MAASA and D2MAV-A in dfdx: the networks ([`net`]) on fused operations of
+//! dfdx's tape ([`ops`], with their own forward and backward passes on gemm
+//! and SIMD kernels), tape-free inference ([`infer`]), heterogeneous PPO
+//! with GAE and the joint intent loss ([`ppo`]), parallel lockstep rollouts
 //! ([`rollout`], [`train`]), checkpoints ([`checkpoint`]) and a trained
 //! model as an `agents::Policy` ([`LearnedPolicy`]).
 //!
