@@ -31,7 +31,7 @@ pub struct BenchArgs {
     /// Timings per figure (the median is reported).
     #[arg(long, default_value_t = 20)]
     reps: usize,
-    /// Training updates timed end to end (2 episodes of case A each).
+    /// Training updates timed end to end (the trainer's defaults: 4 episodes of case A each).
     #[arg(long, default_value_t = 3)]
     updates: usize,
     /// The Python to run the PyTorch side with.
@@ -138,7 +138,8 @@ pub fn run(args: BenchArgs) -> Result<()> {
         args.reps,
     );
 
-    let config = TrainConfig { episodes_per_update: 2, ..TrainConfig::new(Framework::Maasa, 1_000_000, 3) };
+    // The trainer's defaults: 4 episodes an update, 2 in lockstep per worker.
+    let config = TrainConfig::new(Framework::Maasa, 1_000_000, 3);
     let mut trainer = Trainer::new(Scenario::builtin("a")?, config)?;
     trainer.step()?;
     let mut rates: Vec<f64> = (0..args.updates.max(1))

@@ -49,18 +49,25 @@ fn bench(c: &mut Criterion) {
         )
     });
 
-    // End to end: one update of 2 episodes on case A, rollouts and learning.
-    let config = TrainConfig { episodes_per_update: 2, ..TrainConfig::new(Framework::Maasa, 1_000_000, 3) };
-    let mut trainer = Trainer::new(Scenario::builtin("a").unwrap(), config.clone()).unwrap();
-    let steps: usize = trainer.step().unwrap().episodes.iter().map(|e| e.1.agent_steps).sum();
-    g.throughput(Throughput::Elements(steps as u64));
-    g.bench_function("case_a_update_2_episodes", |bench| {
-        bench.iter_batched(
-            || Trainer::new(Scenario::builtin("a").unwrap(), config.clone()).unwrap(),
-            |mut t| t.step().unwrap(),
-            BatchSize::LargeInput,
-        )
-    });
+    // End to end on case A, rollouts and learning: one update of 2 episodes
+    // on 2 workers (the plain-dfdx baseline's setting), and the trainer's
+    // defaults (4 episodes, 2 in lockstep per worker).
+    let defaults = TrainConfig::new(Framework::Maasa, 1_000_000, 3);
+    for (name, config) in [
+        ("case_a_update_2_episodes", TrainConfig { episodes_per_update: 2, lockstep: 1, ..defaults.clone() }),
+        ("case_a_update_4_episodes_lockstep_2", defaults),
+    ] {
+        let mut trainer = Trainer::new(Scenario::builtin("a").unwrap(), config.clone()).unwrap();
+        let steps: usize = trainer.step().unwrap().episodes.iter().map(|e| e.1.agent_steps).sum();
+        g.throughput(Throughput::Elements(steps as u64));
+        g.bench_function(name, |bench| {
+            bench.iter_batched(
+                || Trainer::new(Scenario::builtin("a").unwrap(), config.clone()).unwrap(),
+                |mut t| t.step().unwrap(),
+                BatchSize::LargeInput,
+            )
+        });
+    }
     g.finish();
 }
 
