@@ -13,6 +13,8 @@ const PARALLEL_MACS: usize = 1 << 23;
 const PARALLEL_ELEMENTS: usize = 1 << 18;
 /// Rows per chunk of element-wise work and of column sums (fixed, for determinism).
 const CHUNK_ROWS: usize = 128;
+/// Elements per chunk of work that has no rows.
+const ELEMENT_CHUNK: usize = 1 << 14;
 
 /// A strided view of a matrix: element (i, j) is `data[i·rs + j·cs]`.
 #[derive(Clone, Copy)]
@@ -100,40 +102,17 @@ pub(crate) fn matmul_into(dst: &mut Vec<f32>, (m, n, k): (usize, usize, usize), 
     assert!(a.fits(m, k) && b.fits(k, n), "matmul: operand too small");
     dst.clear();
     dst.reserve(len);
-    let out = &mut dst.spare_capacity_mut()[..len];
-    let parallelism =
-        if len * k >= PARALLEL_MACS { gemm::Parallelism::Rayon(0) } else { gemm::Parallelism::None };
-    // SAFETY: as in `gemm_call`; `out` holds m·n elements. With `read_dst`
-    // false gemm never reads the destination (it takes alpha as 0, and every
-    // path tests alpha before reading) and, with k > 0, writes every element,
-    // so all `len` elements are initialised before `set_len`.
+    let out = dst.spare_capacity_mut()[..len].as_mut_ptr().cast::<f32>();
+    // SAFETY: `out` is valid for writes of m·n elements. Without
+    // `accumulate` gemm never reads the destination (it takes alpha as 0 and
+    // every path tests alpha before reading) and, with k > 0, writes every
+    // element, so all `len` elements are initialised before `set_len`.
     unsafe {
-        gemm::gemm(
-            m,
-            n,
-            k,
-            out.as_mut_ptr().cast::<f32>(),
-            1,
-            n as isize,
-            false,
-            a.data.as_ptr(),
-            a.cs as isize,
-            a.rs as isize,
-            b.data.as_ptr(),
-            b.cs as isize,
-            b.rs as isize,
-            1.0,
-            1.0,
-            false,
-            false,
-            false,
-            parallelism,
-        );
+        gemm_raw(out, (m, n, k), a, b, false, len * k >= PARALLEL_MACS);
         dst.set_len(len);
     }
 }
 
-#[allow(unsafe_code)]
 fn gemm_call(
     dst: &mut [f32],
     (m, n, k): (usize, usize, usize),
@@ -153,16 +132,38 @@ fn gemm_call(
         }
         return;
     }
+    // SAFETY: `dst` is an exclusive borrow of at least m·n initialised elements.
+    #[allow(unsafe_code)]
+    unsafe {
+        gemm_raw(dst.as_mut_ptr(), (m, n, k), a, b, accumulate, parallel)
+    }
+}
+
+/// The one call into gemm: `dst (m×n, row-major) [+]= a·b`.
+///
+/// # Safety
+/// `dst` must be valid for writes of m·n elements (and initialised, when
+/// `accumulate`) and alias neither operand; `a` and `b` must fit `m × k`
+/// and `k × n` (then every element gemm reads is in bounds).
+#[allow(unsafe_code)]
+unsafe fn gemm_raw(
+    dst: *mut f32,
+    (m, n, k): (usize, usize, usize),
+    a: Mat<'_>,
+    b: Mat<'_>,
+    accumulate: bool,
+    parallel: bool,
+) {
+    debug_assert!(a.fits(m, k) && b.fits(k, n));
     let parallelism = if parallel { gemm::Parallelism::Rayon(0) } else { gemm::Parallelism::None };
-    // SAFETY: gemm reads a[i·rs + j·cs] for i < m, j < k and b likewise for
-    // k × n, all in bounds (asserted above); it writes dst[i·n + j] for i < m,
-    // j < n, in bounds, and `dst` is an exclusive borrow, so it aliases neither.
+    // SAFETY: the caller's contract; gemm reads a[i·rs + j·cs] for i < m,
+    // j < k (and b likewise for k × n) and writes dst[i·n + j] for i < m, j < n.
     unsafe {
         gemm::gemm(
             m,
             n,
             k,
-            dst.as_mut_ptr(),
+            dst,
             1,
             n as isize,
             accumulate,
@@ -232,9 +233,10 @@ pub(crate) fn bias_activation(y: &mut [f32], bias: &[f32], slope: Option<f32>, p
 
 /// Turns the gradient of a leaky ReLU's output into that of its input, in place.
 pub(crate) fn leaky_backward(g: &mut [f32], slope: f32, positive: &[u8]) {
-    let c = CHUNK_ROWS * 128;
     if g.len() >= PARALLEL_ELEMENTS {
-        g.par_chunks_mut(c).zip(positive.par_chunks(c)).for_each(|(g, p)| scale_negative(g, p, slope));
+        g.par_chunks_mut(ELEMENT_CHUNK)
+            .zip(positive.par_chunks(ELEMENT_CHUNK))
+            .for_each(|(g, p)| scale_negative(g, p, slope));
     } else {
         scale_negative(g, positive, slope);
     }
@@ -300,6 +302,22 @@ fn segments_mut<'a>(mut buf: &'a mut [f32], offsets: &[u32], width: usize) -> Ve
     out
 }
 
+/// Runs `f(i, segment i of buf, row i of rows)` in order, without allocating.
+fn for_segments(
+    mut buf: &mut [f32],
+    offsets: &[u32],
+    width: usize,
+    rows: &mut [f32],
+    cols: usize,
+    mut f: impl FnMut(usize, &mut [f32], &mut [f32]),
+) {
+    for (i, (w, row)) in offsets.windows(2).zip(rows.chunks_mut(cols)).enumerate() {
+        let (seg, rest) = buf.split_at_mut((w[1] - w[0]) as usize * width);
+        f(i, seg, row);
+        buf = rest;
+    }
+}
+
 /// Shapes of one attention pooling: ownship `i` attends over rows
 /// `offsets[i]..offsets[i + 1]` of `h`, rows `d` wide.
 #[derive(Clone, Copy)]
@@ -331,11 +349,11 @@ pub(crate) fn attend(s: Segments<'_>, query: &[f32], h: &[f32], w: &mut [f32], p
             axpy(out, *wj, &h[(a + j) * d..(a + j + 1) * d]);
         }
     };
-    let ws = segments_mut(w, s.offsets, 1);
     if h.len() >= PARALLEL_ELEMENTS {
+        let ws = segments_mut(w, s.offsets, 1);
         pooled.par_chunks_mut(s.d).zip(ws).enumerate().for_each(|(i, (out, w))| one(i, w, out));
     } else {
-        pooled.chunks_mut(s.d).zip(ws).enumerate().for_each(|(i, (out, w))| one(i, w, out));
+        for_segments(w, s.offsets, 1, pooled, s.d, one);
     }
 }
 
@@ -365,11 +383,11 @@ pub(crate) fn attend_backward(
             axpy(dhj, ds, q);
         }
     };
-    let dhs = segments_mut(dh, s.offsets, s.d);
     if h.len() >= PARALLEL_ELEMENTS {
+        let dhs = segments_mut(dh, s.offsets, s.d);
         d_query.par_chunks_mut(s.d).zip(dhs).enumerate().for_each(|(i, (dq, dh))| one(i, dq, dh));
     } else {
-        d_query.chunks_mut(s.d).zip(dhs).enumerate().for_each(|(i, (dq, dh))| one(i, dq, dh));
+        for_segments(dh, s.offsets, s.d, d_query, s.d, |i, dh, dq| one(i, dq, dh));
     }
 }
 
