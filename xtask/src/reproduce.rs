@@ -74,19 +74,20 @@ impl Budget {
                 sweeps: true,
                 learning_rate: 1e-3,
             },
+            // Measured before the fused operations: 120 episodes took 8.5 min; with them 66 s.
             Profile::Quick => Budget {
                 profile: p,
-                train_episodes: 120,
+                train_episodes: 500,
                 test_episodes: 30,
                 aircraft: None,
                 cases: vec!["a"],
                 sweeps: false,
                 learning_rate: 1e-3,
             },
-            // Measured: 60 episodes took 1,910 s for every table; 150 is sized from that for 2 hours.
+            // Measured with the fused operations: 150 episodes took 521 s for every table.
             Profile::Default => Budget {
                 profile: p,
-                train_episodes: 150,
+                train_episodes: 800,
                 test_episodes: 40,
                 aircraft: None,
                 cases: all,

@@ -20,7 +20,7 @@
 //! [`crate::ops`] on dfdx's tape; the weights are dfdx `Linear` modules, so
 //! dfdx's visitors, optimiser kernel and safetensors apply unchanged.
 
-use crate::ops::{attention_pool, linear, linear_on_data, linear_pair, Activation};
+use crate::ops::{attention_pool, linear, linear_pair, stack, stack_on_data, Activation, Then};
 use agents::{INTRUDER_FEATURES, OWNSHIP_FEATURES};
 use dfdx::nn::modules::{Linear, ModuleVisitor, TensorCollection, UnbiasedLinear};
 use dfdx::prelude::*;
@@ -199,15 +199,21 @@ impl Network<f32, Cpu> {
         tape: T,
     ) -> NetOutput<T> {
         let leaky = Activation::Leaky(LEAKY_SLOPE);
-        let own = linear(&self.own2, linear_on_data(&self.own1, &x.own, leaky, tape), leaky);
-        let h = linear_on_data(&self.int1, &x.intruders, leaky, T::default());
-        let h = linear(&self.int2, h, leaky);
+        let own = stack_on_data((&self.own1, leaky), vec![Then::new(&self.own2, leaky)], &x.own, tape);
+        let h = stack_on_data(
+            (&self.int1, leaky),
+            vec![Then::new(&self.int2, leaky)],
+            &x.intruders,
+            T::default(),
+        );
         // Without intruder rows there is nothing to predict (and dfdx's softmax needs a row).
         let (h, intent) = if framework.has_intent() && x.intruder_rows() > 0 {
-            let z = linear(&self.intent1, h.retaped::<T>(), leaky);
-            let z = linear(&self.intent2, z, leaky);
-            let z = linear(&self.intent3, z, leaky);
-            let logits = linear(&self.intent_out, z, Activation::Identity);
+            let rest = vec![
+                Then::new(&self.intent2, leaky),
+                Then::new(&self.intent3, leaky),
+                Then::new(&self.intent_out, Activation::Identity),
+            ];
+            let logits = stack((&self.intent1, leaky), rest, h.retaped::<T>());
             let probs = logits.retaped::<T>().softmax::<Axis<1>>();
             (linear_pair((&self.merge_h, h), (&self.merge_p, probs), leaky), Some(logits))
         } else {

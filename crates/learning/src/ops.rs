@@ -5,6 +5,8 @@
 //!   a layer on a concatenation `[a, b]`), with the leaky ReLU or no
 //!   activation: one matrix product per input, then bias and activation in
 //!   one pass; backward is two products per input and one pass;
+//! - [`stack`]: several such layers in a row as one operation, whose
+//!   intermediate activations stay inside it;
 //! - [`attention_pool`]: the query, key and value projections and masked
 //!   scaled dot-product attention with one query per ownship over its own
 //!   (ragged) intruder rows.
@@ -104,38 +106,114 @@ impl Operand {
     }
 }
 
-/// `act(Σ_p x_p·W_pᵀ + bias)` on the tape `tape`.
-fn dense<const O: usize, T: Tape<f32, Cpu>>(
+/// A layer after the first of a fused [`stack`]: its input is the output of
+/// the layer before, kept inside the operation (no dfdx tensor, no copy, no
+/// gradient buffer between the layers of a stack).
+pub struct Then {
+    w: Vec<f32>,
+    b: Vec<f32>,
+    cols: usize,
+    act: Activation,
+    w_slot: Box<dyn GradSlot>,
+    b_slot: Box<dyn GradSlot>,
+}
+
+impl Then {
+    /// `layer` followed by `act`.
+    pub fn new<const I: usize, const O: usize>(layer: &Linear<I, O, f32, Cpu>, act: Activation) -> Self {
+        Self {
+            w: read(&layer.weight),
+            b: read(&layer.bias),
+            cols: I,
+            act,
+            w_slot: Box::new(layer.weight.clone()),
+            b_slot: Box::new(layer.bias.clone()),
+        }
+    }
+}
+
+/// `act(Σ_p x_p·W_pᵀ + bias)` on the tape `tape`, then each of `rest`.
+fn dense<const O: usize, const O0: usize, T: Tape<f32, Cpu>>(
     dev: &Cpu,
     rows: usize,
-    parts: Vec<Operand>,
-    bias: &Tensor<Rank1<O>, f32, Cpu>,
-    act: Activation,
+    (parts, bias, act): (Vec<Operand>, &Tensor<Rank1<O0>, f32, Cpu>, Activation),
+    rest: Vec<Then>,
     mut tape: T,
 ) -> Tensor<(usize, Const<O>), f32, Cpu, T> {
-    let mut y = Vec::new();
-    let inputs: Vec<DenseInput<'_>> =
-        parts.iter().map(|p| DenseInput { x: &p.x, w: &p.w, cols: p.cols }).collect();
-    // The activation's derivative, kept for the backward pass only.
-    let mut positive = vec![0u8; if act.slope().is_some() && T::OWNS_TAPE { rows * O } else { 0 }];
-    let record = (!positive.is_empty()).then_some(&mut positive[..]);
-    kernels::dense(&mut y, rows, &inputs, &read(bias), act.slope(), record);
-    drop(inputs);
-    let out = dev.tensor_from_vec(y, (rows, Const::<O>));
+    assert_eq!(rest.last().map_or(O0, |t| t.b.len()), O, "stack: the last layer's width is the output's");
+    let (b0, acts) = (read(bias), std::iter::once(act).chain(rest.iter().map(|t| t.act)).collect::<Vec<_>>());
+    // Each layer's output (the next one's input) and activation derivative,
+    // kept for the backward pass only.
+    let mut outputs: Vec<Vec<f32>> = Vec::with_capacity(rest.len() + 1);
+    let mut masks: Vec<Vec<u8>> = Vec::with_capacity(rest.len() + 1);
+    for (l, act) in acts.iter().enumerate() {
+        let width = if l == 0 { O0 } else { rest[l - 1].b.len() };
+        let mut positive = vec![0u8; if act.slope().is_some() && T::OWNS_TAPE { rows * width } else { 0 }];
+        let record = (!positive.is_empty()).then_some(&mut positive[..]);
+        let mut y = Vec::new();
+        if l == 0 {
+            let inputs: Vec<DenseInput<'_>> =
+                parts.iter().map(|p| DenseInput { x: &p.x, w: &p.w, cols: p.cols }).collect();
+            kernels::dense(&mut y, rows, &inputs, &b0, act.slope(), record);
+        } else {
+            let t = &rest[l - 1];
+            let input = [DenseInput { x: &outputs[l - 1], w: &t.w, cols: t.cols }];
+            kernels::dense(&mut y, rows, &input, &t.b, act.slope(), record);
+        }
+        outputs.push(y);
+        masks.push(positive);
+    }
+    let out = dev.tensor_from_vec(outputs.pop().expect("a stack has a layer"), (rows, Const::<O>));
     if T::OWNS_TAPE {
         let (out_id, bias) = (out.clone(), bias.clone());
         tape.add_backward_op(move |grads| {
             let mut dz = take_output_grad(grads, &out_id)?;
-            if let Some(slope) = act.slope() {
-                leaky_backward(&mut dz, slope, &positive);
-            }
-            add_column_sums(bias.slot(grads)?, &dz, None);
-            for p in &parts {
-                let dw = p.w_slot.slot(grads)?;
-                matmul(dw, (O, p.cols, rows), Mat::transposed(&dz, O), Mat::rows(&p.x, p.cols), true);
-                if let Some(s) = &p.x_slot {
-                    let dx = s.slot(grads)?;
-                    matmul(dx, (rows, p.cols, O), Mat::rows(&dz, O), Mat::rows(&p.w, p.cols), true);
+            for l in (0..acts.len()).rev() {
+                if let Some(slope) = acts[l].slope() {
+                    leaky_backward(&mut dz, slope, &masks[l]);
+                }
+                let width = dz.len() / rows.max(1);
+                if l == 0 {
+                    add_column_sums(bias.slot(grads)?, &dz, None);
+                    for p in &parts {
+                        let dw = p.w_slot.slot(grads)?;
+                        matmul(
+                            dw,
+                            (width, p.cols, rows),
+                            Mat::transposed(&dz, width),
+                            Mat::rows(&p.x, p.cols),
+                            true,
+                        );
+                        if let Some(s) = &p.x_slot {
+                            let dx = s.slot(grads)?;
+                            matmul(
+                                dx,
+                                (rows, p.cols, width),
+                                Mat::rows(&dz, width),
+                                Mat::rows(&p.w, p.cols),
+                                true,
+                            );
+                        }
+                    }
+                } else {
+                    let (t, x) = (&rest[l - 1], &outputs[l - 1]);
+                    add_column_sums(t.b_slot.slot(grads)?, &dz, None);
+                    let dw = t.w_slot.slot(grads)?;
+                    matmul(
+                        dw,
+                        (width, t.cols, rows),
+                        Mat::transposed(&dz, width),
+                        Mat::rows(x, t.cols),
+                        true,
+                    );
+                    let mut dx = Vec::new();
+                    kernels::matmul_into(
+                        &mut dx,
+                        (rows, t.cols, width),
+                        Mat::rows(&dz, width),
+                        Mat::rows(&t.w, t.cols),
+                    );
+                    dz = dx;
                 }
             }
             Ok(())
@@ -144,28 +222,38 @@ fn dense<const O: usize, T: Tape<f32, Cpu>>(
     out.put_tape(tape)
 }
 
+/// `layers` applied in turn to `x`, the first with `act`: one fused
+/// operation (see [`Then`]).
+pub fn stack<const I: usize, const O0: usize, const O: usize, T: Tape<f32, Cpu>>(
+    (first, act): (&Linear<I, O0, f32, Cpu>, Activation),
+    rest: Vec<Then>,
+    x: Batch<I, T>,
+) -> Batch<O, T> {
+    let rows = x.shape().0;
+    let parts = vec![Operand::new(&x, &first.weight, true)];
+    let (x, tape) = x.split_tape();
+    dense(x.device(), rows, (parts, &first.bias, act), rest, tape)
+}
+
 /// `act(x·Wᵀ + b)`, fused.
 pub fn linear<const I: usize, const O: usize, T: Tape<f32, Cpu>>(
     layer: &Linear<I, O, f32, Cpu>,
     x: Tensor<(usize, Const<I>), f32, Cpu, T>,
     act: Activation,
 ) -> Tensor<(usize, Const<O>), f32, Cpu, T> {
-    let rows = x.shape().0;
-    let parts = vec![Operand::new(&x, &layer.weight, true)];
-    let (x, tape) = x.split_tape();
-    dense(x.device(), rows, parts, &layer.bias, act, tape)
+    stack((layer, act), Vec::new(), x)
 }
 
-/// [`linear`] on input data, which needs no gradient (a network's first
-/// layer); its ops go on `tape`.
-pub fn linear_on_data<const I: usize, const O: usize, T: Tape<f32, Cpu>>(
-    layer: &Linear<I, O, f32, Cpu>,
+/// [`stack`] on input data, which needs no gradient (a network's first
+/// layers); its ops go on `tape`.
+pub fn stack_on_data<const I: usize, const O0: usize, const O: usize, T: Tape<f32, Cpu>>(
+    (first, act): (&Linear<I, O0, f32, Cpu>, Activation),
+    rest: Vec<Then>,
     x: &Tensor<(usize, Const<I>), f32, Cpu>,
-    act: Activation,
     tape: T,
-) -> Tensor<(usize, Const<O>), f32, Cpu, T> {
-    let parts = vec![Operand::new(x, &layer.weight, false)];
-    dense(x.device(), x.shape().0, parts, &layer.bias, act, tape)
+) -> Batch<O, T> {
+    let parts = vec![Operand::new(x, &first.weight, false)];
+    dense(x.device(), x.shape().0, (parts, &first.bias, act), rest, tape)
 }
 
 /// `act(a·Waᵀ + b·Wbᵀ + bias)`: one layer on the concatenation `[a, b]`, fused.
@@ -179,7 +267,7 @@ pub fn linear_pair<const IA: usize, const IB: usize, const O: usize, T: Tape<f32
     let parts = vec![Operand::new(&a, &la.weight, true), Operand::new(&b, &lb.weight, true)];
     let (a, ta) = a.split_tape();
     let (_, tb) = b.split_tape();
-    dense(a.device(), rows, parts, &la.bias, act, ta.merge(tb))
+    dense(a.device(), rows, (parts, &la.bias, act), Vec::new(), ta.merge(tb))
 }
 
 /// Attention pooling: ownship `i` (row `i` of `own`) queries the rows

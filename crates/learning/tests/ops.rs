@@ -6,7 +6,7 @@ use approx::relative_eq;
 use dfdx::nn::builders;
 use dfdx::nn::modules::{Linear, Module, UnbiasedLinear};
 use dfdx::prelude::*;
-use learning::ops::{attention_pool, linear, linear_pair, Activation};
+use learning::ops::{attention_pool, linear, linear_pair, stack, Activation, Then};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -146,6 +146,43 @@ fn linear_pair_matches_dfdx_and_finite_differences() {
             loss_f64(linear_pair((&la, a.clone()), (&lb, b), act), &r)
         };
         finite_difference(&gf.get(&b).as_vec(), &bv, &mut rng, loss, "db");
+    }
+}
+
+/// Three layers as one fused stack: leaky, leaky, none.
+fn three<T: Tape<f32, Cpu>>(
+    layers: &[Square],
+    x: Tensor<(usize, Const<D>), f32, Cpu, T>,
+) -> Tensor<(usize, Const<D>), f32, Cpu, T> {
+    let leaky = Activation::Leaky(SLOPE);
+    let rest = vec![Then::new(&layers[1], leaky), Then::new(&layers[2], Activation::Identity)];
+    stack((&layers[0], leaky), rest, x)
+}
+
+#[test]
+fn stack_matches_dfdx_and_finite_differences() {
+    let dev = Cpu::seed_from_u64(8);
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    for rows in [9, 4500] {
+        let layers: Vec<Square> = (0..3).map(|_| dev.build_module::<builders::Linear<D, D>, f32>()).collect();
+        let (xv, r) = (random(&mut rng, rows * D), random(&mut rng, rows * D));
+        let x = dev.tensor_from_vec(xv.clone(), (rows, Const::<D>));
+        let fused = three(&layers, x.leaky_trace());
+        let fused_y = fused.as_vec();
+        let gf = weighted_sum(fused, &r).backward();
+        let plain = layers[2]
+            .forward(plain_leaky(layers[1].forward(plain_leaky(layers[0].forward(x.leaky_trace())))));
+        let plain_y = plain.as_vec();
+        let gp = weighted_sum(plain, &r).backward();
+        close(&fused_y, &plain_y, "y");
+        close(&gf.get(&x).as_vec(), &gp.get(&x).as_vec(), "dx");
+        for (i, l) in layers.iter().enumerate() {
+            close(&gf.get(&l.weight).as_vec(), &gp.get(&l.weight).as_vec(), &format!("dW{i}"));
+            close(&gf.get(&l.bias).as_vec(), &gp.get(&l.bias).as_vec(), &format!("db{i}"));
+        }
+        let loss =
+            |v: &[f32]| loss_f64(three(&layers, dev.tensor_from_vec(v.to_vec(), (rows, Const::<D>))), &r);
+        finite_difference(&gf.get(&x).as_vec(), &xv, &mut rng, loss, "dx");
     }
 }
 
