@@ -269,3 +269,26 @@ fn probe_net(net: &Network<f32, Cpu>) -> Vec<f32> {
     let o = infer(net, Framework::Maasa, &batch(&[&own], &[&[]]));
     o.probs.iter().flatten().copied().chain(o.values).collect()
 }
+
+#[test]
+fn an_update_on_ownships_without_intruders_is_fine() {
+    let dev = Cpu::seed_from_u64(0);
+    for framework in [Framework::Maasa, Framework::D2mavA] {
+        let mut net = Network::<f32, Cpu>::new(&dev);
+        let mut opt = learning::params::Adam::new(Default::default(), Some(0.5));
+        let samples = learning::rollout::Samples::synthetic(8, 0, 1);
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let stats = learning::ppo::update(
+            &mut net,
+            &mut opt,
+            &mut None,
+            framework,
+            &samples,
+            &PpoConfig::default(),
+            &mut rng,
+        )
+        .unwrap();
+        assert_eq!(stats.intent_ce, 0.0);
+        assert!(stats.policy_loss.is_finite() && stats.value_loss.is_finite());
+    }
+}
