@@ -2,7 +2,7 @@
 //! dfdx's tape ([`ops`], with their own forward and backward passes on gemm
 //! and SIMD kernels), tape-free inference ([`infer`]), heterogeneous PPO
 //! with GAE and the joint intent loss ([`ppo`]), parallel lockstep rollouts
-//! ([`rollout`], [`train`]), checkpoints ([`checkpoint`]) and a trained
+//! ([`rollout`], [`Trainer`]), checkpoints ([`checkpoint`]) and a trained
 //! model as an `agents::Policy` ([`LearnedPolicy`]).
 //!
 //! ```no_run

@@ -1,5 +1,5 @@
 //! Fused operations on dfdx's tape, each with its own forward and backward
-//! pass on the [`crate::kernels`] (gemm and single-pass element-wise work):
+//! pass on the crate's CPU kernels (gemm and single-pass element-wise work):
 //!
 //! - [`linear`] / [`linear_pair`]: `act(x·Wᵀ + b)` (or `act(a·Waᵀ + b·Wbᵀ + bias)`,
 //!   a layer on a concatenation `[a, b]`), with the leaky ReLU or no

@@ -129,7 +129,7 @@ fn orthogonal<S: Shape>(t: &mut Tensor<S, f32, Cpu>, name: &str, rng: &mut dyn r
     t.copy_from(&out);
 }
 
-/// Re-initialises every parameter orthogonally (see [`orthogonal`]).
+/// Re-initialises every parameter orthogonally (CleanRL's gains: √2 in hidden layers, 0.01 for the policy head, 1 for the value and intent heads; zero biases).
 pub fn orthogonal_init(net: &mut CpuNet, rng: &mut impl Rng) {
     walk(net, Op::Orthogonal(rng));
 }

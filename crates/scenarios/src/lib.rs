@@ -4,7 +4,7 @@
 //! ([`draw_svg`]) and one episode's traffic as a BlueSky scenario
 //! ([`bluesky_scenario`]).
 //!
-//! The file format is documented in [`file`].
+//! The file format is documented in [`file`](mod@file).
 //!
 //! ```
 //! use scenarios::Scenario;
