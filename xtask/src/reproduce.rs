@@ -74,7 +74,7 @@ impl Budget {
                 sweeps: true,
                 learning_rate: 1e-3,
             },
-            // Measured before the fused operations: 120 episodes took 8.5 min; with them 66 s.
+            // Measured with the fused operations: 120 episodes took 66 s (8.5 min before), 500 took 221 s.
             Profile::Quick => Budget {
                 profile: p,
                 train_episodes: 500,
@@ -84,7 +84,7 @@ impl Budget {
                 sweeps: false,
                 learning_rate: 1e-3,
             },
-            // Measured with the fused operations: 150 episodes took 521 s for every table.
+            // Measured with the fused operations: 150 episodes took 521 s for every table, 800 took 2,483 s.
             Profile::Default => Budget {
                 profile: p,
                 train_episodes: 800,
