@@ -22,6 +22,7 @@
 
 use crate::kernels::{self, AttentionState, AttentionWeights, DenseInput, Segments};
 use crate::net::{Framework, Network, HIDDEN, LEAKY_SLOPE, TRUNK};
+use crate::ops::read;
 use agents::{ModelBatch, INTRUDER_FEATURES, OWNSHIP_FEATURES};
 use dfdx::nn::modules::{Linear, UnbiasedLinear};
 use dfdx::prelude::*;
@@ -58,14 +59,31 @@ impl Rows {
 
     /// Appends the agents of one batch.
     pub fn push(&mut self, batch: &ModelBatch) {
-        if self.offsets.is_empty() {
-            self.offsets.push(0);
-        }
-        let base = (self.intruders.len() / INTRUDER_FEATURES) as u32;
-        self.own.extend_from_slice(&batch.ownship);
-        self.intruders.extend_from_slice(&batch.intruders);
-        self.offsets.extend(batch.offsets.iter().skip(1).map(|r| r + base));
+        self.extend(&batch.ownship, &batch.intruders, &batch.offsets);
     }
+
+    /// Appends ragged rows: ownship rows, intruder rows and their offsets
+    /// (one more than the ownships; `intruders` starts at row `offsets[0]`).
+    pub fn extend(&mut self, own: &[f32], intruders: &[f32], offsets: &[u32]) {
+        append_ragged((&mut self.own, &mut self.intruders, &mut self.offsets), own, intruders, offsets);
+    }
+}
+
+/// Appends ragged rows to flat buffers (see [`Rows::extend`]).
+pub(crate) fn append_ragged(
+    (own_dst, intruders_dst, offsets_dst): (&mut Vec<f32>, &mut Vec<f32>, &mut Vec<u32>),
+    own: &[f32],
+    intruders: &[f32],
+    offsets: &[u32],
+) {
+    if offsets_dst.is_empty() {
+        offsets_dst.push(0);
+    }
+    let base = (intruders_dst.len() / INTRUDER_FEATURES) as u32;
+    let first = offsets.first().copied().unwrap_or(0);
+    own_dst.extend_from_slice(own);
+    intruders_dst.extend_from_slice(intruders);
+    offsets_dst.extend(offsets.iter().skip(1).map(|r| r - first + base));
 }
 
 /// One layer's weights: `w` (outputs × inputs, row-major) and the bias (empty: none).
@@ -76,19 +94,13 @@ struct Layer {
     cols: usize,
 }
 
-fn values<S: Shape>(t: &Tensor<S, f32, Cpu>) -> Vec<f32> {
-    let mut v = vec![0.0; t.shape().num_elements()];
-    t.copy_into(&mut v);
-    v
-}
-
 impl Layer {
     fn of<const I: usize, const O: usize>(l: &Linear<I, O, f32, Cpu>) -> Self {
-        Self { w: values(&l.weight), b: values(&l.bias), cols: I }
+        Self { w: read(&l.weight), b: read(&l.bias), cols: I }
     }
 
     fn unbiased<const I: usize, const O: usize>(l: &UnbiasedLinear<I, O, f32, Cpu>) -> Self {
-        Self { w: values(&l.weight), b: Vec::new(), cols: I }
+        Self { w: read(&l.weight), b: Vec::new(), cols: I }
     }
 
     fn on<'a>(&'a self, x: &'a [f32]) -> DenseInput<'a> {
@@ -197,13 +209,11 @@ impl Frozen {
             for (r, range) in [(&mut *ra, 0..b / 2), (&mut *rb, b / 2..b)] {
                 let (first, last) = (rows.offsets[range.start], rows.offsets[range.end]);
                 r.clear();
-                r.own.extend_from_slice(
+                r.extend(
                     &rows.own[range.start * OWNSHIP_FEATURES..range.end * OWNSHIP_FEATURES],
-                );
-                r.intruders.extend_from_slice(
                     &rows.intruders[first as usize * INTRUDER_FEATURES..last as usize * INTRUDER_FEATURES],
+                    &rows.offsets[range.start..=range.end],
                 );
-                r.offsets.extend(rows.offsets[range.start..=range.end].iter().map(|o| o - first));
             }
             rayon::join(|| self.run(ra, wa), || self.run(rb, wb));
             ws.probs.clear();

@@ -69,7 +69,8 @@ impl<S: Shape> GradSlot for Tensor<S, f32, Cpu> {
     }
 }
 
-fn read<S: Shape, T>(t: &Tensor<S, f32, Cpu, T>) -> Vec<f32> {
+/// A copy of a tensor's values (dfdx 0.13 lends no view of them).
+pub(crate) fn read<S: Shape, T>(t: &Tensor<S, f32, Cpu, T>) -> Vec<f32> {
     let mut v = vec![0.0; t.shape().num_elements()];
     t.copy_into(&mut v);
     v
@@ -104,6 +105,11 @@ impl Operand {
             w_slot: Box::new(w.clone()),
         }
     }
+}
+
+/// The weight gradient of `y = x·Wᵀ + …`: `dW += dzᵀ·x` (`dz` rows × `out`, `x` rows × `cols`).
+fn add_weight_grad(dw: &mut [f32], dz: &[f32], x: &[f32], (rows, out, cols): (usize, usize, usize)) {
+    matmul(dw, (out, cols, rows), Mat::transposed(dz, out), Mat::rows(x, cols), true);
 }
 
 /// A layer after the first of a fused [`stack`]: its input is the output of
@@ -176,14 +182,7 @@ fn dense<const O: usize, const O0: usize, T: Tape<f32, Cpu>>(
                 if l == 0 {
                     add_column_sums(bias.slot(grads)?, &dz, None);
                     for p in &parts {
-                        let dw = p.w_slot.slot(grads)?;
-                        matmul(
-                            dw,
-                            (width, p.cols, rows),
-                            Mat::transposed(&dz, width),
-                            Mat::rows(&p.x, p.cols),
-                            true,
-                        );
+                        add_weight_grad(p.w_slot.slot(grads)?, &dz, &p.x, (rows, width, p.cols));
                         if let Some(s) = &p.x_slot {
                             let dx = s.slot(grads)?;
                             matmul(
@@ -196,16 +195,10 @@ fn dense<const O: usize, const O0: usize, T: Tape<f32, Cpu>>(
                         }
                     }
                 } else {
+                    // The input of layer l is the output of layer l − 1, kept here.
                     let (t, x) = (&rest[l - 1], &outputs[l - 1]);
                     add_column_sums(t.b_slot.slot(grads)?, &dz, None);
-                    let dw = t.w_slot.slot(grads)?;
-                    matmul(
-                        dw,
-                        (width, t.cols, rows),
-                        Mat::transposed(&dz, width),
-                        Mat::rows(x, t.cols),
-                        true,
-                    );
+                    add_weight_grad(t.w_slot.slot(grads)?, &dz, x, (rows, width, t.cols));
                     let mut dx = Vec::new();
                     kernels::matmul_into(
                         &mut dx,
@@ -309,18 +302,18 @@ pub fn attention_pool<const D: usize, T: Tape<f32, Cpu> + Merge<T>>(
             let AttentionState { q, qk, w, mean_h } = &st;
             let g = take_output_grad(grads, &out_id)?;
             // pooled = mean_h·W_vᵀ + b_v (ownships with intruders).
-            matmul(wv_t.slot(grads)?, (D, D, b), Mat::transposed(&g, D), Mat::rows(mean_h, D), true);
+            add_weight_grad(wv_t.slot(grads)?, &g, mean_h, (b, D, D));
             add_column_sums(bv_t.slot(grads)?, &g, Some(&has));
-            let mut g_mean = vec![0.0; b * D];
-            matmul(&mut g_mean, (b, D, D), Mat::rows(&g, D), Mat::rows(&wv, D), false);
+            let mut g_mean = Vec::new();
+            kernels::matmul_into(&mut g_mean, (b, D, D), Mat::rows(&g, D), Mat::rows(&wv, D));
             let mut g_qk = vec![0.0; b * D];
             attend_backward(seg, (qk, &x_h, w), &g_mean, &mut g_qk, h.slot(grads)?);
             // qk = q·W_k.
             matmul(wk_t.slot(grads)?, (D, D, b), Mat::transposed(q, D), Mat::rows(&g_qk, D), true);
-            let mut g_q = vec![0.0; b * D];
-            matmul(&mut g_q, (b, D, D), Mat::rows(&g_qk, D), Mat::transposed(&wk, D), false);
+            let mut g_q = Vec::new();
+            kernels::matmul_into(&mut g_q, (b, D, D), Mat::rows(&g_qk, D), Mat::transposed(&wk, D));
             // q = own·W_qᵀ + b_q.
-            matmul(wq_t.slot(grads)?, (D, D, b), Mat::transposed(&g_q, D), Mat::rows(&x_own, D), true);
+            add_weight_grad(wq_t.slot(grads)?, &g_q, &x_own, (b, D, D));
             add_column_sums(bq_t.slot(grads)?, &g_q, None);
             matmul(own.slot(grads)?, (b, D, D), Mat::rows(&g_q, D), Mat::rows(&wq, D), true);
             Ok(())

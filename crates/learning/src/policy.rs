@@ -76,12 +76,14 @@ impl Policy for LearnedPolicy {
         self.rows.clear();
         self.rows.push(batch);
         let out = self.net.infer(&self.rows, &mut self.ws);
-        match (out.intent, &mut self.last_intent) {
-            (Some(i), Some(last)) => {
+        match out.intent {
+            Some(intent) => {
+                // Reuse the last batch's buffer.
+                let last = self.last_intent.get_or_insert_with(Vec::new);
                 last.clear();
-                last.extend_from_slice(i);
+                last.extend_from_slice(intent);
             }
-            (i, last) => *last = i.map(<[_]>::to_vec),
+            None => self.last_intent = None,
         }
         for (a, p) in actions.iter_mut().zip(out.probs) {
             let i = if self.greedy {

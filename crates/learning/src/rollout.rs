@@ -1,8 +1,9 @@
 //! Playing training episodes with the current weights, several in lockstep:
-//! one batched inference per model per step over all their agents, actions sampled from the policy, and each agent's
-//! trajectory turned into advantages (GAE) and returns.
+//! one batched inference per model per step over all their agents, actions
+//! sampled from the policy, and each agent's trajectory turned into
+//! advantages (GAE) and returns.
 
-use crate::infer::{Frozen, Rows, Workspace};
+use crate::infer::{append_ragged, Frozen, Rows, Workspace};
 use agents::{Decisions, Env, Outcome, INTRUDER_FEATURES, OWNSHIP_FEATURES};
 use airspace::SpeedAdvisory;
 use rand::Rng;
@@ -62,13 +63,7 @@ impl Samples {
     /// Appends observation rows: ownship rows, intruder rows and their
     /// offsets (relative to `intruders`, starting at 0).
     fn extend_rows(&mut self, own: &[f32], intruders: &[f32], offsets: &[u32]) {
-        if self.offsets.is_empty() {
-            self.offsets.push(0);
-        }
-        let base = *self.offsets.last().expect("starts with 0");
-        self.offsets.extend(offsets.iter().skip(1).map(|o| o + base));
-        self.own.extend_from_slice(own);
-        self.intruders.extend_from_slice(intruders);
+        append_ragged((&mut self.own, &mut self.intruders, &mut self.offsets), own, intruders, offsets);
     }
 
     /// `n` synthetic samples, each with `k` intruders, every feature uniform
@@ -95,12 +90,8 @@ impl Samples {
     }
 
     /// The samples' observations as inference rows.
-    pub fn rows(&self) -> crate::infer::Rows {
-        crate::infer::Rows {
-            own: self.own.clone(),
-            intruders: self.intruders.clone(),
-            offsets: self.offsets.clone(),
-        }
+    pub fn rows(&self) -> Rows {
+        Rows { own: self.own.clone(), intruders: self.intruders.clone(), offsets: self.offsets.clone() }
     }
 
     /// Appends another set of samples.
@@ -162,10 +153,10 @@ struct Episode {
 
 /// Plays one episode per environment in lockstep, `nets[m]` acting for
 /// model `m`: each step runs one batched inference per model over the agents
-/// of every unfinished episode (batches `lockstep` times larger than one
-/// episode's, which run closer to the matrix kernels' peak). Episode `e` is reset with `seeds[e]` and
-/// samples its actions from `rngs[e]`, in the same order as if it were
-/// played alone.
+/// of every unfinished episode (batches several times larger than one
+/// episode's, which run closer to the matrix kernels' peak). Episode `e` is
+/// reset with `seeds[e]` and samples its actions from `rngs[e]`, in the same
+/// order as if it were played alone.
 pub fn play<R: Rng>(
     envs: &mut [Env],
     nets: &[Frozen],
