@@ -208,3 +208,29 @@ fn eval_records_replay_without_simulating() {
     assert!(!ok && err.contains("not an episode record"), "{err}");
     std::fs::remove_dir_all(dir).ok();
 }
+
+#[test]
+fn bench_reports_ours_beside_a_torch_run() {
+    // A stand-in for Python with PyTorch: answers the import probe, then prints
+    // the script's JSON line with fixed timings.
+    let dir = std::env::temp_dir().join(format!("xtask-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let fake = dir.join("python");
+    let line = r#"{"torch": "fake", "threads": 2, "inference_s": {"1": 0.5, "32": 0.5, "256": 0.5}, "ppo_step_s": 7.0}"#;
+    std::fs::write(&fake, format!("#!/bin/sh\n[ \"$1\" = -c ] && exit 0\necho '{line}'\n")).unwrap();
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(&fake, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let json = dir.join("bench.json");
+    let args = ["bench", "--reps", "1", "--updates", "1", "--slots", "2", "--python", fake.to_str().unwrap()];
+    let (ok, out, err) = xtask(&[&args[..], &["--json", json.to_str().unwrap()]].concat());
+    assert!(ok, "{err}");
+    assert!(out.contains("PyTorch fake on 2 threads"), "{out}");
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let ours = v["ppo_step_s"].as_f64().unwrap();
+    assert_eq!(v["torch"]["ppo_step_s"], 7.0);
+    assert!(ours > 0.0 && v["case_a_agent_steps_per_s"].as_f64().unwrap() > 0.0);
+    // The speed-up printed is PyTorch's time over ours.
+    let ppo = out.lines().find(|l| l.starts_with("PPO step")).unwrap();
+    assert!(ppo.ends_with(&format!("{:.2}x", 7.0 / ours)), "{ppo}");
+    std::fs::remove_dir_all(dir).ok();
+}
