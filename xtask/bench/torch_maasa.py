@@ -1,6 +1,6 @@
 """The MAASA network and one PPO training step in PyTorch, for `cargo xtask bench`.
 
-The same network as crates/learning/src/net.rs, written the way a PyTorch
+The same network as learning/src/net.rs, written the way a PyTorch
 user would (the paper's): intruders padded to K slots with a mask, the
 key/value projections applied to every slot. Prints one JSON object of
 median timings. Run by `cargo xtask bench` when `import torch` works;

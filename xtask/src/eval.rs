@@ -1,7 +1,8 @@
 //! `cargo xtask eval`: test episodes of a policy on a scenario.
 
 use agents::{EnvConfig, RewardParams};
-use anyhow::{bail, Result};
+use airspace::LosDetection;
+use anyhow::{bail, Context, Result};
 use clap::Args;
 use scenarios::Scenario;
 use serde::Serialize;
@@ -11,9 +12,18 @@ pub struct EvalArgs {
     /// A built-in name (a, b, c, d) or a sector file.
     #[arg(long)]
     scenario: String,
-    /// random, hold, rule, or a run folder of `cargo xtask train`.
+    /// random, hold, rule, a run folder of `cargo xtask train` (its best
+    /// weights; its latest when none were kept) or a checkpoint file.
     #[arg(long)]
     policy: String,
+    /// Which losses of separation count: exact (ours) or intruders-at-steps
+    /// (the paper's check), instead of the sector file's.
+    #[arg(long)]
+    los_detection: Option<String>,
+    /// Intruders an agent sees: reachable (ours) or paper; a learned policy
+    /// should be tested as it was trained.
+    #[arg(long, default_value = "reachable")]
+    intruders: String,
     /// Number of reward functions (R1..Rm of Table III).
     #[arg(long, default_value_t = 3)]
     models: usize,
@@ -39,23 +49,37 @@ pub struct EvalArgs {
 struct Output<'a> {
     scenario: &'a str,
     policy: &'a str,
+    /// The weights file tested, for a learned policy.
+    weights: Option<String>,
     episodes: usize,
     mean_score: f64,
     std_score: f64,
     median_score: f64,
-    los_events: usize,
-    mean_min_separation_nmi: f64,
+    los_detection: &'static str,
+    aircraft_lost: usize,
+    los_pairs: usize,
+    mean_episode_min_separation_nmi: f64,
+    min_separation_nmi: f64,
     mean_advisories: f64,
     mean_delay_s: f64,
 }
 
 pub fn run(args: EvalArgs) -> Result<()> {
-    let scenario = Scenario::load(&args.scenario)?;
+    let mut scenario = Scenario::load(&args.scenario)?;
+    if let Some(d) = &args.los_detection {
+        scenario.sim.los_detection = LosDetection::from_name(d).with_context(|| {
+            format!("unknown --los-detection `{d}`: expected exact or intruders-at-steps")
+        })?;
+    }
     if !(1..=5).contains(&args.models) {
         bail!("--models must be 1 to 5 (the reward functions of Table III), got {}", args.models);
     }
     let make = crate::policies::factory(&args.policy, &scenario, args.models)?;
-    let config = EnvConfig { models: RewardParams::first(args.models), ..EnvConfig::default() };
+    let config = EnvConfig {
+        models: RewardParams::first(args.models),
+        intruders: crate::train::intruder_rule(&args.intruders)?,
+        ..EnvConfig::default()
+    };
     let e = eval::evaluate(&scenario, &config, &*make, args.episodes, args.seed);
     if let Some(dir) = &args.save_records {
         // Episodes are deterministic in their seed: replaying them gives the evaluated episodes.
@@ -71,22 +95,33 @@ pub fn run(args: EvalArgs) -> Result<()> {
     let out = Output {
         scenario: &scenario.name,
         policy: &args.policy,
+        weights: std::path::Path::new(&args.policy)
+            .exists()
+            .then(|| crate::policies::weights_file(std::path::Path::new(&args.policy)).display().to_string()),
         episodes: args.episodes,
         mean_score: e.score.mean,
         std_score: e.score.std,
         median_score: e.score.median,
-        los_events: e.los_events,
-        mean_min_separation_nmi: e.min_separation_nmi.mean,
+        los_detection: scenario.sim.los_detection.name(),
+        aircraft_lost: e.aircraft_lost,
+        los_pairs: e.los_events,
+        mean_episode_min_separation_nmi: e.episode_min_separation_nmi.mean,
+        min_separation_nmi: e.min_separation_nmi,
         mean_advisories: e.advisories.mean,
         mean_delay_s: e.delay_s.mean,
     };
     if args.json {
         println!("{}", serde_json::to_string_pretty(&out)?);
     } else {
+        if let Some(w) = &out.weights {
+            println!("weights: {w}");
+        }
         println!(
-            "{} on {} over {} episodes: score {:.2} ± {:.2} (median {}), {} LOS events, min separation {:.2} nmi, {:.0} advisories, delay {:.0} s",
-            out.policy, out.scenario, out.episodes, out.mean_score, out.std_score, out.median_score, out.los_events,
-            out.mean_min_separation_nmi, out.mean_advisories, out.mean_delay_s
+            "{} on {} over {} episodes: score {:.2} ± {:.2} (median {}); LOS ({}): {} aircraft lost, {} pairs; \
+             closest approach {:.2} nmi (mean of episode minima {:.2}); {:.0} advisories, delay {:.0} s",
+            out.policy, out.scenario, out.episodes, out.mean_score, out.std_score, out.median_score,
+            out.los_detection, out.aircraft_lost, out.los_pairs, out.min_separation_nmi,
+            out.mean_episode_min_separation_nmi, out.mean_advisories, out.mean_delay_s
         );
     }
     Ok(())

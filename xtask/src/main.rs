@@ -5,6 +5,7 @@
 mod bench;
 mod eval;
 mod policies;
+mod progress;
 mod replay;
 mod reproduce;
 mod scenario;
@@ -47,8 +48,22 @@ enum Command {
     Bench(bench::BenchArgs),
 }
 
-fn main() -> Result<()> {
-    match Cli::parse().command {
+fn main() -> std::process::ExitCode {
+    // The message chain, not a backtrace: these are errors of input, not bugs.
+    match run(Cli::parse().command) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            #[allow(clippy::print_stderr)]
+            {
+                eprintln!("Error: {e:#}");
+            }
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(command: Command) -> Result<()> {
+    match command {
         Command::Scenario(c) => scenario::run(c),
         Command::Train(args) => train::run(args),
         Command::Eval(args) => eval::run(args),

@@ -9,21 +9,39 @@ use std::path::Path;
 /// Makes one policy per model.
 pub type Factory = Box<dyn Fn(usize) -> Box<dyn Policy> + Sync>;
 
-/// `random`, `hold`, `rule`, or a folder written by `cargo xtask train`
-/// (whose model count must be `models`).
+/// `random`, `hold`, `rule`, a folder written by `cargo xtask train` (its
+/// best weights, as the paper tests, or its latest when it has no best yet),
+/// or a checkpoint file; a learned policy's model count must be `models`.
 pub fn factory(name: &str, scenario: &Scenario, models: usize) -> Result<Factory> {
     let nominal = scenario.performance.speed_initial;
     Ok(match name {
         "random" => Box::new(|_| Box::new(RandomPolicy)),
         "hold" => Box::new(|_| Box::new(HoldPolicy)),
         "rule" => Box::new(move |_| Box::new(RulePolicy::new(nominal))),
-        dir if Path::new(dir).is_dir() => {
-            let learned = LearnedPolicy::load_all(&Path::new(dir).join(crate::train::CHECKPOINT))?;
+        path if Path::new(path).exists() => {
+            let file = weights_file(Path::new(path));
+            let learned = LearnedPolicy::load_all(&file)?;
+            let dir = file.display();
             if learned.len() != models {
                 bail!("{dir} holds {} models; pass --models {}", learned.len(), learned.len());
             }
             Box::new(move |m| Box::new(learned[m].clone()))
         }
-        other => bail!("unknown policy `{other}`: expected random, hold, rule or a training run folder"),
+        other => bail!("unknown policy `{other}`: expected random, hold, rule, a training run folder or a checkpoint file"),
     })
+}
+
+/// The weights a path names: a file itself, or a run folder's best weights
+/// (its latest checkpoint when no best was kept).
+pub fn weights_file(path: &Path) -> std::path::PathBuf {
+    if path.is_dir() {
+        let best = path.join(crate::train::BEST);
+        if best.exists() {
+            best
+        } else {
+            path.join(crate::train::CHECKPOINT)
+        }
+    } else {
+        path.to_owned()
+    }
 }

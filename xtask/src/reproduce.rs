@@ -10,7 +10,6 @@ use clap::{Args, ValueEnum};
 use eval::curves::{first_convergence, rolling_mean};
 use eval::plots::{bar_chart, line_chart, Series};
 use eval::{evaluate, Evaluation, Stats, TEST_SEED_BASE};
-use indicatif::{ProgressBar, ProgressStyle};
 use learning::LearnedPolicy;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
@@ -151,7 +150,7 @@ impl TestResult {
             intent_accuracy: e.intent.as_ref().map(|i| i.accuracy),
             wasserstein: e.intent.as_ref().map(|i| pair(&i.wasserstein)),
             uniform_wasserstein: e.intent.as_ref().map(|i| pair(&i.uniform_wasserstein)),
-            mean_min_separation_nmi: e.min_separation_nmi.mean,
+            mean_min_separation_nmi: e.episode_min_separation_nmi.mean,
             mean_advisories: e.advisories.mean,
         }
     }
@@ -164,25 +163,22 @@ impl TestResult {
 struct Run<'a> {
     args: &'a ReproduceArgs,
     budget: Budget,
-    bar: ProgressBar,
+    bar: crate::progress::Progress,
 }
 
 impl Run<'_> {
     fn train_args(&self, c: &Condition, framework: &str) -> TrainArgs {
+        let out = self.args.out.join("runs").join(format!("{}-{framework}", c.key()));
         TrainArgs {
-            scenario: c.case.into(),
-            framework: framework.into(),
             models: c.models,
-            episodes: self.budget.train_episodes,
             workers: self.args.workers,
             seed: 1,
-            out: self.args.out.join("runs").join(format!("{}-{framework}", c.key())),
             resume: true,
             checkpoint_every: 20,
             interarrival_max: Some(c.interarrival_max),
             aircraft: self.budget.aircraft,
             learning_rate: Some(self.budget.learning_rate),
-            quiet: true,
+            ..TrainArgs::new(c.case, framework, self.budget.train_episodes, out)
         }
     }
 
@@ -191,7 +187,7 @@ impl Run<'_> {
         name: &str,
         f: impl FnOnce() -> Result<T>,
     ) -> Result<T> {
-        self.bar.set_message(name.to_owned());
+        self.bar.message(name);
         let path = self.args.out.join("stages").join(format!("{name}.json"));
         let out = if let Ok(text) = std::fs::read_to_string(&path) {
             serde_json::from_str(&text).with_context(|| {
@@ -202,7 +198,7 @@ impl Run<'_> {
             write::atomic(&path, serde_json::to_string_pretty(&v)?.as_bytes())?;
             v
         };
-        self.bar.inc(1);
+        self.bar.inc();
         Ok(out)
     }
 
@@ -210,7 +206,7 @@ impl Run<'_> {
         let args = self.train_args(c, framework);
         self.stage(&format!("train-{}-{framework}", c.key()), || {
             train::train(&args, |_, done| {
-                self.bar.set_message(format!("train {} {framework}: episode {done}", c.key()))
+                self.bar.message(&format!("train {} {framework}: episode {done}", c.key()))
             })?;
             Ok(true)
         })?;
@@ -291,12 +287,7 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
         }
     }
     let stages = conditions.len() * (2 * FRAMEWORKS.len()) + budget.cases.len() * BASELINES.len();
-    let bar = if args.quiet { ProgressBar::hidden() } else { ProgressBar::new(stages as u64) };
-    bar.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] stage {pos}/{len} (eta {eta}) {msg}")
-            .expect("valid template")
-            .progress_chars("=> "),
-    );
+    let bar = crate::progress::Progress::new(stages as u64, "stages", args.quiet);
     let run = Run { args: &args, budget: budget.clone(), bar };
 
     let mut curves: Vec<(Condition, &str, Vec<f64>)> = Vec::new();
@@ -312,7 +303,7 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
             }
         }
     }
-    run.bar.finish_and_clear();
+    run.bar.finish();
     let realtime = realtime(&run, &conditions)?;
     report(&args.out, &budget, &curves, &tests, realtime, started.elapsed().as_secs_f64())?;
     println!("report: {}", args.out.join("report.md").display());

@@ -1,19 +1,41 @@
 //! `cargo xtask train`: heterogeneous PPO training with progress, a CSV row
-//! per episode and atomic checkpoints.
+//! per episode and atomic checkpoints: the latest (`checkpoint.safetensors`,
+//! to resume) and the best weights (`best.safetensors`: the best
+//! 150-episode rolling mean of the training score, the weights the paper
+//! tests; `best.json` says which episode).
 
-use agents::{EnvConfig, RewardParams};
+use agents::{EnvConfig, IntruderRule, RewardParams};
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
-use learning::{Framework, TrainConfig, Trainer, UpdateReport};
+use eval::curves::{RollingBest, ROLLING_WINDOW};
+use learning::{Framework, Preset, TrainConfig, Trainer, UpdateReport};
 use scenarios::Scenario;
-use std::collections::VecDeque;
+use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// The checkpoint's file name inside a run folder.
 pub const CHECKPOINT: &str = "checkpoint.safetensors";
+/// The best weights' file name inside a run folder.
+pub const BEST: &str = "best.safetensors";
+/// Which episode the best weights are from.
+pub const BEST_INFO: &str = "best.json";
+/// The run's settings.
+pub const CONFIG: &str = "config.json";
 /// The per-episode log's file name inside a run folder.
 pub const LOG: &str = "episodes.csv";
+/// Held while a run writes its folder.
+const LOCK: &str = ".lock";
+
+/// Where the best weights came from.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct BestInfo {
+    /// 0-based index of the last episode of the best window.
+    pub episode: usize,
+    /// That window's mean training score.
+    pub rolling_mean: f64,
+    /// The window, episodes.
+    pub window: usize,
+}
 
 #[derive(Args, Clone)]
 pub struct TrainArgs {
@@ -50,12 +72,73 @@ pub struct TrainArgs {
     /// Aircraft per episode, instead of the sector file's.
     #[arg(long)]
     pub aircraft: Option<usize>,
-    /// Adam learning rate (the paper's Table I: 1e-4).
+    /// PPO preset: ours (measured best) or paper (the authors' code).
+    #[arg(long, default_value = "ours")]
+    pub preset: String,
+    /// Adam learning rate, instead of the preset's.
     #[arg(long)]
     pub learning_rate: Option<f64>,
+    /// Anneal the learning rate linearly to 0 over --episodes (true/false), instead of the preset's.
+    #[arg(long)]
+    pub anneal_lr: Option<bool>,
+    /// Episodes played between two updates, instead of the preset's.
+    #[arg(long)]
+    pub episodes_per_update: Option<usize>,
+    /// PPO epochs per update, instead of the preset's.
+    #[arg(long)]
+    pub epochs: Option<usize>,
+    /// PPO minibatch size, instead of the preset's.
+    #[arg(long)]
+    pub minibatch: Option<usize>,
+    /// Entropy coefficient, instead of the preset's (Table I: 1e-4).
+    #[arg(long)]
+    pub ent_coef: Option<f32>,
+    /// Intruders an agent sees: reachable (ours) or paper.
+    #[arg(long, default_value = "reachable")]
+    pub intruders: String,
+    /// Stop once the 150-episode rolling mean of the score is 50 (the paper's convergence).
+    #[arg(long)]
+    pub until_converged: bool,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+}
+
+impl TrainArgs {
+    /// A run of `framework` on `scenario` with every other setting at its default.
+    pub fn new(scenario: &str, framework: &str, episodes: u64, out: PathBuf) -> Self {
+        Self {
+            scenario: scenario.into(),
+            framework: framework.into(),
+            models: 3,
+            episodes,
+            workers: None,
+            seed: 0,
+            out,
+            resume: false,
+            checkpoint_every: 100,
+            interarrival_max: None,
+            aircraft: None,
+            preset: "ours".into(),
+            learning_rate: None,
+            anneal_lr: None,
+            episodes_per_update: None,
+            epochs: None,
+            minibatch: None,
+            ent_coef: None,
+            intruders: "reachable".into(),
+            until_converged: false,
+            quiet: true,
+        }
+    }
+}
+
+pub fn intruder_rule(name: &str) -> Result<IntruderRule> {
+    match name {
+        "reachable" => Ok(IntruderRule::Reachable),
+        "paper" => Ok(IntruderRule::Paper),
+        other => bail!("unknown intruder rule `{other}`: expected reachable or paper"),
+    }
 }
 
 pub fn framework(name: &str) -> Result<Framework> {
@@ -84,10 +167,19 @@ pub fn config(args: &TrainArgs) -> Result<TrainConfig> {
     if !(1..=5).contains(&args.models) {
         bail!("--models must be 1 to 5 (the reward functions of Table III), got {}", args.models);
     }
-    let mut c = TrainConfig::new(framework(&args.framework)?, args.episodes, args.seed);
-    c.env = EnvConfig { models: RewardParams::first(args.models), ..EnvConfig::default() };
+    let preset = Preset::from_name(&args.preset)
+        .with_context(|| format!("unknown --preset `{}`: expected ours or paper", args.preset))?;
+    let mut c = TrainConfig::preset(preset, framework(&args.framework)?, args.episodes, args.seed);
+    c.env = EnvConfig {
+        models: RewardParams::first(args.models),
+        intruders: intruder_rule(&args.intruders)?,
+        ..EnvConfig::default()
+    };
     if let Some(w) = args.workers {
-        c.workers = w.max(1);
+        if w == 0 || w > 1024 {
+            bail!("--workers must be 1 to 1024, got {w}");
+        }
+        c.workers = w;
     }
     if let Some(lr) = args.learning_rate {
         if !(lr.is_finite() && lr > 0.0) {
@@ -95,7 +187,68 @@ pub fn config(args: &TrainArgs) -> Result<TrainConfig> {
         }
         c.ppo.learning_rate = lr;
     }
+    if let Some(a) = args.anneal_lr {
+        c.ppo.anneal_lr = a;
+    }
+    for (flag, v, max) in [
+        ("--episodes-per-update", args.episodes_per_update, 10_000),
+        ("--epochs", args.epochs, 1_000),
+        ("--minibatch", args.minibatch, 1 << 24),
+    ] {
+        if v.is_some_and(|v| v == 0 || v > max) {
+            bail!("{flag} must be 1 to {max}, got {}", v.unwrap_or(0));
+        }
+    }
+    if let Some(n) = args.episodes_per_update {
+        c.episodes_per_update = n;
+    }
+    if let Some(n) = args.epochs {
+        c.ppo.update_epochs = n;
+    }
+    if let Some(n) = args.minibatch {
+        c.ppo.minibatch_size = n;
+    }
+    if let Some(e) = args.ent_coef {
+        if !(e.is_finite() && e >= 0.0) {
+            bail!("--ent-coef must be a number >= 0, got {e}");
+        }
+        c.ppo.ent_coef = e;
+    }
     Ok(c)
+}
+
+/// What a run folder's `config.json` holds: enough to refuse a resume with other settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct RunFile {
+    scenario: String,
+    preset: String,
+    until_converged: bool,
+    config: TrainConfig,
+}
+
+/// Refuses to resume a run with other settings, naming the first that differs.
+fn check_same_run(path: &Path, now: &RunFile) -> Result<()> {
+    let Ok(text) = std::fs::read_to_string(path) else { return Ok(()) };
+    let saved: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{} is not valid JSON", path.display()))?;
+    // Through text, as the saved file was, so floats compare as written.
+    let now: serde_json::Value = serde_json::from_str(&serde_json::to_string(now)?)?;
+    let mut fields = vec![("scenario", &saved["scenario"], &now["scenario"])];
+    for f in ["framework", "seed", "env", "ppo", "episodes_per_update", "lockstep"] {
+        fields.push((f, &saved["config"][f], &now["config"][f]));
+    }
+    for (field, a, b) in fields {
+        // The learning rate schedule depends on --episodes; everything else must match.
+        let (mut a, mut b) = (a.clone(), b.clone());
+        if field == "ppo" {
+            a.as_object_mut().map(|o| o.remove("learning_rate"));
+            b.as_object_mut().map(|o| o.remove("learning_rate"));
+        }
+        if a != b {
+            bail!("--resume: {} was trained with {field} = {a}, this command asks for {b}", path.display());
+        }
+    }
+    Ok(())
 }
 
 /// Trains as `args` says; calls `progress` after every update with the episodes done.
@@ -105,13 +258,30 @@ pub fn train(args: &TrainArgs, mut progress: impl FnMut(&UpdateReport, u64)) -> 
     let ckpt = args.out.join(CHECKPOINT);
     let log = args.out.join(LOG);
     std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
-    let mut trainer = if args.resume && ckpt.exists() {
+    let _lock = lock(&args.out)?;
+    let run_file = RunFile {
+        scenario: scenario.name.clone(),
+        preset: args.preset.clone(),
+        until_converged: args.until_converged,
+        config: config.clone(),
+    };
+    let resuming = args.resume && ckpt.exists();
+    let mut best = RollingBest::new(ROLLING_WINDOW);
+    let mut trainer = if resuming {
+        check_same_run(&args.out.join(CONFIG), &run_file)?;
         let t = Trainer::resume(scenario, config.clone(), &ckpt)?;
-        keep_log_rows_before(&log, t.episode())?;
+        for score in keep_log_rows_before(&log, t.episode())? {
+            best.push(score);
+        }
         t
     } else {
+        // A fresh run (or one killed before its first checkpoint) starts its log anew.
+        for stale in [&log, &args.out.join(BEST), &args.out.join(BEST_INFO)] {
+            remove_if_exists(stale)?;
+        }
         Trainer::new(scenario, config.clone())?
     };
+    crate::write::atomic(&args.out.join(CONFIG), serde_json::to_string_pretty(&run_file)?.as_bytes())?;
     let models = config.env.models.len();
     let new_log = !log.exists();
     let file = std::fs::OpenOptions::new()
@@ -143,9 +313,10 @@ pub fn train(args: &TrainArgs, mut progress: impl FnMut(&UpdateReport, u64)) -> 
             }
         }
         csv.write_record(&header)?;
+        csv.flush()?;
     }
     let mut last_saved = trainer.episode();
-    while trainer.episode() < args.episodes {
+    while trainer.episode() < args.episodes && !(args.until_converged && best.converged()) {
         let report = match trainer.step() {
             Ok(r) => r,
             Err(e) => {
@@ -155,6 +326,7 @@ pub fn train(args: &TrainArgs, mut progress: impl FnMut(&UpdateReport, u64)) -> 
                 });
             }
         };
+        let mut new_best = None;
         for (episode, e) in &report.episodes {
             let mut row = vec![
                 episode.to_string(),
@@ -178,11 +350,22 @@ pub fn train(args: &TrainArgs, mut progress: impl FnMut(&UpdateReport, u64)) -> 
                 }
             }
             csv.write_record(&row)?;
+            if let Some(mean) = best.push(e.score as f64) {
+                new_best =
+                    Some(BestInfo { episode: *episode as usize, rolling_mean: mean, window: ROLLING_WINDOW });
+            }
         }
         csv.flush()?;
         progress(&report, trainer.episode());
-        if trainer.episode() - last_saved >= args.checkpoint_every || trainer.episode() >= args.episodes {
-            csv.flush()?;
+        // The best window can only end at an update's last episode's weights:
+        // weights change between updates, so the window ending mid-update was
+        // played by the weights saved now.
+        if let Some(info) = new_best {
+            trainer.save(&args.out.join(BEST))?;
+            crate::write::atomic(&args.out.join(BEST_INFO), serde_json::to_string_pretty(&info)?.as_bytes())?;
+        }
+        let done = trainer.episode() >= args.episodes || (args.until_converged && best.converged());
+        if trainer.episode() - last_saved >= args.checkpoint_every || done {
             trainer.save(&ckpt)?;
             last_saved = trainer.episode();
         }
@@ -191,56 +374,88 @@ pub fn train(args: &TrainArgs, mut progress: impl FnMut(&UpdateReport, u64)) -> 
     Ok(())
 }
 
-/// On resume, drops log rows of episodes after the checkpoint (they will be played again).
-fn keep_log_rows_before(log: &Path, episode: u64) -> Result<()> {
+/// Takes the run folder's lock, or says who holds it.
+fn lock(dir: &Path) -> Result<std::fs::File> {
+    let path = dir.join(LOCK);
+    let f = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .with_context(|| format!("cannot open {}", path.display()))?;
+    match f.try_lock() {
+        Ok(()) => Ok(f),
+        Err(std::fs::TryLockError::WouldBlock) => {
+            bail!("{} is in use by another training run (lock {})", dir.display(), path.display())
+        }
+        Err(std::fs::TryLockError::Error(e)) => {
+            Err(e).with_context(|| format!("cannot lock {}", path.display()))
+        }
+    }
+}
+
+fn remove_if_exists(path: &Path) -> Result<()> {
+    match std::fs::remove_file(path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            Err(e).with_context(|| format!("cannot remove {}", path.display()))
+        }
+        _ => Ok(()),
+    }
+}
+
+/// On resume, drops log rows of episodes after the checkpoint (they will be
+/// played again) and returns the scores kept, in order.
+fn keep_log_rows_before(log: &Path, episode: u64) -> Result<Vec<f64>> {
     if !log.exists() {
-        return Ok(());
+        bail!("{} is missing although its run has a checkpoint: start the run afresh", log.display());
     }
     let mut reader = csv::Reader::from_path(log).with_context(|| format!("cannot read {}", log.display()))?;
     let header = reader.headers()?.clone();
+    let score = header.iter().position(|h| h == "score");
+    let score = score.with_context(|| format!("{} has no score column", log.display()))?;
     let mut out = csv::Writer::from_writer(Vec::new());
     out.write_record(&header)?;
-    for row in reader.records() {
-        let row = row.with_context(|| format!("malformed row in {}", log.display()))?;
+    let mut scores = Vec::new();
+    for (i, row) in reader.records().enumerate() {
+        let row = row.with_context(|| format!("{}: malformed row {}", log.display(), i + 2))?;
         let e: u64 = row
             .get(0)
             .and_then(|s| s.parse().ok())
-            .with_context(|| format!("bad episode number in {}", log.display()))?;
+            .with_context(|| format!("{}: bad episode number in row {}", log.display(), i + 2))?;
         if e < episode {
+            let s = row.get(score).and_then(|s| s.parse().ok());
+            scores.push(s.with_context(|| format!("{}: bad score in row {}", log.display(), i + 2))?);
             out.write_record(&row)?;
         }
     }
-    crate::write::atomic(log, &out.into_inner()?)
+    crate::write::atomic(log, &out.into_inner()?)?;
+    Ok(scores)
 }
 
 pub fn run(args: TrainArgs) -> Result<()> {
-    let bar = if args.quiet { ProgressBar::hidden() } else { ProgressBar::new(args.episodes) };
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:30}] {pos}/{len} episodes ({per_sec}, eta {eta}) {msg}",
-        )
-        .expect("valid template")
-        .progress_chars("=> "),
-    );
-    let mut window: VecDeque<usize> = VecDeque::new();
+    let progress = crate::progress::Progress::new(args.episodes, "episodes", args.quiet);
+    let mut best = RollingBest::new(ROLLING_WINDOW);
     let mut los = 0usize;
     let started = std::time::Instant::now();
     let mut steps = 0usize;
     train(&args, |report, done| {
         for (_, e) in &report.episodes {
-            window.push_back(e.score);
-            if window.len() > 100 {
-                window.pop_front();
-            }
+            best.push(e.score as f64);
             los += e.los_events;
             steps += e.agent_steps;
         }
-        let mean = window.iter().sum::<usize>() as f64 / window.len().max(1) as f64;
         let rate = steps as f64 / started.elapsed().as_secs_f64();
-        bar.set_position(done);
-        bar.set_message(format!("score(100) {mean:.2}, LOS so far {los}, {rate:.0} agent-steps/s"));
+        let mean = best.current().map_or("-".into(), |m| format!("{m:.2}"));
+        progress.update(
+            done,
+            &format!("score({ROLLING_WINDOW}) {mean}, LOS pairs so far {los}, {rate:.0} agent-steps/s"),
+        );
     })?;
-    bar.finish();
-    println!("checkpoint: {}", args.out.join(CHECKPOINT).display());
+    progress.finish();
+    println!(
+        "checkpoints: {} (latest), {} (best)",
+        args.out.join(CHECKPOINT).display(),
+        args.out.join(BEST).display()
+    );
     Ok(())
 }

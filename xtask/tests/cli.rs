@@ -56,7 +56,27 @@ fn eval_prints_json_scores() {
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert!(v["mean_score"].as_f64().unwrap() <= 50.0);
     assert!(v["median_score"].is_number());
-    assert!(v["los_events"].is_u64());
+    assert!(v["los_pairs"].is_u64() && v["aircraft_lost"].is_u64());
+    assert_eq!(v["los_detection"], "exact");
+    // The paper's check counts no more losses than exact detection.
+    let (ok, out, err) = xtask(&[
+        "eval",
+        "--scenario",
+        "a",
+        "--policy",
+        "random",
+        "--episodes",
+        "3",
+        "--seed",
+        "9",
+        "--json",
+        "--los-detection",
+        "intruders-at-steps",
+    ]);
+    assert!(ok, "{err}");
+    let p: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(p["los_detection"], "intruders-at-steps");
+    assert!(p["aircraft_lost"].as_u64().unwrap() > 0);
     let (ok, _, err) = xtask(&["eval", "--scenario", "a", "--policy", "magic", "--episodes", "1"]);
     assert!(!ok && err.contains("unknown policy"), "{err}");
 }

@@ -1,0 +1,359 @@
+//! The multi-agent environment, in the spirit of PettingZoo's parallel API:
+//! `reset(seed)` gives every agent's observation; `step(decisions)` takes one
+//! advisory per agent and gives rewards, terminations and the next
+//! observation. Agents are aircraft: they join as they enter and leave at
+//! their goal or at a loss of separation.
+
+use crate::obs::{Encoder, IntruderRule, Normalisation, Observation, INTRUDER_RADIUS};
+use crate::reward::RewardParams;
+use airspace::{AircraftId, Simulator, SpeedAdvisory};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use scenarios::Scenario;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// Environment settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EnvConfig {
+    /// One reward function per model; an entering aircraft gets one uniformly at random.
+    pub models: Vec<RewardParams>,
+    /// Sensing radius for intruders, m (the paper: 50 nmi).
+    pub intruder_radius: f64,
+    /// Most intruders in an observation, nearest first.
+    pub max_intruders: usize,
+    /// Decision steps after which an episode is cut (a truncation, not a termination).
+    pub max_steps: u64,
+    /// Which aircraft an agent observes (and is rewarded for) as intruders.
+    #[serde(default)]
+    pub intruders: IntruderRule,
+}
+
+impl Default for EnvConfig {
+    fn default() -> Self {
+        Self {
+            models: RewardParams::first(3),
+            intruder_radius: INTRUDER_RADIUS,
+            max_intruders: 32,
+            max_steps: 3_000,
+            intruders: IntruderRule::Reachable,
+        }
+    }
+}
+
+/// How an agent's step ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Outcome {
+    /// Still flying.
+    Flying,
+    /// Reached its goal: terminal.
+    Goal,
+    /// Lost separation: terminal.
+    Los,
+    /// The episode was cut by `max_steps`: not terminal, bootstrap from the value.
+    Truncated,
+}
+
+impl Outcome {
+    /// Whether the agent's trajectory ended here (goal or loss of separation).
+    pub fn is_terminal(self) -> bool {
+        matches!(self, Outcome::Goal | Outcome::Los)
+    }
+}
+
+/// Each agent's advisory (and, if the policy exposes it, its action
+/// distribution), aligned with the observation's groups and rows.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Decisions {
+    /// Per model group, one advisory per agent.
+    pub actions: Vec<Vec<SpeedAdvisory>>,
+    /// Per model group, the distribution each advisory was drawn from
+    /// (decelerate, hold, accelerate), or empty when the policy does not expose it.
+    pub probs: Vec<Vec<[f32; 3]>>,
+}
+
+impl Decisions {
+    /// Sizes the buffers to an observation, keeping their allocations.
+    pub fn fit(&mut self, obs: &Observation) {
+        self.actions.resize_with(obs.groups.len(), Vec::new);
+        self.probs.resize_with(obs.groups.len(), Vec::new);
+        for (g, batch) in obs.groups.iter().enumerate() {
+            self.actions[g].clear();
+            self.actions[g].resize(batch.len(), SpeedAdvisory::Hold);
+            self.probs[g].clear();
+        }
+    }
+}
+
+/// What one step did to the agents of the observation it was taken from,
+/// aligned with that observation's groups and rows.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Transition {
+    /// Per group, each agent's reward.
+    pub rewards: Vec<Vec<f32>>,
+    /// Per group, each agent's outcome.
+    pub outcomes: Vec<Vec<Outcome>>,
+    /// Per group, aligned with the intruder rows: the advisory each intruder took.
+    pub intruder_actions: Vec<Vec<SpeedAdvisory>>,
+    /// Per group, aligned with the intruder rows: each intruder's action
+    /// distribution, where its policy exposed one (else empty for that group).
+    pub intruder_probs: Vec<Vec<[f32; 3]>>,
+    /// Aircraft that entered during the step.
+    pub joined: Vec<AircraftId>,
+    /// Aircraft that left during the step (goal or loss of separation).
+    pub left: Vec<AircraftId>,
+    /// Whether the episode is over (everyone done, or cut).
+    pub done: bool,
+}
+
+/// A step that cannot be taken.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum EnvError {
+    /// The decisions do not match the observation.
+    #[error("decisions for model {model} have {got} advisories, the observation has {expected} agents")]
+    DecisionCount {
+        /// Model group.
+        model: usize,
+        /// Advisories given.
+        got: usize,
+        /// Agents observed.
+        expected: usize,
+    },
+    /// The environment has no models to assign.
+    #[error("an environment needs at least one reward function")]
+    NoModels,
+    /// `step` after the episode ended.
+    #[error("the episode is over: call reset")]
+    Done,
+}
+
+/// The heterogeneous multi-agent environment over one scenario.
+#[derive(Debug, Clone)]
+pub struct Env {
+    scenario: Scenario,
+    config: EnvConfig,
+    norm: Normalisation,
+    sim: Simulator,
+    /// Model of each aircraft, by id (ids run from 0 in an episode).
+    model_of: Vec<u8>,
+    rng: ChaCha8Rng,
+    encoder: Encoder,
+    obs: Observation,
+    prev: Observation,
+    transition: Transition,
+    /// Scratch: the advisory and distribution each aircraft took, by simulator index.
+    taken: Vec<(SpeedAdvisory, Option<[f32; 3]>)>,
+    done: bool,
+}
+
+/// The random stream for model assignment (arrivals use stream 0 via the scenario).
+const MODEL_STREAM: u64 = 1;
+
+impl Env {
+    /// An environment over `scenario`.
+    pub fn new(scenario: Scenario, config: EnvConfig) -> Result<Self, EnvError> {
+        if config.models.is_empty() {
+            return Err(EnvError::NoModels);
+        }
+        let norm = Normalisation::new(
+            &scenario.sector,
+            scenario.performance,
+            scenario.sim.separation,
+            config.intruder_radius,
+            config.models.len(),
+        );
+        let sim = scenario.simulator();
+        Ok(Self {
+            scenario,
+            config,
+            norm,
+            sim,
+            model_of: Vec::new(),
+            rng: ChaCha8Rng::seed_from_u64(0),
+            encoder: Encoder::default(),
+            obs: Observation::default(),
+            prev: Observation::default(),
+            transition: Transition::default(),
+            taken: Vec::new(),
+            done: true,
+        })
+    }
+
+    /// The scenario.
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &EnvConfig {
+        &self.config
+    }
+
+    /// The feature constants.
+    pub fn normalisation(&self) -> &Normalisation {
+        &self.norm
+    }
+
+    /// The simulator (read-only: act through `step`).
+    pub fn sim(&self) -> &Simulator {
+        &self.sim
+    }
+
+    /// The current observation.
+    pub fn observation(&self) -> &Observation {
+        &self.obs
+    }
+
+    /// The observation the last transition was taken from.
+    pub fn previous_observation(&self) -> &Observation {
+        &self.prev
+    }
+
+    /// The last step's transition.
+    pub fn transition(&self) -> &Transition {
+        &self.transition
+    }
+
+    /// The model of an aircraft of this episode.
+    pub fn model_of(&self, id: AircraftId) -> usize {
+        self.model_of[id.0 as usize] as usize
+    }
+
+    /// The simulator underneath (its aircraft and the last step's events).
+    pub fn simulator(&self) -> &Simulator {
+        &self.sim
+    }
+
+    /// Whether the episode is over.
+    pub fn is_done(&self) -> bool {
+        self.done
+    }
+
+    /// Starts the episode with this seed: its traffic is `scenario.arrivals(seed)`.
+    pub fn reset(&mut self, seed: u64) -> &Observation {
+        self.rng = ChaCha8Rng::seed_from_u64(seed);
+        self.rng.set_stream(MODEL_STREAM);
+        self.model_of.clear();
+        let arrivals = self.scenario.arrivals(seed);
+        let entered = &self.sim.reset(arrivals).expect("arrivals of the scenario's own routes").entered;
+        assign(&mut self.model_of, &mut self.rng, self.config.models.len(), entered);
+        self.done = self.sim.is_done();
+        self.encode();
+        &self.obs
+    }
+
+    fn encode(&mut self) {
+        let model_of = &self.model_of;
+        self.encoder.encode(
+            &self.sim,
+            &self.norm,
+            self.config.max_intruders,
+            self.config.intruders,
+            |id| model_of[id.0 as usize] as usize,
+            &mut self.obs,
+        );
+    }
+
+    /// Applies one advisory per agent, flies the decision step, and returns
+    /// what happened to the agents of the observation the decisions were for.
+    pub fn step(&mut self, decisions: &Decisions) -> Result<&Transition, EnvError> {
+        if self.done {
+            return Err(EnvError::Done);
+        }
+        for (model, g) in self.obs.groups.iter().enumerate() {
+            let got = decisions.actions.get(model).map_or(0, Vec::len);
+            if got != g.len() {
+                return Err(EnvError::DecisionCount { model, got, expected: g.len() });
+            }
+        }
+        self.taken.clear();
+        self.taken.resize(self.sim.aircraft().len(), (SpeedAdvisory::Hold, None));
+        for (model, g) in self.obs.groups.iter().enumerate() {
+            let probs = decisions.probs.get(model).filter(|p| p.len() == g.len());
+            for (k, &i) in g.sim_index.iter().enumerate() {
+                let action = decisions.actions[model][k];
+                self.sim.advise(i as usize, action);
+                self.taken[i as usize] = (action, probs.map(|p| p[k]));
+            }
+        }
+
+        let events = self.sim.step();
+        let t = &mut self.transition;
+        t.joined.clear();
+        t.joined.extend_from_slice(&events.entered);
+        t.left.clear();
+        t.left.extend(events.goals.iter().map(|g| g.id));
+        t.left.extend(events.losses.iter().flat_map(|l| l.pair));
+        assign(&mut self.model_of, &mut self.rng, self.config.models.len(), &events.entered);
+
+        std::mem::swap(&mut self.obs, &mut self.prev);
+        self.encode();
+        let truncated = !self.sim.is_done() && self.sim.steps() >= self.config.max_steps;
+        self.done = self.sim.is_done() || truncated;
+
+        let (prev, obs, t) = (&self.prev, &self.obs, &mut self.transition);
+        let events = self.sim.events();
+        let groups = prev.groups.len();
+        t.rewards.resize_with(groups, Vec::new);
+        t.outcomes.resize_with(groups, Vec::new);
+        t.intruder_actions.resize_with(groups, Vec::new);
+        t.intruder_probs.resize_with(groups, Vec::new);
+        let aircraft = self.sim.aircraft();
+        for (model, g) in prev.groups.iter().enumerate() {
+            let params = &self.config.models[model];
+            let (rewards, outcomes) = (&mut t.rewards[model], &mut t.outcomes[model]);
+            rewards.clear();
+            outcomes.clear();
+            for (k, &id) in g.agents.iter().enumerate() {
+                let action = self.taken[g.sim_index[k] as usize].0;
+                let (outcome, closest) = if events.losses.iter().any(|l| l.pair.contains(&id)) {
+                    (Outcome::Los, Some(0.0))
+                } else if events.goals.iter().any(|gl| gl.id == id) {
+                    (Outcome::Goal, None)
+                } else {
+                    let now = aircraft
+                        .binary_search_by_key(&id, |a| a.id)
+                        .expect("an aircraft that did not end flies on");
+                    let outcome = if truncated { Outcome::Truncated } else { Outcome::Flying };
+                    (outcome, obs.closest[now])
+                };
+                rewards.push(params.reward(closest, self.sim.config().separation, action) as f32);
+                outcomes.push(outcome);
+            }
+            let (ia, ip) = (&mut t.intruder_actions[model], &mut t.intruder_probs[model]);
+            ia.clear();
+            ip.clear();
+            let all_probs = g.intruder_sim_index.iter().all(|&j| self.taken[j as usize].1.is_some());
+            for &j in &g.intruder_sim_index {
+                let (action, probs) = self.taken[j as usize];
+                ia.push(action);
+                if all_probs {
+                    ip.push(probs.expect("checked"));
+                }
+            }
+        }
+        t.done = self.done;
+        Ok(&self.transition)
+    }
+}
+
+/// Gives each entering aircraft a model, uniformly at random.
+fn assign(model_of: &mut Vec<u8>, rng: &mut ChaCha8Rng, models: usize, entered: &[AircraftId]) {
+    for id in entered {
+        let i = id.0 as usize;
+        if model_of.len() <= i {
+            model_of.resize(i + 1, 0);
+        }
+        model_of[i] = rng.gen_range(0..models) as u8;
+    }
+}
+
+/// The seed of episode `i` of a run with base seed `base` (SplitMix64), so that
+/// runs with nearby base seeds share no episodes.
+pub fn episode_seed(base: u64, i: u64) -> u64 {
+    let mut z = base.wrapping_add(0x9E37_79B9_7F4A_7C15u64.wrapping_mul(i.wrapping_add(1)));
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}

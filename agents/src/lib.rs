@@ -1,0 +1,31 @@
+//! The multi-agent reinforcement-learning view of the airspace: a parallel
+//! environment (every aircraft an agent), the paper's observations and
+//! rewards R1–R5, heterogeneous model assignment, the [`Policy`] trait that
+//! learned and classical controllers share, the Random, Hold and rule-based
+//! baselines, and episode records.
+//!
+//! ```
+//! use agents::{run_episode, Env, EnvConfig, HoldPolicy, Policy};
+//! use scenarios::Scenario;
+//!
+//! let mut env = Env::new(Scenario::builtin("a")?, EnvConfig::default())?;
+//! let mut policies: Vec<Box<dyn Policy>> = (0..3).map(|_| Box::new(HoldPolicy) as Box<dyn Policy>).collect();
+//! let record = run_episode(&mut env, &mut policies, 1);
+//! assert_eq!(record.score() + record.aircraft_lost(), 50);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+mod env;
+pub mod obs;
+mod policy;
+mod record;
+pub mod reward;
+
+pub use env::{episode_seed, Decisions, Env, EnvConfig, EnvError, Outcome, Transition};
+pub use obs::{IntruderRule, ModelBatch, Normalisation, Observation, INTRUDER_FEATURES, OWNSHIP_FEATURES};
+pub use policy::{HoldPolicy, Policy, RandomPolicy, RulePolicy};
+pub use record::{
+    play_episode, run_episode, AircraftState, EpisodeObserver, EpisodeRecord, EpisodeRecorder, Flight,
+    StepRecord, StepView,
+};
+pub use reward::RewardParams;

@@ -1,0 +1,348 @@
+//! Observations: the paper's ownship and intruder states (section III-A-1),
+//! normalised, in flat buffers grouped by model.
+//!
+//! # Features and their normalisation (the one place they are defined)
+//!
+//! Ownship row, [`OWNSHIP_FEATURES`] = 8 values:
+//!
+//! | # | value | encoding | range |
+//! |---|---|---|---|
+//! | 0 | x (easting) | `(x − cx) / h`, `(cx, cy)` the centre and `h` the half-size of the sector's bounding box | [−1, 1] |
+//! | 1 | y (northing) | `(y − cy) / h` | [−1, 1] |
+//! | 2 | distance to exit along the route | `/ L`, `L` the longest route | [0, 1] |
+//! | 3 | true airspeed | `(v − v_min) / (v_max − v_min)` | [0, 1] |
+//! | 4 | acceleration | `/ a_max` | {−1, 0, 1} |
+//! | 5 | heading (grid, clockwise from north) | `/ 2π` | [0, 1) |
+//! | 6 | loss-of-separation distance | `/ R`, `R` the intruder radius (50 nmi) | (0, 1] |
+//! | 7 | model id | `m / max(M − 1, 1)` | [0, 1] |
+//!
+//! Intruder row, [`INTRUDER_FEATURES`] = 10 values: 0–5 as the ownship's but
+//! for the intruder, then
+//!
+//! | # | value | encoding | range |
+//! |---|---|---|---|
+//! | 6 | intruder's model id | as 7 above | [0, 1] |
+//! | 7 | distance ownship–intruder | `/ R` | [0, 1] |
+//! | 8 | ownship's distance to the pair's meeting point, along its route | `/ L`; −1 when both fly the same path (no meeting point) | {−1} ∪ [0, 1] |
+//! | 9 | intruder's distance to that point | as 8 | {−1} ∪ [0, 1] |
+//!
+//! An aircraft's intruders are chosen by [`IntruderRule`]: under the paper's
+//! rule, the aircraft within `R` that fly the same path (same route, or a
+//! stretch shared after a merge) or whose route meets the ownship's ahead of
+//! both ([`airspace::Sector::relation`]); under ours ([`IntruderRule::Reachable`], the
+//! default) also every aircraft close enough to lose separation before the
+//! next decision (within `S + 2·v_max·Δt`), such as one just past the
+//! crossing while the pair still close. For those, features 8 and 9 are the
+//! signed distances to the pair's nearest meeting point (negative once
+//! passed), or 1 when their routes never meet. Nearest first, at most
+//! [`crate::EnvConfig::max_intruders`].
+//!
+//! With the reachable rule no loss of separation (exact detection) can
+//! happen between two aircraft that were not each other's intruders at the
+//! last decision: they were farther apart than the separation plus the most
+//! the pair can close in a step.
+
+use airspace::{Aircraft, AircraftId, Performance, Relation, Sector, Simulator};
+use glam::DVec2;
+use serde::{Deserialize, Serialize};
+use std::f64::consts::TAU;
+
+/// Values in an ownship row.
+pub const OWNSHIP_FEATURES: usize = 8;
+/// Values in an intruder row.
+pub const INTRUDER_FEATURES: usize = 10;
+/// The default intruder radius, m (50 nmi).
+pub const INTRUDER_RADIUS: f64 = 50.0 * 1852.0;
+/// Meeting-point distance of two aircraft on the same path.
+pub const SAME_PATH: f32 = -1.0;
+/// Meeting-point distance of two aircraft whose routes never meet.
+pub const NEVER_MEET: f32 = 1.0;
+
+/// Which aircraft an ownship observes as intruders (see the module docs).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum IntruderRule {
+    /// The paper's: same path or routes meeting ahead of both, within `R`.
+    Paper,
+    /// The paper's, plus every aircraft that could lose separation with the
+    /// ownship before the next decision. Ours.
+    #[default]
+    Reachable,
+}
+
+impl IntruderRule {
+    /// The name used in flags and reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            IntruderRule::Paper => "paper",
+            IntruderRule::Reachable => "reachable",
+        }
+    }
+}
+
+/// The constants that map physical values to features (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Normalisation {
+    /// Centre of the sector's bounding box, m.
+    pub centre: DVec2,
+    /// Half the larger side of that box, m.
+    pub half_size: f64,
+    /// Longest route, m.
+    pub max_route_length: f64,
+    /// Envelope used for speeds and accelerations.
+    pub performance: Performance,
+    /// Intruder radius, m.
+    pub intruder_radius: f64,
+    /// Loss-of-separation distance, m.
+    pub separation: f64,
+    /// Number of models.
+    pub models: usize,
+}
+
+impl Normalisation {
+    /// The constants for a sector.
+    pub fn new(
+        sector: &Sector,
+        performance: Performance,
+        separation: f64,
+        intruder_radius: f64,
+        models: usize,
+    ) -> Self {
+        let (mut lo, mut hi) = (DVec2::INFINITY, DVec2::NEG_INFINITY);
+        for p in sector.routes().iter().flat_map(|r| r.waypoints()) {
+            lo = lo.min(*p);
+            hi = hi.max(*p);
+        }
+        let max_route_length = sector.routes().iter().map(|r| r.length()).fold(0.0, f64::max);
+        Self {
+            centre: (lo + hi) / 2.0,
+            half_size: ((hi - lo).max_element() / 2.0).max(1.0),
+            max_route_length,
+            performance,
+            intruder_radius,
+            separation,
+            models,
+        }
+    }
+
+    /// Encoded model id.
+    pub fn model(&self, m: usize) -> f32 {
+        (m as f64 / (self.models.max(2) - 1) as f64) as f32
+    }
+
+    /// Decodes an encoded speed feature back to m/s.
+    pub fn speed(&self, feature: f32) -> f64 {
+        let p = &self.performance;
+        p.speed_min + feature as f64 * (p.speed_max - p.speed_min)
+    }
+
+    /// Decodes an encoded route-distance feature back to metres.
+    pub fn route_distance(&self, feature: f32) -> f64 {
+        feature as f64 * self.max_route_length
+    }
+
+    /// Decodes an encoded heading feature back to radians.
+    pub fn heading(&self, feature: f32) -> f64 {
+        feature as f64 * TAU
+    }
+
+    /// Decodes an encoded ownship–intruder distance back to metres.
+    pub fn intruder_distance(&self, feature: f32) -> f64 {
+        feature as f64 * self.intruder_radius
+    }
+
+    fn kinematics(&self, sector: &Sector, a: &Aircraft, out: &mut Vec<f32>) {
+        let route = sector.route(a.route);
+        let p = route.position_at(a.along);
+        let perf = &self.performance;
+        out.extend_from_slice(&[
+            ((p.x - self.centre.x) / self.half_size) as f32,
+            ((p.y - self.centre.y) / self.half_size) as f32,
+            (route.remaining(a.along) / self.max_route_length) as f32,
+            ((a.speed - perf.speed_min) / (perf.speed_max - perf.speed_min)) as f32,
+            (a.acceleration() / perf.acceleration) as f32,
+            (route.heading_at(a.along) / TAU) as f32,
+        ]);
+    }
+}
+
+/// One model's agents at one step, in flat buffers ready for batched inference.
+///
+/// Intruder rows are ragged: agent `k`'s rows are
+/// `offsets[k]..offsets[k + 1]` of `intruders` (in rows of
+/// [`INTRUDER_FEATURES`]); `offsets` has one more entry than there are agents.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ModelBatch {
+    /// Which model (reward function) these agents follow.
+    pub model: usize,
+    /// The agents, in the order of the rows.
+    pub agents: Vec<AircraftId>,
+    /// Index of each agent in the simulator's aircraft list at this step.
+    pub sim_index: Vec<u32>,
+    /// Ownship rows, `agents.len() × OWNSHIP_FEATURES`.
+    pub ownship: Vec<f32>,
+    /// Intruder rows, `offsets.last() × INTRUDER_FEATURES`.
+    pub intruders: Vec<f32>,
+    /// Row offsets of each agent's intruders.
+    pub offsets: Vec<u32>,
+    /// The aircraft each intruder row describes.
+    pub intruder_ids: Vec<AircraftId>,
+    /// Simulator index of each intruder row's aircraft.
+    pub intruder_sim_index: Vec<u32>,
+}
+
+impl ModelBatch {
+    /// Number of agents.
+    pub fn len(&self) -> usize {
+        self.agents.len()
+    }
+
+    /// Whether there are no agents.
+    pub fn is_empty(&self) -> bool {
+        self.agents.is_empty()
+    }
+
+    /// Agent `k`'s ownship row.
+    pub fn ownship_row(&self, k: usize) -> &[f32] {
+        &self.ownship[k * OWNSHIP_FEATURES..(k + 1) * OWNSHIP_FEATURES]
+    }
+
+    /// The range of agent `k`'s intruder rows.
+    pub fn intruder_range(&self, k: usize) -> std::ops::Range<usize> {
+        self.offsets[k] as usize..self.offsets[k + 1] as usize
+    }
+
+    /// Intruder row `r`.
+    pub fn intruder_row(&self, r: usize) -> &[f32] {
+        &self.intruders[r * INTRUDER_FEATURES..(r + 1) * INTRUDER_FEATURES]
+    }
+
+    /// The most intruders any agent has.
+    pub fn max_intruders(&self) -> usize {
+        self.offsets.windows(2).map(|w| (w[1] - w[0]) as usize).max().unwrap_or(0)
+    }
+
+    fn clear(&mut self, model: usize) {
+        self.model = model;
+        self.agents.clear();
+        self.sim_index.clear();
+        self.ownship.clear();
+        self.intruders.clear();
+        self.offsets.clear();
+        self.offsets.push(0);
+        self.intruder_ids.clear();
+        self.intruder_sim_index.clear();
+    }
+}
+
+/// Every agent's observation at one step.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Observation {
+    /// One batch per model, indexed by model id (empty batches included).
+    pub groups: Vec<ModelBatch>,
+    /// Constants to decode the features.
+    pub norm: Option<Normalisation>,
+    /// Distance to each aircraft's closest intruder, m, by simulator index.
+    pub closest: Vec<Option<f64>>,
+    /// Simulated time, s.
+    pub time: f64,
+}
+
+impl Observation {
+    /// Number of agents over all models.
+    pub fn agents(&self) -> usize {
+        self.groups.iter().map(ModelBatch::len).sum()
+    }
+}
+
+/// Reused scratch for encoding.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Encoder {
+    candidates: Vec<(f64, u32, f32, f32)>,
+    positions: Vec<DVec2>,
+}
+
+impl Encoder {
+    /// Encodes the simulator's aircraft into `obs`; `model_of` gives each aircraft's model.
+    pub(crate) fn encode(
+        &mut self,
+        sim: &Simulator,
+        norm: &Normalisation,
+        max_intruders: usize,
+        rule: IntruderRule,
+        model_of: impl Fn(AircraftId) -> usize,
+        obs: &mut Observation,
+    ) {
+        let sector = sim.sector();
+        let aircraft = sim.aircraft();
+        obs.groups.resize_with(norm.models, ModelBatch::default);
+        for (m, g) in obs.groups.iter_mut().enumerate() {
+            g.clear(m);
+        }
+        obs.norm = Some(*norm);
+        obs.time = sim.time();
+        obs.closest.clear();
+        // The most a pair can close in one step, plus the separation.
+        let reach = match rule {
+            IntruderRule::Paper => 0.0,
+            IntruderRule::Reachable => {
+                sim.config().separation + 2.0 * norm.performance.speed_max * sim.config().decision_step
+            }
+        };
+        let reach2 = reach * reach;
+        self.positions.clear();
+        self.positions.extend((0..aircraft.len()).map(|i| sim.position(i)));
+        let radius2 = norm.intruder_radius * norm.intruder_radius;
+        for (i, own) in aircraft.iter().enumerate() {
+            let m = model_of(own.id);
+            let g = &mut obs.groups[m];
+            g.agents.push(own.id);
+            g.sim_index.push(i as u32);
+            norm.kinematics(sector, own, &mut g.ownship);
+            g.ownship.push((norm.separation / norm.intruder_radius) as f32);
+            g.ownship.push(norm.model(m));
+
+            self.candidates.clear();
+            let p = self.positions[i];
+            for (j, other) in aircraft.iter().enumerate() {
+                if j == i {
+                    continue;
+                }
+                let d2 = p.distance_squared(self.positions[j]);
+                if d2 > radius2 {
+                    continue;
+                }
+                let scaled = |m: &airspace::Meeting| {
+                    (
+                        (m.distance[0] / norm.max_route_length) as f32,
+                        (m.distance[1] / norm.max_route_length) as f32,
+                    )
+                };
+                let (d_own, d_int) = match sector.relation(own.route, own.along, other.route, other.along) {
+                    Relation::SamePath => (SAME_PATH, SAME_PATH),
+                    Relation::Ahead(m) => scaled(&m),
+                    Relation::Apart(_) if d2 >= reach2 => continue,
+                    Relation::Apart(Some(m)) => scaled(&m),
+                    Relation::Apart(None) => (NEVER_MEET, NEVER_MEET),
+                };
+                self.candidates.push((d2.sqrt(), j as u32, d_own, d_int));
+            }
+            self.candidates.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            self.candidates.truncate(max_intruders);
+            obs.closest.push(self.candidates.first().map(|c| c.0));
+            for &(d, j, d_own, d_int) in &self.candidates {
+                let other = &aircraft[j as usize];
+                norm.kinematics(sector, other, &mut g.intruders);
+                g.intruders.extend_from_slice(&[
+                    norm.model(model_of(other.id)),
+                    (d / norm.intruder_radius) as f32,
+                    d_own,
+                    d_int,
+                ]);
+                g.intruder_ids.push(other.id);
+                g.intruder_sim_index.push(j);
+            }
+            g.offsets.push(g.intruder_ids.len() as u32);
+        }
+    }
+}

@@ -1,0 +1,198 @@
+//! The `Policy` trait that learned and classical controllers share, and the
+//! baselines: Random, Hold and a rule-based controller.
+
+use crate::obs::{ModelBatch, Normalisation, NEVER_MEET, OWNSHIP_FEATURES, SAME_PATH};
+use airspace::SpeedAdvisory;
+use rand::{Rng, RngCore};
+
+/// Chooses advisories for one model's agents from their observations.
+pub trait Policy: Send {
+    /// A short name for reports.
+    fn name(&self) -> String;
+
+    /// Writes one advisory per agent of `batch` into `actions` (same length),
+    /// and, when `probs` is given and the policy has one, the distribution
+    /// each was drawn from. Returns whether it wrote `probs`.
+    fn act(
+        &mut self,
+        batch: &ModelBatch,
+        norm: &Normalisation,
+        rng: &mut dyn RngCore,
+        actions: &mut [SpeedAdvisory],
+        probs: Option<&mut [[f32; 3]]>,
+    ) -> bool;
+
+    /// After [`Policy::act`] on `batch`: the policy's prediction of each
+    /// intruder's action distribution, one per intruder row of `batch`, if it
+    /// makes one (MAASA's intent head). Returns whether it wrote `out`.
+    fn predicted_intent(&self, _batch: &ModelBatch, _out: &mut Vec<[f32; 3]>) -> bool {
+        false
+    }
+}
+
+/// Uniformly random advisories, as the paper's random agent.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RandomPolicy;
+
+impl Policy for RandomPolicy {
+    fn name(&self) -> String {
+        "random".into()
+    }
+
+    fn act(
+        &mut self,
+        _batch: &ModelBatch,
+        _norm: &Normalisation,
+        rng: &mut dyn RngCore,
+        actions: &mut [SpeedAdvisory],
+        probs: Option<&mut [[f32; 3]]>,
+    ) -> bool {
+        for a in actions.iter_mut() {
+            *a = SpeedAdvisory::ALL[rng.gen_range(0..3)];
+        }
+        if let Some(p) = probs {
+            p.fill([1.0 / 3.0; 3]);
+            return true;
+        }
+        false
+    }
+}
+
+/// Never changes speed: every aircraft flies its entry speed.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct HoldPolicy;
+
+impl Policy for HoldPolicy {
+    fn name(&self) -> String {
+        "hold".into()
+    }
+
+    fn act(
+        &mut self,
+        _batch: &ModelBatch,
+        _norm: &Normalisation,
+        _rng: &mut dyn RngCore,
+        actions: &mut [SpeedAdvisory],
+        probs: Option<&mut [[f32; 3]]>,
+    ) -> bool {
+        actions.fill(SpeedAdvisory::Hold);
+        if let Some(p) = probs {
+            p.fill([0.0, 1.0, 0.0]);
+            return true;
+        }
+        false
+    }
+}
+
+/// A rule-based controller with no learning: time-based sequencing at
+/// meeting points and speed matching in trail, from the same observation a
+/// learned policy sees.
+///
+/// For each intruder whose route meets the ownship's ahead of both, the
+/// estimated times to the meeting point are `t = d / v` for both aircraft.
+/// Two aircraft at speeds `v₁`, `v₂` that pass a point with headings `θ`
+/// apart and a time gap `Δt` come no closer than about `Δt · v · cos(θ/2)`
+/// (`v` the later one's speed), so the pair needs
+/// `Δt ≥ margin · D / (v · cos(θ/2))`. **The aircraft that arrives later
+/// slows down** while the gap is short; the earlier one keeps its speed.
+/// Ties go to the aircraft nearer its exit (it is ahead in the flow).
+///
+/// For an intruder on the same path ahead of the ownship (nearer the exit)
+/// and closer than `margin · D + v·lookahead`, the ownship slows down if it is
+/// faster than the leader.
+///
+/// With no conflict, the aircraft returns towards its entry speed
+/// (accelerating or decelerating while it is more than the tolerance off).
+#[derive(Debug, Clone, Copy)]
+pub struct RulePolicy {
+    /// Safety factor on the separation distance.
+    pub margin: f64,
+    /// How far ahead in time an in-trail gap is projected, s.
+    pub lookahead: f64,
+    /// The speed to return to with no conflict, m/s.
+    pub nominal_speed: f64,
+    /// How far off the nominal speed is accepted, m/s.
+    pub tolerance: f64,
+}
+
+impl RulePolicy {
+    /// The rule with default settings, returning to `nominal_speed` (m/s).
+    pub fn new(nominal_speed: f64) -> Self {
+        Self { margin: 1.3, lookahead: 120.0, nominal_speed, tolerance: 3.0 }
+    }
+
+    fn decide(&self, batch: &ModelBatch, norm: &Normalisation, k: usize) -> SpeedAdvisory {
+        let own = batch.ownship_row(k);
+        let (own_goal, own_v, own_hdg) = (own[2], norm.speed(own[3]), norm.heading(own[5]));
+        let d = norm.separation * self.margin;
+        for r in batch.intruder_range(k) {
+            let row = batch.intruder_row(r);
+            let (int_goal, int_v, int_hdg) = (row[2], norm.speed(row[3]), norm.heading(row[5]));
+            if row[8] == SAME_PATH {
+                let ahead = int_goal < own_goal;
+                let gap = norm.intruder_distance(row[7]);
+                let closing = own_v - int_v;
+                if ahead && closing > 0.0 && gap - closing * self.lookahead < d {
+                    return SpeedAdvisory::Decelerate;
+                }
+                continue;
+            }
+            // Past the meeting point (or routes that never meet): no crossing conflict.
+            if row[8] < 0.0 || row[9] < 0.0 || (row[8] == NEVER_MEET && row[9] == NEVER_MEET) {
+                continue;
+            }
+            let t_own = norm.route_distance(row[8]) / own_v;
+            let t_int = norm.route_distance(row[9]) / int_v;
+            let later = t_own > t_int || (t_own == t_int && own_goal > int_goal);
+            if !later {
+                continue;
+            }
+            let half_angle = 0.5 * angle_between(own_hdg, int_hdg);
+            let needed = d / (own_v * half_angle.cos().max(0.2));
+            if t_own - t_int < needed {
+                return SpeedAdvisory::Decelerate;
+            }
+        }
+        if own_v < self.nominal_speed - self.tolerance {
+            SpeedAdvisory::Accelerate
+        } else if own_v > self.nominal_speed + self.tolerance {
+            SpeedAdvisory::Decelerate
+        } else {
+            SpeedAdvisory::Hold
+        }
+    }
+}
+
+/// The unsigned angle between two headings, radians in [0, π].
+fn angle_between(a: f64, b: f64) -> f64 {
+    let d = (a - b).rem_euclid(std::f64::consts::TAU);
+    d.min(std::f64::consts::TAU - d)
+}
+
+impl Policy for RulePolicy {
+    fn name(&self) -> String {
+        "rule".into()
+    }
+
+    fn act(
+        &mut self,
+        batch: &ModelBatch,
+        norm: &Normalisation,
+        _rng: &mut dyn RngCore,
+        actions: &mut [SpeedAdvisory],
+        probs: Option<&mut [[f32; 3]]>,
+    ) -> bool {
+        debug_assert_eq!(batch.ownship.len(), actions.len() * OWNSHIP_FEATURES);
+        for (k, a) in actions.iter_mut().enumerate() {
+            *a = self.decide(batch, norm, k);
+        }
+        if let Some(p) = probs {
+            for (p, a) in p.iter_mut().zip(actions.iter()) {
+                *p = [0.0; 3];
+                p[a.index()] = 1.0;
+            }
+            return true;
+        }
+        false
+    }
+}

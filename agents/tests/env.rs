@@ -1,0 +1,307 @@
+//! The environment: observations, rewards, termination, intent labels.
+
+use agents::obs::SAME_PATH;
+use agents::{
+    run_episode, Decisions, Env, EnvConfig, HoldPolicy, Outcome, Policy, RandomPolicy, RewardParams,
+    RulePolicy, INTRUDER_FEATURES, OWNSHIP_FEATURES,
+};
+use airspace::{LatLon, Projection, SpeedAdvisory};
+use approx::assert_relative_eq;
+use proptest::prelude::*;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use scenarios::Scenario;
+
+const PAIR: &str = r#"
+name = "pair"
+[traffic]
+aircraft = 2
+[[routes]]
+id = "south"
+waypoints = [{ lat = 41.5, lon = -93.0 }, { lat = 40.5, lon = -93.0 }]
+[[routes]]
+id = "east"
+waypoints = [{ lat = 41.0, lon = -93.4 }, { lat = 41.0, lon = -92.6 }]
+"#;
+
+#[test]
+fn observation_of_a_placed_pair_by_hand() {
+    let scenario = Scenario::from_toml(PAIR, "pair.toml").unwrap();
+    let mut env =
+        Env::new(scenario, EnvConfig { models: RewardParams::first(2), ..EnvConfig::default() }).unwrap();
+    let obs = env.reset(3).clone();
+    assert_eq!(obs.agents(), 2);
+    let proj = Projection { zone: 15, south: false };
+    let s0 = proj.project(LatLon::new(41.5, -93.0));
+    let s1 = proj.project(LatLon::new(40.5, -93.0));
+    let e0 = proj.project(LatLon::new(41.0, -93.4));
+    let e1 = proj.project(LatLon::new(41.0, -92.6));
+    let (len_s, len_e) = (s0.distance(s1), e0.distance(e1));
+    let longest = len_s.max(len_e);
+    let (lo, hi) = (s0.min(s1).min(e0).min(e1), s0.max(s1).max(e0).max(e1));
+    let (centre, half) = ((lo + hi) / 2.0, (hi - lo).max_element() / 2.0);
+    let p = airspace::Performance::a320();
+    let speed = ((p.speed_initial - p.speed_min) / (p.speed_max - p.speed_min)) as f32;
+    let model = |id: u32| env.model_of(airspace::AircraftId(id));
+    let norm_model = |m: usize| m as f32; // two models: m / (2 − 1)
+
+    // Aircraft 0 flies "south" (route 0): down the zone's central meridian, heading exactly π.
+    let g = &obs.groups[model(0)];
+    let k = g.agents.iter().position(|a| a.0 == 0).unwrap();
+    let own = g.ownship_row(k);
+    let expect_own = [
+        ((s0.x - centre.x) / half) as f32,
+        ((s0.y - centre.y) / half) as f32,
+        (len_s / longest) as f32,
+        speed,
+        0.0,
+        0.5,
+        (3.0 / 50.0) as f32,
+        norm_model(model(0)),
+    ];
+    for (f, (a, b)) in own.iter().zip(expect_own).enumerate() {
+        assert!((*a - b).abs() < 1e-5, "ownship feature {f}: {a} vs {b}");
+    }
+    // Its one intruder is aircraft 1 on "east", whose chord crosses the meridian at its midpoint
+    // (the route is symmetric about it), so the crossing is at northing e0.y.
+    let rows = g.intruder_range(k);
+    assert_eq!(rows.len(), 1);
+    let row = g.intruder_row(rows.start);
+    let heading_e = ((e1 - e0).x.atan2((e1 - e0).y) / std::f64::consts::TAU) as f32;
+    let expect_int = [
+        ((e0.x - centre.x) / half) as f32,
+        ((e0.y - centre.y) / half) as f32,
+        (len_e / longest) as f32,
+        speed,
+        0.0,
+        heading_e,
+        norm_model(model(1)),
+        (s0.distance(e0) / (50.0 * 1852.0)) as f32,
+        ((s0.y - e0.y) / longest) as f32,
+        (len_e / 2.0 / longest) as f32,
+    ];
+    for (f, (a, b)) in row.iter().zip(expect_int).enumerate() {
+        assert!((*a - b).abs() < 1e-4, "intruder feature {f}: {a} vs {b}");
+    }
+    assert_relative_eq!(heading_e, 0.25, epsilon = 1e-3);
+    assert_relative_eq!(obs.closest[0].unwrap(), s0.distance(e0), epsilon = 1e-6);
+}
+
+#[test]
+fn in_trail_intruders_carry_the_same_path_mark() {
+    let text = "name = \"trail\"\n[traffic]\naircraft = 2\ninterarrival_minutes = [3.0, 3.0]\n[[routes]]\nid = \"r\"\nwaypoints = [{ lat = 41.0, lon = -95.0 }, { lat = 41.0, lon = -91.0 }]\n";
+    let mut env = Env::new(Scenario::from_toml(text, "t").unwrap(), EnvConfig::default()).unwrap();
+    env.reset(0);
+    let mut d = Decisions::default();
+    // 15 steps = 180 s: the second aircraft enters behind the first.
+    for _ in 0..15 {
+        d.fit(env.observation());
+        env.step(&d).unwrap();
+    }
+    let obs = env.observation();
+    assert_eq!(obs.agents(), 2);
+    for g in &obs.groups {
+        for r in 0..g.intruder_ids.len() {
+            let row = g.intruder_row(r);
+            assert_eq!((row[8], row[9]), (SAME_PATH, SAME_PATH));
+        }
+    }
+}
+
+#[test]
+fn intent_labels_are_the_intruders_actual_advisories() {
+    let mut env = Env::new(Scenario::builtin("d").unwrap(), EnvConfig::default()).unwrap();
+    env.reset(5);
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let mut d = Decisions::default();
+    let mut checked = 0;
+    for _ in 0..150 {
+        let obs = env.observation().clone();
+        d.fit(&obs);
+        for (g, batch) in obs.groups.iter().enumerate() {
+            for a in d.actions[g].iter_mut() {
+                *a = SpeedAdvisory::ALL[rng.gen_range(0..3)];
+            }
+            d.probs[g] = vec![[0.2, 0.3, 0.5]; batch.len()];
+        }
+        let t = env.step(&d).unwrap().clone();
+        for (g, batch) in obs.groups.iter().enumerate() {
+            assert_eq!(t.intruder_actions[g].len(), batch.intruder_ids.len());
+            for (r, id) in batch.intruder_ids.iter().enumerate() {
+                let (gi, ki) = obs
+                    .groups
+                    .iter()
+                    .enumerate()
+                    .find_map(|(gi, b)| b.agents.iter().position(|a| a == id).map(|k| (gi, k)))
+                    .unwrap();
+                assert_eq!(t.intruder_actions[g][r], d.actions[gi][ki]);
+                assert_eq!(t.intruder_probs[g][r], [0.2, 0.3, 0.5]);
+                checked += 1;
+            }
+        }
+        if t.done {
+            break;
+        }
+    }
+    assert!(checked > 100, "{checked}");
+}
+
+#[test]
+fn episodes_account_for_every_aircraft() {
+    for name in ["a", "b", "c", "d"] {
+        let mut env = Env::new(Scenario::builtin(name).unwrap(), EnvConfig::default()).unwrap();
+        let nominal = env.scenario().performance.speed_initial;
+        let makers: [fn(f64) -> Box<dyn Policy>; 3] =
+            [|_| Box::new(RandomPolicy), |_| Box::new(HoldPolicy), |v| Box::new(RulePolicy::new(v))];
+        for make in makers {
+            let mut policies: Vec<Box<dyn Policy>> = (0..3).map(|_| make(nominal)).collect();
+            let rec = run_episode(&mut env, &mut policies, 11);
+            assert_eq!(rec.score() + rec.aircraft_lost(), 50, "{name} {}", rec.policies[0]);
+            assert!(env.sim().is_done());
+            let last = rec.steps.last().unwrap();
+            assert!(last.aircraft.iter().all(|a| a.outcome.is_terminal()), "the last step ends everyone");
+        }
+    }
+}
+
+#[test]
+fn truncation_is_not_termination() {
+    let config = EnvConfig { max_steps: 5, ..EnvConfig::default() };
+    let mut env = Env::new(Scenario::builtin("a").unwrap(), config).unwrap();
+    env.reset(1);
+    let mut d = Decisions::default();
+    let mut last = None;
+    while !env.is_done() {
+        d.fit(env.observation());
+        last = Some(env.step(&d).unwrap().clone());
+    }
+    let t = last.unwrap();
+    assert!(t.done);
+    assert!(t.outcomes.iter().flatten().all(|o| *o == Outcome::Truncated));
+    assert_eq!(env.sim().steps(), 5);
+    assert!(env.step(&d).is_err(), "stepping a finished episode is an error");
+}
+
+#[test]
+fn wrong_decision_count_is_an_error() {
+    let mut env = Env::new(Scenario::builtin("a").unwrap(), EnvConfig::default()).unwrap();
+    env.reset(1);
+    let d = Decisions::default();
+    assert!(env.step(&d).is_err());
+    assert!(Env::new(Scenario::builtin("a").unwrap(), EnvConfig { models: vec![], ..EnvConfig::default() })
+        .is_err());
+}
+
+#[test]
+fn same_seed_same_episode() {
+    let run = |seed| {
+        let mut env = Env::new(Scenario::builtin("c").unwrap(), EnvConfig::default()).unwrap();
+        let mut p: Vec<Box<dyn Policy>> = (0..3).map(|_| Box::new(RandomPolicy) as Box<dyn Policy>).collect();
+        run_episode(&mut env, &mut p, seed)
+    };
+    assert_eq!(run(4), run(4));
+    assert_ne!(run(4), run(5));
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 12, ..ProptestConfig::default() })]
+
+    /// Every feature finite and in its documented range; every reward in [−1 − ψ − ν, 0].
+    #[test]
+    fn observations_and_rewards_in_range(seed in any::<u64>(), case in 0..4usize, models in 1..6usize) {
+        let name = ["a", "b", "c", "d"][case];
+        let config = EnvConfig { models: RewardParams::first(models), ..EnvConfig::default() };
+        let mut env = Env::new(Scenario::builtin(name).unwrap(), config.clone()).unwrap();
+        env.reset(seed);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut d = Decisions::default();
+        for _ in 0..120 {
+            let obs = env.observation();
+            for g in &obs.groups {
+                prop_assert_eq!(g.ownship.len(), g.len() * OWNSHIP_FEATURES);
+                prop_assert_eq!(g.intruders.len(), g.intruder_ids.len() * INTRUDER_FEATURES);
+                for row in g.ownship.chunks(OWNSHIP_FEATURES) {
+                    prop_assert!(row.iter().all(|v| v.is_finite()));
+                    prop_assert!((-1.0..=1.0).contains(&row[0]) && (-1.0..=1.0).contains(&row[1]));
+                    prop_assert!((0.0..=1.0).contains(&row[2]) && (0.0..=1.0).contains(&row[3]));
+                    prop_assert!([-1.0, 0.0, 1.0].contains(&row[4]));
+                    prop_assert!((0.0..1.0).contains(&row[5]));
+                    prop_assert!(row[6] > 0.0 && row[6] <= 1.0);
+                    prop_assert!((0.0..=1.0).contains(&row[7]));
+                }
+                for row in g.intruders.chunks(INTRUDER_FEATURES) {
+                    prop_assert!(row.iter().all(|v| v.is_finite()));
+                    prop_assert!((-1.0..=1.0).contains(&row[0]) && (-1.0..=1.0).contains(&row[1]));
+                    prop_assert!((0.0..=1.0).contains(&row[2]) && (0.0..=1.0).contains(&row[3]));
+                    prop_assert!((0.0..1.0).contains(&row[5]) && (0.0..=1.0).contains(&row[6]));
+                    prop_assert!((0.0..=1.0).contains(&row[7]));
+                    for v in [row[8], row[9]] {
+                        // Same path (−1), meeting ahead [0, 1], passed (negative).
+                        prop_assert!(v == SAME_PATH || (-1.0..=1.0).contains(&v), "{}", v);
+                    }
+                }
+            }
+            d.fit(obs);
+            for a in d.actions.iter_mut().flatten() {
+                *a = SpeedAdvisory::ALL[rng.gen_range(0..3)];
+            }
+            let t = env.step(&d).unwrap();
+            for (m, rewards) in t.rewards.iter().enumerate() {
+                let lo = config.models[m].min_reward() as f32;
+                prop_assert!(rewards.iter().all(|&r| r >= lo - 1e-6 && r <= 0.0));
+            }
+            if t.done {
+                break;
+            }
+        }
+    }
+}
+
+/// Losses of separation (exact detection) between aircraft that were not each
+/// other's intruders at the last decision, under Hold over `episodes` of `case`.
+fn unseen_losses(case: &str, rule: agents::IntruderRule, episodes: u64) -> (usize, usize) {
+    let config = EnvConfig { intruders: rule, ..EnvConfig::default() };
+    let mut env = Env::new(Scenario::builtin(case).unwrap(), config).unwrap();
+    let (mut unseen, mut all) = (0, 0);
+    let mut d = Decisions::default();
+    for seed in 0..episodes {
+        env.reset(seed);
+        while !env.is_done() {
+            let mut seen = std::collections::HashSet::new();
+            for g in &env.observation().groups {
+                for (k, own) in g.agents.iter().enumerate() {
+                    for r in g.intruder_range(k) {
+                        seen.insert((*own, g.intruder_ids[r]));
+                    }
+                }
+            }
+            d.fit(env.observation());
+            for a in d.actions.iter_mut().flatten() {
+                *a = SpeedAdvisory::Hold;
+            }
+            env.step(&d).unwrap();
+            for l in &env.simulator().events().losses {
+                let [a, b] = l.pair;
+                all += 1;
+                unseen += usize::from(!seen.contains(&(a, b)) || !seen.contains(&(b, a)));
+            }
+        }
+    }
+    (unseen, all)
+}
+
+#[test]
+fn no_loss_of_separation_between_aircraft_that_did_not_see_each_other() {
+    // Under the paper's rule an aircraft just past a crossing drops out of
+    // the intruder set while the pair still close: such losses happen on C.
+    let (unseen, all) = unseen_losses("c", agents::IntruderRule::Paper, 6);
+    assert!(all > 0 && unseen > 0, "paper's rule: {unseen} of {all} losses unseen");
+    for case in ["b", "c", "d"] {
+        let (unseen, all) = unseen_losses(case, agents::IntruderRule::Reachable, 6);
+        assert!(all > 0);
+        assert_eq!(
+            unseen, 0,
+            "case {case}: {unseen} of {all} losses between aircraft that did not see each other"
+        );
+    }
+}

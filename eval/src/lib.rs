@@ -1,0 +1,113 @@
+//! Metrics and experiments over any [`agents::Policy`]: test episodes on
+//! seeds disjoint from training, scores, losses of separation, minimum
+//! separation, advisories, delay, and their mean ± std and median (the
+//! paper's Tables V–VII).
+//!
+//! ```
+//! use agents::{EnvConfig, HoldPolicy, Policy};
+//! use eval::{evaluate, TEST_SEED_BASE};
+//! use scenarios::Scenario;
+//!
+//! let scenario = Scenario::builtin("b")?;
+//! let report = evaluate(&scenario, &EnvConfig::default(), &|_model| Box::new(HoldPolicy) as Box<dyn Policy>, 4, TEST_SEED_BASE);
+//! assert_eq!(report.episodes.len(), 4);
+//! assert!(report.score.mean <= 50.0);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+pub mod curves;
+mod episode;
+pub mod intent;
+pub mod plots;
+pub mod replay;
+mod stats;
+
+pub use episode::{measure, EpisodeMetrics};
+pub use intent::IntentStats;
+pub use stats::Stats;
+
+use agents::{episode_seed, play_episode, Env, EnvConfig, EpisodeRecorder, Policy};
+use intent::IntentObserver;
+use rayon::prelude::*;
+use scenarios::Scenario;
+use serde::Serialize;
+
+/// The base seed of test episodes. Training draws episode seeds from its own
+/// base through [`agents::episode_seed`]; test seeds come from this one, so the
+/// two sets are disjoint in practice (64-bit SplitMix64 outputs).
+pub const TEST_SEED_BASE: u64 = 0x7E57_7E57_7E57_7E57;
+
+/// Aggregates over the test episodes.
+#[derive(Debug, Clone, Serialize)]
+pub struct Evaluation {
+    /// Policy names, one per model.
+    pub policies: Vec<String>,
+    /// Every episode.
+    pub episodes: Vec<EpisodeMetrics>,
+    /// Score statistics.
+    pub score: Stats,
+    /// Losses of separation over all episodes (pairs).
+    pub los_events: usize,
+    /// Aircraft that did not reach their goal, over all episodes (the
+    /// paper's unit for LOS figures).
+    pub aircraft_lost: usize,
+    /// Each episode's closest distance between two aircraft, nmi, over the
+    /// episodes (its mean is the mean of per-episode minima).
+    pub episode_min_separation_nmi: Stats,
+    /// The closest distance over all episodes, nmi.
+    pub min_separation_nmi: f64,
+    /// Non-hold advisories per episode.
+    pub advisories: Stats,
+    /// Mean delay per episode, s.
+    pub delay_s: Stats,
+    /// Intent prediction quality, where the policies predict intent.
+    pub intent: Option<IntentStats>,
+}
+
+/// Runs `episodes` test episodes (in parallel; results do not depend on the
+/// thread count) with `make_policy(model)` controlling each model's aircraft.
+pub fn evaluate(
+    scenario: &Scenario,
+    config: &EnvConfig,
+    make_policy: &(dyn Fn(usize) -> Box<dyn Policy> + Sync),
+    episodes: usize,
+    seed: u64,
+) -> Evaluation {
+    let env = Env::new(scenario.clone(), config.clone()).expect("a valid environment config");
+    let mut names = Vec::new();
+    let results: Vec<(EpisodeMetrics, IntentObserver)> = (0..episodes as u64)
+        .into_par_iter()
+        .map_init(
+            || {
+                let policies: Vec<Box<dyn Policy>> = (0..config.models.len()).map(make_policy).collect();
+                (env.clone(), policies)
+            },
+            |(env, policies), i| {
+                let seed = episode_seed(seed, i);
+                let mut observers = (EpisodeRecorder::default(), IntentObserver::default());
+                play_episode(env, policies, seed, &mut observers);
+                let record = observers.0.finish(env, policies, seed);
+                (measure(&record, scenario), observers.1)
+            },
+        )
+        .collect();
+    let mut intent = IntentObserver::default();
+    let mut metrics = Vec::with_capacity(results.len());
+    for (m, i) in results {
+        metrics.push(m);
+        intent.merge(i);
+    }
+    names.extend((0..config.models.len()).map(|m| make_policy(m).name()));
+    Evaluation {
+        policies: names,
+        score: Stats::of(metrics.iter().map(|m| m.score as f64)),
+        los_events: metrics.iter().map(|m| m.los_events).sum(),
+        aircraft_lost: metrics.iter().map(|m| m.aircraft_lost).sum(),
+        episode_min_separation_nmi: Stats::of(metrics.iter().map(|m| m.min_separation_nmi)),
+        min_separation_nmi: metrics.iter().map(|m| m.min_separation_nmi).fold(f64::INFINITY, f64::min),
+        advisories: Stats::of(metrics.iter().map(|m| m.advisories as f64)),
+        delay_s: Stats::of(metrics.iter().map(|m| m.mean_delay_s).filter(|d| d.is_finite())),
+        intent: intent.stats(),
+        episodes: metrics,
+    }
+}

@@ -1,0 +1,40 @@
+//! MAASA and D2MAV-A in dfdx: the networks ([`net`]) on fused operations of
+//! dfdx's tape ([`ops`], with their own forward and backward passes on gemm
+//! and SIMD kernels), tape-free inference ([`infer`]), heterogeneous PPO
+//! with GAE and the joint intent loss ([`ppo`]), parallel lockstep rollouts
+//! ([`rollout`], [`Trainer`]), checkpoints ([`checkpoint`]) and a trained
+//! model as an `agents::Policy` ([`LearnedPolicy`]).
+//!
+//! ```no_run
+//! use learning::{Framework, TrainConfig, Trainer};
+//! use scenarios::Scenario;
+//!
+//! let config = TrainConfig::new(Framework::Maasa, 100, 7);
+//! let mut trainer = Trainer::new(Scenario::builtin("a")?, config)?;
+//! while trainer.episode() < 100 {
+//!     let report = trainer.step()?;
+//!     for (episode, e) in &report.episodes {
+//!         let _ = (episode, e.score);
+//!     }
+//! }
+//! trainer.save(std::path::Path::new("run/checkpoint.safetensors"))?;
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+pub mod batch;
+pub mod checkpoint;
+pub mod infer;
+mod kernels;
+pub mod net;
+pub mod ops;
+pub mod params;
+mod policy;
+pub mod ppo;
+pub mod rollout;
+mod train;
+
+pub use checkpoint::CheckpointError;
+pub use net::{Framework, Network};
+pub use policy::LearnedPolicy;
+pub use ppo::{Init, PpoConfig, UpdateStats};
+pub use train::{EpisodeSummary, Preset, TrainConfig, TrainError, Trainer, UpdateReport};

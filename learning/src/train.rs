@@ -1,0 +1,382 @@
+//! Heterogeneous training: one network per reward function, all trained at
+//! once in the same airspace. Each update plays `episodes_per_update`
+//! episodes on `workers` threads with the current weights (every episode from
+//! its own seed, so results do not depend on the number of workers), then
+//! runs PPO on each model's transitions (agents of model m train model m
+//! only).
+
+use crate::checkpoint::{self, CheckpointError, Meta};
+use crate::infer::Frozen;
+use crate::net::{Framework, Network};
+use crate::params::{glorot_init, orthogonal_init, Adam, CpuGrads, CpuNet};
+use crate::ppo::{update, Init, NonFiniteLoss, PpoConfig, UpdateStats};
+use crate::rollout::{play, EpisodeRollout, Gae, Samples};
+use agents::{episode_seed, Env, EnvConfig, EnvError};
+use dfdx::optim::AdamConfig;
+use dfdx::prelude::*;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use scenarios::Scenario;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use thiserror::Error;
+
+/// The random stream of an episode's action sampling.
+const ACTION_STREAM: u64 = 3;
+
+/// Training settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainConfig {
+    /// MAASA or D2MAV-A.
+    pub framework: Framework,
+    /// Environment (its `models` are the reward functions, one network each).
+    pub env: EnvConfig,
+    /// PPO hyperparameters.
+    pub ppo: PpoConfig,
+    /// Training episodes in all (for learning-rate annealing).
+    pub episodes: u64,
+    /// Episodes played between two updates.
+    pub episodes_per_update: usize,
+    /// Threads playing episodes.
+    pub workers: usize,
+    /// Episodes a worker plays in lockstep, batching inference over all
+    /// their agents. Episodes are grouped by index, not by worker, so results
+    /// do not depend on `workers`.
+    #[serde(default = "default_lockstep")]
+    pub lockstep: usize,
+    /// Seed of everything.
+    pub seed: u64,
+}
+
+impl TrainConfig {
+    /// Our preset ([`Preset::Ours`]) with 3 models for `framework`.
+    pub fn new(framework: Framework, episodes: u64, seed: u64) -> Self {
+        Self::preset(Preset::Ours, framework, episodes, seed)
+    }
+
+    /// A named preset with 3 models for `framework`.
+    pub fn preset(preset: Preset, framework: Framework, episodes: u64, seed: u64) -> Self {
+        let (ppo, episodes_per_update) = preset.ppo();
+        Self {
+            framework,
+            env: EnvConfig::default(),
+            ppo,
+            episodes,
+            episodes_per_update,
+            workers: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            lockstep: default_lockstep(),
+            seed,
+        }
+    }
+}
+
+/// Named sets of the PPO settings where the paper is silent. Both keep the
+/// paper's Table I (γ, λ, ε, β, the loss); they differ in batching,
+/// optimisation and initialisation.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Preset {
+    /// Ours, chosen by measured runs (`docs/convergence.md`): 4 episodes per
+    /// update, 2 epochs of minibatch 1,024, gradient-norm clip 0.5,
+    /// orthogonal initialisation, learning rate 1e-3 annealed to 0.
+    #[default]
+    Ours,
+    /// The paper's authors' code: one episode from each of 75 workers per
+    /// update, 8 epochs of minibatch 512, no gradient clipping, Glorot
+    /// initialisation, Table I's learning rate 1e-4.
+    Paper,
+}
+
+impl Preset {
+    /// The name used in flags and reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::Ours => "ours",
+            Preset::Paper => "paper",
+        }
+    }
+
+    /// Parses [`Preset::name`].
+    pub fn from_name(name: &str) -> Option<Self> {
+        [Preset::Ours, Preset::Paper].into_iter().find(|p| p.name() == name)
+    }
+
+    /// The PPO settings and episodes per update.
+    pub fn ppo(self) -> (PpoConfig, usize) {
+        match self {
+            Preset::Ours => (PpoConfig { learning_rate: 1e-3, anneal_lr: true, ..PpoConfig::default() }, 4),
+            Preset::Paper => (
+                PpoConfig {
+                    learning_rate: 1e-4,
+                    update_epochs: 8,
+                    minibatch_size: 512,
+                    max_grad_norm: None,
+                    init: Init::Glorot,
+                    ..PpoConfig::default()
+                },
+                75,
+            ),
+        }
+    }
+}
+
+fn default_lockstep() -> usize {
+    2
+}
+
+/// Why training stopped.
+#[derive(Debug, Error)]
+pub enum TrainError {
+    /// The environment settings are invalid.
+    #[error(transparent)]
+    Env(#[from] EnvError),
+    /// A loss became NaN or infinite; the last checkpoint is kept.
+    #[error("model {model}: {source}")]
+    NonFinite {
+        /// Model index.
+        model: usize,
+        /// Which loss.
+        source: NonFiniteLoss,
+    },
+    /// Checkpoint trouble.
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+}
+
+/// What one update did.
+#[derive(Debug, Clone)]
+pub struct UpdateReport {
+    /// The episodes played, in episode order: (index, rollout without its samples).
+    pub episodes: Vec<(u64, EpisodeSummary)>,
+    /// Per model.
+    pub stats: Vec<UpdateStats>,
+}
+
+/// One training episode's outcome.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EpisodeSummary {
+    /// Episode seed.
+    pub seed: u64,
+    /// Goals.
+    pub score: usize,
+    /// Losses of separation (pairs).
+    pub los_events: usize,
+    /// Agent-steps played.
+    pub agent_steps: usize,
+    /// Mean reward per agent-step, per model (`None`: no agent of that model).
+    pub mean_reward: Vec<Option<f64>>,
+}
+
+/// The learner: networks, optimisers and counters.
+pub struct Trainer {
+    scenario: Scenario,
+    config: TrainConfig,
+    nets: Vec<CpuNet>,
+    opts: Vec<Adam>,
+    grads: Vec<Option<CpuGrads>>,
+    rng: ChaCha8Rng,
+    envs: Vec<Env>,
+    episode: u64,
+    updates: u64,
+}
+
+impl Trainer {
+    /// A fresh run.
+    pub fn new(scenario: Scenario, config: TrainConfig) -> Result<Self, TrainError> {
+        let env = Env::new(scenario.clone(), config.env.clone())?;
+        let dev = Cpu::seed_from_u64(config.seed);
+        let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+        let models = config.env.models.len();
+        let mut nets: Vec<CpuNet> = (0..models).map(|_| Network::new(&dev)).collect();
+        match config.ppo.init {
+            Init::Orthogonal => nets.iter_mut().for_each(|n| orthogonal_init(n, &mut rng)),
+            Init::Glorot => nets.iter_mut().for_each(|n| glorot_init(n, &mut rng)),
+            Init::Dfdx => {}
+        }
+        let adam = AdamConfig { lr: config.ppo.learning_rate, ..AdamConfig::default() };
+        let opts = (0..models).map(|_| Adam::new(adam, config.ppo.max_grad_norm)).collect();
+        Ok(Self {
+            envs: vec![env; config.workers.max(1) * config.lockstep.max(1)],
+            grads: vec![None; models],
+            scenario,
+            config,
+            nets,
+            opts,
+            rng,
+            episode: 0,
+            updates: 0,
+        })
+    }
+
+    /// Continues the run saved at `path`; its framework and reward functions must match.
+    pub fn resume(scenario: Scenario, config: TrainConfig, path: &Path) -> Result<Self, TrainError> {
+        let ckpt = checkpoint::load(path)?;
+        let mismatch = |field: &'static str, expected: String, found: String| CheckpointError::Mismatch {
+            path: path.to_owned(),
+            field,
+            expected,
+            found,
+        };
+        if ckpt.meta.framework != config.framework {
+            return Err(mismatch(
+                "framework",
+                config.framework.name().into(),
+                ckpt.meta.framework.name().into(),
+            )
+            .into());
+        }
+        if ckpt.meta.models != config.env.models {
+            return Err(mismatch(
+                "models",
+                format!("{:?}", config.env.models),
+                format!("{:?}", ckpt.meta.models),
+            )
+            .into());
+        }
+        if ckpt.meta.scenario != scenario.name {
+            return Err(mismatch("scenario", scenario.name.clone(), ckpt.meta.scenario.clone()).into());
+        }
+        let mut t = Self::new(scenario, config)?;
+        for m in 0..t.nets.len() {
+            ckpt.restore_net(m, &mut t.nets[m], path)?;
+            ckpt.restore_adam(m, &mut t.nets[m], &mut t.opts[m], path)?;
+        }
+        t.rng = ckpt.meta.rng;
+        t.episode = ckpt.meta.episode;
+        t.updates = ckpt.meta.updates;
+        Ok(t)
+    }
+
+    /// Episodes played so far.
+    pub fn episode(&self) -> u64 {
+        self.episode
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &TrainConfig {
+        &self.config
+    }
+
+    /// The networks, one per model.
+    pub fn nets(&self) -> &[CpuNet] {
+        &self.nets
+    }
+
+    /// Writes a checkpoint (atomically).
+    pub fn save(&mut self, path: &Path) -> Result<(), CheckpointError> {
+        let meta = Meta {
+            format: checkpoint::FORMAT_VERSION,
+            framework: self.config.framework,
+            models: self.config.env.models.clone(),
+            scenario: self.scenario.name.clone(),
+            episode: self.episode,
+            updates: self.updates,
+            adam_steps: self.opts.iter().map(Adam::steps).collect(),
+            rng: self.rng.clone(),
+        };
+        checkpoint::save(path, &meta, &mut self.nets, &mut self.opts)
+    }
+
+    /// Plays the next batch of episodes and updates every model.
+    pub fn step(&mut self) -> Result<UpdateReport, TrainError> {
+        let left = self.config.episodes.saturating_sub(self.episode).max(1);
+        let count = (self.config.episodes_per_update as u64).min(left) as usize;
+        let first = self.episode;
+        let gae = Gae { gamma: self.config.ppo.gamma, lambda: self.config.ppo.gae_lambda };
+        let (framework, base) = (self.config.framework, self.config.seed);
+        let frozen: Vec<Frozen> = self.nets.iter().map(|n| Frozen::new(n, framework)).collect();
+        let nets = &frozen;
+        let lockstep = self.config.lockstep.max(1);
+        let groups: Vec<std::ops::Range<usize>> =
+            (0..count).step_by(lockstep).map(|g| g..(g + lockstep).min(count)).collect();
+        let workers = (self.envs.len() / lockstep).min(groups.len()).max(1);
+        let mut results: Vec<Option<EpisodeRollout>> = vec![None; count];
+        std::thread::scope(|scope| {
+            let groups = &groups;
+            let handles: Vec<_> = self
+                .envs
+                .chunks_mut(lockstep)
+                .take(workers)
+                .enumerate()
+                .map(|(w, envs)| {
+                    scope.spawn(move || {
+                        let mut played = Vec::new();
+                        for g in groups.iter().skip(w).step_by(workers) {
+                            let seeds: Vec<u64> =
+                                g.clone().map(|i| episode_seed(base, first + i as u64)).collect();
+                            let mut rngs: Vec<ChaCha8Rng> = seeds
+                                .iter()
+                                .map(|&seed| {
+                                    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                                    rng.set_stream(ACTION_STREAM);
+                                    rng
+                                })
+                                .collect();
+                            let n = g.len();
+                            let r = play(&mut envs[..n], nets, &seeds, gae, &mut rngs);
+                            played.extend(g.clone().zip(r));
+                        }
+                        played
+                    })
+                })
+                .collect();
+            for h in handles {
+                for (i, r) in h.join().expect("a rollout worker panicked") {
+                    results[i] = Some(r);
+                }
+            }
+        });
+        let rollouts: Vec<EpisodeRollout> =
+            results.into_iter().map(|r| r.expect("every episode played")).collect();
+
+        if self.config.ppo.anneal_lr {
+            let frac = 1.0 - self.episode as f64 / self.config.episodes.max(1) as f64;
+            for o in &mut self.opts {
+                o.cfg.lr = self.config.ppo.learning_rate * frac.max(0.0);
+            }
+        }
+        // Models are independent: update them in parallel, each shuffling
+        // with its own stream drawn from the learner's generator.
+        let seeds: Vec<u64> = (0..self.nets.len()).map(|_| self.rng.gen()).collect();
+        let ppo = &self.config.ppo;
+        let stats: Vec<Result<UpdateStats, NonFiniteLoss>> = self
+            .nets
+            .par_iter_mut()
+            .zip(&mut self.opts)
+            .zip(&mut self.grads)
+            .zip(seeds)
+            .enumerate()
+            .map(|(m, (((net, opt), grads), seed))| {
+                let mut all = Samples { offsets: vec![0], ..Samples::default() };
+                for r in &rollouts {
+                    all.append(&r.samples[m]);
+                }
+                let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                update(net, opt, grads, framework, &all, ppo, &mut rng)
+            })
+            .collect();
+        let stats = stats
+            .into_iter()
+            .enumerate()
+            .map(|(m, s)| s.map_err(|source| TrainError::NonFinite { model: m, source }))
+            .collect::<Result<Vec<_>, _>>()?;
+        self.episode += count as u64;
+        self.updates += 1;
+        let episodes = rollouts
+            .iter()
+            .enumerate()
+            .map(|(i, r)| {
+                let summary = EpisodeSummary {
+                    seed: r.seed,
+                    score: r.score,
+                    los_events: r.los_events,
+                    agent_steps: r.samples.iter().map(Samples::len).sum(),
+                    mean_reward: r.mean_reward.clone(),
+                };
+                (first + i as u64, summary)
+            })
+            .collect();
+        Ok(UpdateReport { episodes, stats })
+    }
+}
