@@ -104,35 +104,6 @@ pub struct TrainArgs {
     pub quiet: bool,
 }
 
-impl TrainArgs {
-    /// A run of `framework` on `scenario` with every other setting at its default.
-    pub fn new(scenario: &str, framework: &str, episodes: u64, out: PathBuf) -> Self {
-        Self {
-            scenario: scenario.into(),
-            framework: framework.into(),
-            models: 3,
-            episodes,
-            workers: None,
-            seed: 0,
-            out,
-            resume: false,
-            checkpoint_every: 100,
-            interarrival_max: None,
-            aircraft: None,
-            preset: "ours".into(),
-            learning_rate: None,
-            anneal_lr: None,
-            episodes_per_update: None,
-            epochs: None,
-            minibatch: None,
-            ent_coef: None,
-            intruders: "reachable".into(),
-            until_converged: false,
-            quiet: true,
-        }
-    }
-}
-
 pub fn intruder_rule(name: &str) -> Result<IntruderRule> {
     match name {
         "reachable" => Ok(IntruderRule::Reachable),
@@ -221,7 +192,6 @@ pub fn config(args: &TrainArgs) -> Result<TrainConfig> {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 struct RunFile {
     scenario: String,
-    preset: String,
     until_converged: bool,
     config: TrainConfig,
 }
@@ -251,24 +221,53 @@ fn check_same_run(path: &Path, now: &RunFile) -> Result<()> {
     Ok(())
 }
 
-/// Trains as `args` says; calls `progress` after every update with the episodes done.
-pub fn train(args: &TrainArgs, mut progress: impl FnMut(&UpdateReport, u64)) -> Result<()> {
-    let scenario = scenario(args)?;
-    let config = config(args)?;
-    let ckpt = args.out.join(CHECKPOINT);
-    let log = args.out.join(LOG);
-    std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
-    let _lock = lock(&args.out)?;
+/// How a run uses its folder.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Run folder: checkpoints, episode log, settings.
+    pub out: PathBuf,
+    /// Continue from the folder's checkpoint, if it has one.
+    pub resume: bool,
+    /// Checkpoint every this many episodes (and at the end).
+    pub checkpoint_every: u64,
+    /// Stop at the paper's convergence (a full window's mean at 50).
+    pub until_converged: bool,
+}
+
+impl TrainArgs {
+    /// The folder options of these arguments.
+    pub fn run_options(&self) -> RunOptions {
+        RunOptions {
+            out: self.out.clone(),
+            resume: self.resume,
+            checkpoint_every: self.checkpoint_every,
+            until_converged: self.until_converged,
+        }
+    }
+}
+
+/// Trains `config` on `scenario` into `run.out`; calls `progress` after
+/// every update with the episodes done.
+pub fn train(
+    scenario: Scenario,
+    config: TrainConfig,
+    run: &RunOptions,
+    mut progress: impl FnMut(&UpdateReport, u64),
+) -> Result<()> {
+    let episodes = config.episodes;
+    let ckpt = run.out.join(CHECKPOINT);
+    let log = run.out.join(LOG);
+    std::fs::create_dir_all(&run.out).with_context(|| format!("cannot create {}", run.out.display()))?;
+    let _lock = lock(&run.out)?;
     let run_file = RunFile {
         scenario: scenario.name.clone(),
-        preset: args.preset.clone(),
-        until_converged: args.until_converged,
+        until_converged: run.until_converged,
         config: config.clone(),
     };
-    let resuming = args.resume && ckpt.exists();
+    let resuming = run.resume && ckpt.exists();
     let mut best = RollingBest::new(ROLLING_WINDOW);
     let mut trainer = if resuming {
-        check_same_run(&args.out.join(CONFIG), &run_file)?;
+        check_same_run(&run.out.join(CONFIG), &run_file)?;
         let t = Trainer::resume(scenario, config.clone(), &ckpt)?;
         for score in keep_log_rows_before(&log, t.episode())? {
             best.push(score);
@@ -276,12 +275,12 @@ pub fn train(args: &TrainArgs, mut progress: impl FnMut(&UpdateReport, u64)) -> 
         t
     } else {
         // A fresh run (or one killed before its first checkpoint) starts its log anew.
-        for stale in [&log, &args.out.join(BEST), &args.out.join(BEST_INFO)] {
+        for stale in [&log, &run.out.join(BEST), &run.out.join(BEST_INFO)] {
             remove_if_exists(stale)?;
         }
         Trainer::new(scenario, config.clone())?
     };
-    crate::write::atomic(&args.out.join(CONFIG), serde_json::to_string_pretty(&run_file)?.as_bytes())?;
+    crate::write::atomic(&run.out.join(CONFIG), serde_json::to_string_pretty(&run_file)?.as_bytes())?;
     let models = config.env.models.len();
     let new_log = !log.exists();
     let file = std::fs::OpenOptions::new()
@@ -316,7 +315,7 @@ pub fn train(args: &TrainArgs, mut progress: impl FnMut(&UpdateReport, u64)) -> 
         csv.flush()?;
     }
     let mut last_saved = trainer.episode();
-    while trainer.episode() < args.episodes && !(args.until_converged && best.converged()) {
+    while trainer.episode() < episodes && !(run.until_converged && best.converged()) {
         let report = match trainer.step() {
             Ok(r) => r,
             Err(e) => {
@@ -361,11 +360,11 @@ pub fn train(args: &TrainArgs, mut progress: impl FnMut(&UpdateReport, u64)) -> 
         // weights change between updates, so the window ending mid-update was
         // played by the weights saved now.
         if let Some(info) = new_best {
-            trainer.save(&args.out.join(BEST))?;
-            crate::write::atomic(&args.out.join(BEST_INFO), serde_json::to_string_pretty(&info)?.as_bytes())?;
+            trainer.save(&run.out.join(BEST))?;
+            crate::write::atomic(&run.out.join(BEST_INFO), serde_json::to_string_pretty(&info)?.as_bytes())?;
         }
-        let done = trainer.episode() >= args.episodes || (args.until_converged && best.converged());
-        if trainer.episode() - last_saved >= args.checkpoint_every || done {
+        let done = trainer.episode() >= episodes || (run.until_converged && best.converged());
+        if trainer.episode() - last_saved >= run.checkpoint_every || done {
             trainer.save(&ckpt)?;
             last_saved = trainer.episode();
         }
@@ -438,7 +437,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
     let mut los = 0usize;
     let started = std::time::Instant::now();
     let mut steps = 0usize;
-    train(&args, |report, done| {
+    train(scenario(&args)?, config(&args)?, &args.run_options(), |report, done| {
         for (_, e) in &report.episodes {
             best.push(e.score as f64);
             los += e.los_events;

@@ -169,8 +169,10 @@ fn reproduce_smoke_writes_every_table_and_figure() {
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["budget"]["profile"], "Smoke");
-    // 8 conditions × 2 frameworks × (train, test) + 4 cases × 3 baselines.
-    assert_eq!(std::fs::read_dir(dir.join("stages")).unwrap().count(), 44);
+    // 8 conditions × 2 trainings, + tests under 2 detections: 4 main
+    // conditions × 5 policies and 4 sweeps × 2 frameworks.
+    assert_eq!(std::fs::read_dir(dir.join("stages")).unwrap().count(), 16 + 2 * (4 * 5 + 4 * 2));
+    assert!(report.contains("What the paper's check misses") && report.contains("## Conventions"));
     // A second run finds every stage done: no training log changes.
     let log = dir.join("runs").join("a-m3-i6-maasa").join("episodes.csv");
     let before = std::fs::read(&log).unwrap();

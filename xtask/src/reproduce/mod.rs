@@ -1,0 +1,203 @@
+//! `cargo xtask reproduce`: the paper's experiments end to end — training,
+//! test episodes, tables beside the paper's numbers, figures — resumable
+//! stage by stage.
+//!
+//! - [`plan`]: profiles, budgets, conditions, what each stage trains or tests;
+//! - [`stages`]: running a stage once and caching its result;
+//! - [`report`] and [`figures`]: the markdown report and its figures;
+//! - [`paper`]: the paper's numbers, as data.
+
+mod figures;
+mod paper;
+mod plan;
+mod report;
+mod stages;
+
+use crate::progress::Progress;
+use crate::write;
+use agents::{EnvConfig, Policy, RewardParams, RulePolicy};
+use anyhow::Result;
+use clap::Args;
+use eval::{Stats, TEST_SEED_BASE};
+use learning::{Framework, LearnedPolicy};
+use plan::{Budget, Case, Condition, Profile, DETECTIONS, FRAMEWORKS};
+use report::{Cell, Curve, Results};
+use serde::Serialize;
+use stages::Stages;
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Args)]
+pub struct ReproduceArgs {
+    /// Budget profile.
+    #[arg(long, value_enum, default_value = "quick")]
+    profile: Profile,
+    /// Output folder (report.md, figures, CSVs, runs); a rerun continues it.
+    #[arg(long, default_value = "out/reproduce")]
+    out: PathBuf,
+    /// Rollout threads (default: all cores).
+    #[arg(long)]
+    workers: Option<usize>,
+    /// No progress display.
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(Serialize)]
+struct Summary<'a> {
+    budget: &'a Budget,
+    seconds: f64,
+    /// (condition, framework, first convergence episode, training episodes played).
+    convergence: Vec<(String, &'static str, Option<usize>, usize)>,
+    /// (condition, policy, detection, result).
+    tests: Vec<(String, &'static str, &'static str, &'a stages::TestResult)>,
+    realtime_ms_per_step: Option<(usize, f64, f64)>,
+}
+
+pub fn run(args: ReproduceArgs) -> Result<()> {
+    let started = Instant::now();
+    let budget = Budget::of(args.profile);
+    let conditions = plan::conditions(&budget);
+    let count: usize =
+        conditions.iter().map(|c| FRAMEWORKS.len() + DETECTIONS.len() * plan::tested(c).len()).sum();
+    let stages = Stages {
+        out: &args.out,
+        budget: &budget,
+        workers: args.workers,
+        progress: Progress::new(count as u64, "stages", args.quiet),
+    };
+
+    let (mut curves, mut cells) = (Vec::new(), Vec::new());
+    for c in &conditions {
+        for f in FRAMEWORKS {
+            curves.push(Curve { condition: *c, framework: f, scores: stages.train(c, f)? });
+        }
+        for tested in plan::tested(c) {
+            for detection in DETECTIONS {
+                cells.push(Cell {
+                    condition: *c,
+                    tested,
+                    detection,
+                    result: stages.test(c, tested, detection)?,
+                });
+            }
+        }
+    }
+    stages.progress.finish();
+    let realtime = realtime(&stages, &conditions)?;
+    let results =
+        Results { budget: &budget, curves, cells, realtime, seconds: started.elapsed().as_secs_f64() };
+
+    let mut md = report::markdown(&results);
+    let stems = figures::draw(&args.out.join("figures"), &results)?;
+    let _ = writeln!(md, "\n## Figures\n");
+    for stem in &stems {
+        let _ = writeln!(md, "![{stem}](figures/{stem}.png)");
+    }
+    let _ = writeln!(md, "\nTraining logs (one CSV row per episode): `runs/*/episodes.csv`; best weights and which episode they are from: `runs/*/best.safetensors`, `runs/*/best.json`; per-stage results: `stages/*.json`; everything: `summary.json`.");
+    write::atomic(&args.out.join("report.md"), md.as_bytes())?;
+    write_data(&args.out, &results)?;
+    println!("report: {}", args.out.join("report.md").display());
+    Ok(())
+}
+
+fn write_data(out: &std::path::Path, r: &Results<'_>) -> Result<()> {
+    use eval::curves::{first_convergence, PERFECT_SCORE, ROLLING_WINDOW};
+    let summary = Summary {
+        budget: r.budget,
+        seconds: r.seconds,
+        convergence: r
+            .curves
+            .iter()
+            .map(|c| {
+                let conv = first_convergence(&c.scores, ROLLING_WINDOW, PERFECT_SCORE);
+                (c.condition.key(), c.framework.name(), conv.map(|e| e + 1), c.scores.len())
+            })
+            .collect(),
+        tests: r
+            .cells
+            .iter()
+            .map(|c| (c.condition.key(), c.tested.key(), c.detection.name(), &c.result))
+            .collect(),
+        realtime_ms_per_step: r.realtime,
+    };
+    write::atomic(&out.join("summary.json"), serde_json::to_string_pretty(&summary)?.as_bytes())?;
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record([
+        "condition",
+        "policy",
+        "los_detection",
+        "mean",
+        "std",
+        "median",
+        "aircraft_lost",
+        "los_pairs",
+        "episodes",
+        "intent_accuracy",
+        "weights",
+    ])?;
+    for c in &r.cells {
+        let t = &c.result;
+        w.write_record([
+            c.condition.key(),
+            c.tested.key().to_owned(),
+            c.detection.name().to_owned(),
+            t.mean.to_string(),
+            t.std.to_string(),
+            t.median.to_string(),
+            t.aircraft_lost.to_string(),
+            t.los_pairs.to_string(),
+            t.episodes.to_string(),
+            t.intent_accuracy.map_or(String::new(), |a| a.to_string()),
+            t.weights.clone().unwrap_or_default(),
+        ])?;
+    }
+    write::atomic(&out.join("tests.csv"), &w.into_inner()?)
+}
+
+/// Decision latency for every aircraft of case D at its peak, with trained
+/// MAASA models (of case D when trained, else of the first condition):
+/// (aircraft, ms per step, ms per aircraft).
+fn realtime(stages: &Stages<'_>, conditions: &[Condition]) -> Result<Option<(usize, f64, f64)>> {
+    let c = conditions.iter().find(|c| c.case == Case::D).or(conditions.first()).copied();
+    let Some(c) = c else { return Ok(None) };
+    let file = crate::policies::weights_file(&stages.run_dir(&c, Framework::Maasa));
+    let mut policies: Vec<Box<dyn Policy>> =
+        LearnedPolicy::load_all(&file)?.into_iter().map(|p| Box::new(p) as Box<dyn Policy>).collect();
+    let models = policies.len();
+    let config = EnvConfig { models: RewardParams::first(models), ..EnvConfig::default() };
+    let mut env = agents::Env::new(scenarios::Scenario::builtin("d")?, config)?;
+    // Fly case D with the rule controller to its peak, then time the learned models there.
+    let nominal = env.scenario().performance.speed_initial;
+    let mut rule: Vec<Box<dyn Policy>> =
+        (0..models).map(|_| Box::new(RulePolicy::new(nominal)) as Box<dyn Policy>).collect();
+    let record = agents::run_episode(&mut env, &mut rule, TEST_SEED_BASE);
+    let peak_step =
+        record.steps.iter().enumerate().max_by_key(|(_, s)| s.aircraft.len()).map_or(0, |(i, _)| i);
+    env.reset(TEST_SEED_BASE);
+    let mut d = agents::Decisions::default();
+    let mut rng = rand::rngs::mock::StepRng::new(0, 1);
+    for _ in 0..peak_step {
+        d.fit(env.observation());
+        let norm = *env.normalisation();
+        for (g, b) in env.observation().groups.iter().enumerate() {
+            rule[g].act(b, &norm, &mut rng, &mut d.actions[g], None);
+        }
+        env.step(&d)?;
+    }
+    let obs = env.observation().clone();
+    let norm = *env.normalisation();
+    let mut times = Vec::new();
+    for _ in 0..21 {
+        d.fit(&obs);
+        let t = Instant::now();
+        for (g, b) in obs.groups.iter().enumerate() {
+            policies[g].act(b, &norm, &mut rng, &mut d.actions[g], None);
+        }
+        times.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    let ms = Stats::of(times).median;
+    let n = obs.agents();
+    Ok(Some((n, ms, ms / n.max(1) as f64)))
+}

@@ -1,0 +1,166 @@
+//! The experiment plan: profiles and their budgets, conditions, and the
+//! stages (training runs and test cells) a profile runs.
+
+use airspace::LosDetection;
+use clap::ValueEnum;
+use learning::{Framework, Preset};
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize, Deserialize)]
+pub enum Profile {
+    /// Every table on tiny budgets (CI): minutes.
+    Smoke,
+    /// Case A only, MAASA and D2MAV-A against the baselines: about 10 minutes.
+    Quick,
+    /// Every table in at most 2 hours on 2 cores.
+    Default,
+    /// The paper's budget and PPO preset: 150k training episodes, 200 test episodes.
+    Paper,
+}
+
+/// What a profile spends.
+#[derive(Debug, Clone, Serialize)]
+pub struct Budget {
+    pub profile: Profile,
+    /// Training episodes per run (a run stops earlier at the paper's convergence).
+    pub train_episodes: u64,
+    pub test_episodes: usize,
+    /// Aircraft per episode, when the profile shrinks episodes.
+    pub aircraft: Option<usize>,
+    pub cases: Vec<Case>,
+    /// Table VI–VII's conditions on case C.
+    pub sweeps: bool,
+    /// PPO settings where the paper is silent.
+    pub preset: Preset,
+}
+
+impl Budget {
+    pub fn of(p: Profile) -> Self {
+        let all = Case::ALL.to_vec();
+        let budget = |train_episodes, test_episodes, cases, sweeps, preset| Budget {
+            profile: p,
+            train_episodes,
+            test_episodes,
+            aircraft: None,
+            cases,
+            sweeps,
+            preset,
+        };
+        match p {
+            Profile::Smoke => Budget { aircraft: Some(6), ..budget(2, 2, all, true, Preset::Ours) },
+            // Measured on this kind of machine (2.0 GHz Xeon, AVX-512): case A
+            // trains at 1.2–1.5 episodes/s; see README.
+            Profile::Quick => budget(300, 30, vec![Case::A], false, Preset::Ours),
+            Profile::Default => budget(300, 40, all, true, Preset::Ours),
+            Profile::Paper => budget(150_000, 200, all, true, Preset::Paper),
+        }
+    }
+}
+
+/// A case study of the paper.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Case {
+    A,
+    B,
+    C,
+    D,
+}
+
+impl Case {
+    pub const ALL: [Case; 4] = [Case::A, Case::B, Case::C, Case::D];
+
+    /// The built-in scenario's name.
+    pub fn key(self) -> &'static str {
+        match self {
+            Case::A => "a",
+            Case::B => "b",
+            Case::C => "c",
+            Case::D => "d",
+        }
+    }
+
+    pub fn label(self) -> &'static str {
+        match self {
+            Case::A => "A",
+            Case::B => "B",
+            Case::C => "C",
+            Case::D => "D",
+        }
+    }
+}
+
+/// One experimental condition.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Condition {
+    pub case: Case,
+    /// Reward functions (Table VI).
+    pub models: usize,
+    /// Longest inter-arrival gap, minutes (Table VII).
+    pub interarrival_max: f64,
+}
+
+impl Condition {
+    /// The paper's main setting of a case: 3 models, 3–6 min.
+    pub fn main(case: Case) -> Self {
+        Self { case, models: 3, interarrival_max: 6.0 }
+    }
+
+    /// Whether this is a case's main setting (Tables IV, V, VIII, IX).
+    pub fn is_main(&self) -> bool {
+        self.models == 3 && self.interarrival_max == 6.0
+    }
+
+    pub fn key(&self) -> String {
+        format!("{}-m{}-i{}", self.case.key(), self.models, self.interarrival_max)
+    }
+}
+
+/// What a test cell flies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Tested {
+    Learned(Framework),
+    Random,
+    Hold,
+    Rule,
+}
+
+impl Tested {
+    pub const BASELINES: [Tested; 3] = [Tested::Random, Tested::Hold, Tested::Rule];
+
+    pub fn key(self) -> &'static str {
+        match self {
+            Tested::Learned(f) => f.name(),
+            Tested::Random => "random",
+            Tested::Hold => "hold",
+            Tested::Rule => "rule",
+        }
+    }
+}
+
+pub const FRAMEWORKS: [Framework; 2] = [Framework::Maasa, Framework::D2mavA];
+/// Every test runs under both detections: ours for the tables, the paper's
+/// beside it.
+pub const DETECTIONS: [LosDetection; 2] = [LosDetection::Exact, LosDetection::IntrudersAtSteps];
+
+/// The conditions of a budget, main settings first.
+pub fn conditions(budget: &Budget) -> Vec<Condition> {
+    let mut out: Vec<Condition> = budget.cases.iter().map(|&c| Condition::main(c)).collect();
+    if budget.sweeps {
+        for models in [1, 5] {
+            out.push(Condition { models, ..Condition::main(Case::C) });
+        }
+        for interarrival_max in [8.0, 10.0] {
+            out.push(Condition { interarrival_max, ..Condition::main(Case::C) });
+        }
+    }
+    out
+}
+
+/// The policies tested under a condition.
+pub fn tested(c: &Condition) -> Vec<Tested> {
+    let mut out: Vec<Tested> = FRAMEWORKS.iter().map(|&f| Tested::Learned(f)).collect();
+    if c.is_main() {
+        out.extend(Tested::BASELINES);
+    }
+    out
+}

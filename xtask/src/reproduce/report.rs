@@ -1,0 +1,252 @@
+//! The report: Tables IV–IX beside the paper's numbers, each with the
+//! counting convention it uses, and the table none of the paper's tools
+//! could give (LOS under the paper's check and under exact detection).
+
+use super::paper;
+use super::plan::{Budget, Case, Condition, Tested, FRAMEWORKS};
+use super::stages::{TestResult, TRAIN_SEED};
+use airspace::LosDetection;
+use eval::curves::{first_convergence, rolling_mean, PERFECT_SCORE, ROLLING_WINDOW};
+use eval::TEST_SEED_BASE;
+use learning::Framework;
+use std::fmt::Write as _;
+
+/// A training run's scores.
+pub struct Curve {
+    pub condition: Condition,
+    pub framework: Framework,
+    pub scores: Vec<f64>,
+}
+
+/// A test cell's result.
+pub struct Cell {
+    pub condition: Condition,
+    pub tested: Tested,
+    pub detection: LosDetection,
+    pub result: TestResult,
+}
+
+/// Everything the report is made of.
+pub struct Results<'a> {
+    pub budget: &'a Budget,
+    pub curves: Vec<Curve>,
+    pub cells: Vec<Cell>,
+    /// Case D at its peak: (aircraft, ms per step, ms per aircraft).
+    pub realtime: Option<(usize, f64, f64)>,
+    pub seconds: f64,
+}
+
+impl Results<'_> {
+    pub fn find(&self, c: &Condition, tested: Tested, detection: LosDetection) -> Option<&TestResult> {
+        self.cells
+            .iter()
+            .find(|x| x.condition == *c && x.tested == tested && x.detection == detection)
+            .map(|x| &x.result)
+    }
+
+    pub fn curve(&self, c: &Condition, f: Framework) -> Option<&[f64]> {
+        self.curves.iter().find(|x| x.condition == *c && x.framework == f).map(|x| x.scores.as_slice())
+    }
+
+    /// A learned cell's budget note when its run is far below the paper's.
+    fn budget_note(&self, c: &Condition, f: Framework) -> String {
+        let Some(scores) = self.curve(c, f) else { return String::new() };
+        let (pm, pd) = paper::convergence(c.case);
+        let paper = if f == Framework::Maasa { pm } else { pd };
+        let converged = first_convergence(scores, ROLLING_WINDOW, PERFECT_SCORE).is_some();
+        match paper {
+            _ if converged => String::new(),
+            Some(p) if scores.len() as u64 * 2 >= p => String::new(),
+            Some(p) => format!(" — trained {} ep., paper converged at {p}", scores.len()),
+            None => format!(" — trained {} ep., paper did not converge in 150,000", scores.len()),
+        }
+    }
+
+    fn learned_cell(&self, c: &Condition, f: Framework, with_los: bool) -> String {
+        match self.find(c, Tested::Learned(f), LosDetection::Exact) {
+            None => "not run".into(),
+            Some(t) => {
+                let los = if with_los {
+                    format!(", {} aircraft lost ({} pairs)", t.aircraft_lost, t.los_pairs)
+                } else {
+                    String::new()
+                };
+                format!("{}{los}{}", t.cell(), self.budget_note(c, f))
+            }
+        }
+    }
+}
+
+pub fn markdown(r: &Results<'_>) -> String {
+    let b = r.budget;
+    let mut md = String::new();
+    let _ = writeln!(md, "# Reproduction report\n");
+    let _ = writeln!(
+        md,
+        "Profile **{:?}**: up to {} training episodes per run (stopping at convergence), PPO preset `{}`, {} test episodes per cell{}, seeds: training {TRAIN_SEED}, test base {TEST_SEED_BASE:#x}. Wall time {:.0} s. \
+         The paper trained up to 150,000 episodes and tested 200: a smaller budget is not a result to compare as equal, and cells say so.\n",
+        b.profile,
+        b.train_episodes,
+        b.preset.name(),
+        b.test_episodes,
+        b.aircraft.map_or(String::new(), |n| format!(", **{n} aircraft an episode instead of 50**")),
+        r.seconds
+    );
+    let _ = writeln!(md, "## Conventions\n");
+    let _ = writeln!(md, "| what | this report | the paper |\n|---|---|---|");
+    let _ = writeln!(md, "| LOS detection (Tables V–VII) | `exact`: every pair, inside the step | `intruders-at-steps`: intruders only, at the 12 s instants (table \"What the paper's check misses\") |");
+    let _ =
+        writeln!(md, "| LOS unit | aircraft lost (did not reach their goal), pairs beside | aircraft lost |");
+    let _ = writeln!(md, "| tested weights | best {ROLLING_WINDOW}-episode rolling mean of training (`best.safetensors`; the latest while no full window was played) | the same |");
+    let _ = writeln!(
+        md,
+        "| rolling window (Table IV, figures, best weights) | {ROLLING_WINDOW} episodes | 150 |"
+    );
+    let _ = writeln!(md, "| convergence | first full window with mean {PERFECT_SCORE} | the same |");
+    let _ = writeln!(md, "| intruders an agent sees | `reachable`: the paper's, plus any aircraft that could lose separation before the next decision | same path or meeting ahead |");
+    let _ = writeln!(md, "| W1 of intent (Table IX) | both: `ordered-support` (ours) and `values-as-samples` (the paper's) | values as samples |");
+    let _ = writeln!(md, "| PPO where the paper is silent | preset `{}` | preset `paper` (75 episodes an update, 8 epochs, minibatch 512, no clipping, Glorot) |\n", b.preset.name());
+    let _ = writeln!(md, "Cells are `mean ± std (median)` of the score (aircraft that reached their goal without a loss of separation).\n");
+
+    let _ = writeln!(md, "## Table IV — training episodes until convergence ({ROLLING_WINDOW}-episode rolling mean = {PERFECT_SCORE})\n");
+    let _ = writeln!(md, "| case | MAASA | D2MAV-A | MAASA best rolling mean | D2MAV-A best rolling mean | paper MAASA | paper D2MAV-A |\n|---|---|---|---|---|---|---|");
+    for &case in &b.cases {
+        let c = Condition::main(case);
+        let mut conv = Vec::new();
+        let mut best = Vec::new();
+        for f in FRAMEWORKS {
+            match r.curve(&c, f) {
+                None => {
+                    conv.push("not run".to_owned());
+                    best.push("not run".to_owned());
+                }
+                Some(s) => {
+                    conv.push(
+                        first_convergence(s, ROLLING_WINDOW, PERFECT_SCORE)
+                            .map_or(format!("not within {} ep.", s.len()), |e| (e + 1).to_string()),
+                    );
+                    let full = s.len() >= ROLLING_WINDOW;
+                    let m = rolling_mean(s, ROLLING_WINDOW).into_iter().skip(if full {
+                        ROLLING_WINDOW - 1
+                    } else {
+                        0
+                    });
+                    let m = m.fold(f64::NAN, f64::max);
+                    best.push(if full {
+                        format!("{m:.2}")
+                    } else {
+                        format!("{m:.2} (fewer than {ROLLING_WINDOW} ep.)")
+                    });
+                }
+            }
+        }
+        let (pm, pd) = paper::convergence(case);
+        let p = |x: Option<u64>| x.map_or("-".into(), |v| v.to_string());
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | {} |",
+            case.label(),
+            conv[0],
+            conv[1],
+            best[0],
+            best[1],
+            p(pm),
+            p(pd)
+        );
+    }
+
+    let _ = writeln!(md, "\n## Table V — test scores (exact detection)\n");
+    let _ = writeln!(md, "| case | MAASA | D2MAV-A | Random | Hold | Rule-based | paper MAASA | paper D2MAV-A | paper Random |\n|---|---|---|---|---|---|---|---|---|");
+    for &case in &b.cases {
+        let c = Condition::main(case);
+        let mut row: Vec<String> = FRAMEWORKS.iter().map(|&f| r.learned_cell(&c, f, true)).collect();
+        for t in Tested::BASELINES {
+            row.push(
+                r.find(&c, t, LosDetection::Exact)
+                    .map_or("not run".into(), |t| format!("{}, {} aircraft lost", t.cell(), t.aircraft_lost)),
+            );
+        }
+        let p = paper::test_scores(case);
+        let _ = writeln!(md, "| {} | {} | {} | {} | {} |", case.label(), row.join(" | "), p[0], p[1], p[2]);
+    }
+
+    let _ = writeln!(md, "\n## What the paper's check misses — aircraft lost under each detection\n");
+    let _ = writeln!(md, "The same test episodes flown twice: with the paper's check (`intruders-at-steps`, aircraft end only at a LOS it sees) and with exact detection. \
+                         The difference is what a 12 s intruder-only check does not see.\n");
+    let _ = writeln!(md, "| case | policy | score, paper's check | aircraft lost, paper's check | score, exact | aircraft lost, exact (pairs) |\n|---|---|---|---|---|---|");
+    for &case in &b.cases {
+        let c = Condition::main(case);
+        for t in FRAMEWORKS.iter().map(|&f| Tested::Learned(f)).chain(Tested::BASELINES) {
+            let (p, e) = (r.find(&c, t, LosDetection::IntrudersAtSteps), r.find(&c, t, LosDetection::Exact));
+            if let (Some(p), Some(e)) = (p, e) {
+                let _ = writeln!(
+                    md,
+                    "| {} | {} | {} | {} | {} | {} ({}) |",
+                    case.label(),
+                    t.key(),
+                    p.cell(),
+                    p.aircraft_lost,
+                    e.cell(),
+                    e.aircraft_lost,
+                    e.los_pairs
+                );
+            }
+        }
+    }
+
+    let _ =
+        writeln!(md, "\n## Table VI — case C, number of models (score; aircraft lost, exact detection)\n");
+    let _ = writeln!(md, "| models | MAASA | D2MAV-A | paper MAASA | paper D2MAV-A |\n|---|---|---|---|---|");
+    for (m, pm, pd) in paper::MODELS {
+        let c = Condition { models: m, ..Condition::main(Case::C) };
+        let _ = writeln!(
+            md,
+            "| {m} | {} | {} | {pm} | {pd} |",
+            r.learned_cell(&c, Framework::Maasa, true),
+            r.learned_cell(&c, Framework::D2mavA, true)
+        );
+    }
+
+    let _ = writeln!(md, "\n## Table VII — case C, inter-arrival window (exact detection)\n");
+    let _ = writeln!(md, "| window | MAASA | D2MAV-A | paper MAASA | paper D2MAV-A |\n|---|---|---|---|---|");
+    for (ia, pm, pd) in paper::WINDOWS {
+        let c = Condition { interarrival_max: ia, ..Condition::main(Case::C) };
+        let _ = writeln!(
+            md,
+            "| 3–{ia} min | {} | {} | {pm} | {pd} |",
+            r.learned_cell(&c, Framework::Maasa, false),
+            r.learned_cell(&c, Framework::D2mavA, false)
+        );
+    }
+
+    let _ = writeln!(md, "\n## Tables VIII–IX — intent prediction (MAASA, 3 models)\n");
+    let _ = writeln!(md, "| case | accuracy | paper | W1 predicted, values as samples | W1 uniform, values as samples | paper predicted | paper uniform | W1 predicted, ordered support | W1 uniform, ordered support |\n|---|---|---|---|---|---|---|---|---|");
+    for &case in &b.cases {
+        let t = r.find(&Condition::main(case), Tested::Learned(Framework::Maasa), LosDetection::Exact);
+        let acc =
+            t.and_then(|t| t.intent_accuracy).map_or("not run".into(), |a| format!("{:.1}%", 100.0 * a));
+        let w = |x: Option<(f64, f64)>| x.map_or("not run".into(), |(m, s)| format!("{m:.3} ± {s:.3}"));
+        let (paper_acc, paper_w, paper_u) = paper::intent(case);
+        let (ours, theirs) = (t.and_then(|t| t.wasserstein), t.and_then(|t| t.wasserstein_paper));
+        let _ = writeln!(
+            md,
+            "| {} | {acc} | {paper_acc} | {} | {} | {paper_w} | {paper_u} | {} | {} |",
+            case.label(),
+            w(theirs.map(|x| x.0)),
+            w(theirs.map(|x| x.1)),
+            w(ours.map(|x| x.0)),
+            w(ours.map(|x| x.1)),
+        );
+    }
+
+    let _ = writeln!(md, "\n## Real time\n");
+    match r.realtime {
+        Some((n, ms, per)) => {
+            let _ = writeln!(md, "Case D at its peak, {n} aircraft: {ms:.2} ms per decision step for the whole sector ({per:.3} ms per aircraft), against a 12 s decision step (median of 21).");
+        }
+        None => {
+            let _ = writeln!(md, "Not measured.");
+        }
+    }
+    md
+}

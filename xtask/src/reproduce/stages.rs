@@ -1,0 +1,164 @@
+//! The stages of a profile and their cache: each finished stage is a JSON
+//! file in `OUT/stages/`, so a rerun (or a resumed, killed run) does only
+//! what is missing. Training runs call `learning` through the training
+//! command's run loop; test cells call `eval` directly.
+
+use super::plan::{Budget, Condition, Tested};
+use crate::progress::Progress;
+use crate::train::{self, RunOptions, LOG};
+use crate::write;
+use agents::{EnvConfig, RewardParams};
+use airspace::LosDetection;
+use anyhow::{Context, Result};
+use eval::{evaluate, Evaluation, Stats, TEST_SEED_BASE};
+use learning::{Framework, TrainConfig};
+use scenarios::Scenario;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The seed of every training run of a profile.
+pub const TRAIN_SEED: u64 = 1;
+
+/// The stored result of one test cell.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct TestResult {
+    pub mean: f64,
+    pub std: f64,
+    pub median: f64,
+    /// Aircraft that did not reach their goal (the paper's LOS unit).
+    pub aircraft_lost: usize,
+    /// Loss-of-separation events (pairs).
+    pub los_pairs: usize,
+    pub episodes: usize,
+    pub intent_accuracy: Option<f64>,
+    /// W1 (mean, std) of the prediction and of a uniform one, ordered support (ours).
+    pub wasserstein: Option<((f64, f64), (f64, f64))>,
+    /// The same with the values as samples (the paper's).
+    pub wasserstein_paper: Option<((f64, f64), (f64, f64))>,
+    /// Closest approach over the test, nmi.
+    pub min_separation_nmi: f64,
+    pub mean_advisories: f64,
+    /// Which weights a learned policy was tested with.
+    pub weights: Option<String>,
+}
+
+impl TestResult {
+    fn of(e: &Evaluation, weights: Option<String>) -> Self {
+        let pair = |s: &Stats| (s.mean, s.std);
+        TestResult {
+            mean: e.score.mean,
+            std: e.score.std,
+            median: e.score.median,
+            aircraft_lost: e.aircraft_lost,
+            los_pairs: e.los_events,
+            episodes: e.episodes.len(),
+            intent_accuracy: e.intent.as_ref().map(|i| i.accuracy),
+            wasserstein: e.intent.as_ref().map(|i| (pair(&i.wasserstein), pair(&i.uniform_wasserstein))),
+            wasserstein_paper: e
+                .intent
+                .as_ref()
+                .map(|i| (pair(&i.wasserstein_paper), pair(&i.uniform_wasserstein_paper))),
+            min_separation_nmi: e.min_separation_nmi,
+            mean_advisories: e.advisories.mean,
+            weights,
+        }
+    }
+
+    /// `mean ± std (median m)`.
+    pub fn cell(&self) -> String {
+        format!("{:.2} ± {:.2} (median {})", self.mean, self.std, self.median)
+    }
+}
+
+/// Runs a profile's stages into `out`, each once.
+pub struct Stages<'a> {
+    pub out: &'a Path,
+    pub budget: &'a Budget,
+    pub workers: Option<usize>,
+    pub progress: Progress,
+}
+
+impl Stages<'_> {
+    /// A training run's folder.
+    pub fn run_dir(&self, c: &Condition, f: Framework) -> PathBuf {
+        self.out.join("runs").join(format!("{}-{}", c.key(), f.name()))
+    }
+
+    /// The scenario of a condition, with the budget's traffic.
+    pub fn scenario(&self, c: &Condition) -> Result<Scenario> {
+        let mut s = Scenario::builtin(c.case.key())?;
+        s.traffic.interarrival_max = c.interarrival_max * 60.0;
+        if let Some(n) = self.budget.aircraft {
+            s.traffic.aircraft = n;
+        }
+        s.traffic.validate()?;
+        Ok(s)
+    }
+
+    fn cached<T: Serialize + for<'de> Deserialize<'de>>(
+        &self,
+        name: &str,
+        f: impl FnOnce() -> Result<T>,
+    ) -> Result<T> {
+        self.progress.message(name);
+        let path = self.out.join("stages").join(format!("{name}.json"));
+        let out = if let Ok(text) = std::fs::read_to_string(&path) {
+            serde_json::from_str(&text).with_context(|| {
+                format!("corrupt stage file {}: delete it to redo the stage", path.display())
+            })?
+        } else {
+            let v = f()?;
+            write::atomic(&path, serde_json::to_string_pretty(&v)?.as_bytes())?;
+            v
+        };
+        self.progress.inc();
+        Ok(out)
+    }
+
+    /// Trains a framework under a condition (once); returns its training scores.
+    pub fn train(&self, c: &Condition, f: Framework) -> Result<Vec<f64>> {
+        let dir = self.run_dir(c, f);
+        self.cached(&format!("train-{}-{}", c.key(), f.name()), || {
+            let mut config =
+                TrainConfig::preset(self.budget.preset, f, self.budget.train_episodes, TRAIN_SEED);
+            config.env.models = RewardParams::first(c.models);
+            if let Some(w) = self.workers {
+                config.workers = w;
+            }
+            let run =
+                RunOptions { out: dir.clone(), resume: true, checkpoint_every: 20, until_converged: true };
+            train::train(self.scenario(c)?, config, &run, |_, done| {
+                self.progress.message(&format!("train {} {}: episode {done}", c.key(), f.name()))
+            })?;
+            Ok(true)
+        })?;
+        read_scores(&dir.join(LOG))
+    }
+
+    /// Tests a policy under a condition and a detection convention (once).
+    pub fn test(&self, c: &Condition, tested: Tested, detection: LosDetection) -> Result<TestResult> {
+        self.cached(&format!("test-{}-{}-{}", c.key(), tested.key(), detection.name()), || {
+            let mut scenario = self.scenario(c)?;
+            scenario.sim.los_detection = detection;
+            let config = EnvConfig { models: RewardParams::first(c.models), ..EnvConfig::default() };
+            let (name, weights) = match tested {
+                Tested::Learned(f) => {
+                    let file = crate::policies::weights_file(&self.run_dir(c, f));
+                    let label = file.file_name().map(|n| n.to_string_lossy().into_owned());
+                    (file.display().to_string(), label)
+                }
+                other => (other.key().to_owned(), None),
+            };
+            let make = crate::policies::factory(&name, &scenario, c.models)?;
+            let e = evaluate(&scenario, &config, &*make, self.budget.test_episodes, TEST_SEED_BASE);
+            Ok(TestResult::of(&e, weights))
+        })
+    }
+}
+
+fn read_scores(log: &Path) -> Result<Vec<f64>> {
+    let mut r = csv::Reader::from_path(log).with_context(|| format!("cannot read {}", log.display()))?;
+    let col = r.headers()?.iter().position(|h| h == "score");
+    let col = col.with_context(|| format!("{} has no score column", log.display()))?;
+    r.records().map(|row| row?.get(col).and_then(|s| s.parse().ok()).context("bad score")).collect()
+}
