@@ -27,6 +27,23 @@ pub struct EnvConfig {
     /// Which aircraft an agent observes (and is rewarded for) as intruders.
     #[serde(default)]
     pub intruders: IntruderRule,
+    /// The state reward of the step that ends in a loss of separation.
+    /// The paper's `R(s) = −1` is a per-step reward; with the aircraft
+    /// ended at its loss, −1 is paid once, which is less than the buffer
+    /// zone's −α + δ·d costs over a long flight in trail (so a loss can look
+    /// cheaper than flying on). `−1 / (1 − γ)` pays the −1 of every step it
+    /// would have stayed lost ([`LOS_REWARD_ABSORBING`]).
+    #[serde(default = "paper_los_reward")]
+    pub los_reward: f64,
+}
+
+/// The paper's state reward at a loss of separation.
+pub const LOS_REWARD_PAPER: f64 = -1.0;
+/// −1 every step for ever after, discounted at the paper's γ = 0.99: −1 / (1 − γ).
+pub const LOS_REWARD_ABSORBING: f64 = -100.0;
+
+fn paper_los_reward() -> f64 {
+    LOS_REWARD_PAPER
 }
 
 impl Default for EnvConfig {
@@ -37,6 +54,7 @@ impl Default for EnvConfig {
             max_intruders: 32,
             max_steps: 3_000,
             intruders: IntruderRule::Reachable,
+            los_reward: LOS_REWARD_PAPER,
         }
     }
 }
@@ -307,9 +325,13 @@ impl Env {
             outcomes.clear();
             for (k, &id) in g.agents.iter().enumerate() {
                 let action = self.taken[g.sim_index[k] as usize].0;
-                let (outcome, closest) = if events.losses.iter().any(|l| l.pair.contains(&id)) {
-                    (Outcome::Los, Some(0.0))
-                } else if events.goals.iter().any(|gl| gl.id == id) {
+                let lost = events.losses.iter().any(|l| l.pair.contains(&id));
+                if lost {
+                    rewards.push((self.config.los_reward + params.action(action) - params.nu) as f32);
+                    outcomes.push(Outcome::Los);
+                    continue;
+                }
+                let (outcome, closest) = if events.goals.iter().any(|gl| gl.id == id) {
                     (Outcome::Goal, None)
                 } else {
                     let now = aircraft

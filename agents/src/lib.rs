@@ -21,7 +21,10 @@ mod policy;
 mod record;
 pub mod reward;
 
-pub use env::{episode_seed, Decisions, Env, EnvConfig, EnvError, Outcome, Transition};
+pub use env::{
+    episode_seed, Decisions, Env, EnvConfig, EnvError, Outcome, Transition, LOS_REWARD_ABSORBING,
+    LOS_REWARD_PAPER,
+};
 pub use obs::{IntruderRule, ModelBatch, Normalisation, Observation, INTRUDER_FEATURES, OWNSHIP_FEATURES};
 pub use policy::{HoldPolicy, Policy, RandomPolicy, RulePolicy};
 pub use record::{

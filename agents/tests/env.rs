@@ -305,3 +305,76 @@ fn no_loss_of_separation_between_aircraft_that_did_not_see_each_other() {
         );
     }
 }
+
+/// Plays Random on `scenario` with `config` and hands every agent's
+/// (outcome, reward, advisory, model) to `check`.
+fn for_each_reward(
+    scenario: Scenario,
+    config: EnvConfig,
+    seeds: u64,
+    mut check: impl FnMut(agents::Outcome, f32, SpeedAdvisory, usize),
+) {
+    let mut env = Env::new(scenario, config).unwrap();
+    let mut d = Decisions::default();
+    for seed in 0..seeds {
+        env.reset(seed);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        while !env.is_done() {
+            d.fit(env.observation());
+            for a in d.actions.iter_mut().flatten() {
+                *a = SpeedAdvisory::ALL[rng.gen_range(0..3)];
+            }
+            let t = env.step(&d).unwrap();
+            for (m, (rewards, outcomes)) in t.rewards.iter().zip(&t.outcomes).enumerate() {
+                for (k, (&r, &o)) in rewards.iter().zip(outcomes).enumerate() {
+                    check(o, r, d.actions[m][k], m);
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn reward_and_simulator_agree_on_the_separation_distance() {
+    // A sector whose separation is 5 nmi: the −1 zone is below 5 nmi, and
+    // no agent that flies on is ever rewarded as if below it.
+    let c = include_str!("../../scenarios/data/c.toml");
+    assert!(!c.contains("[simulation]"));
+    let text = format!("{c}\n[simulation]\nseparation_nmi = 5.0\n");
+    let scenario = Scenario::from_toml(&text, "c5.toml").unwrap();
+    assert_relative_eq!(scenario.sim.separation, 5.0 * 1852.0);
+    let config = EnvConfig::default();
+    let models = config.models.clone();
+    let (mut lost, mut flying) = (0, 0);
+    for_each_reward(scenario, config, 3, |o, r, a, m| {
+        let p = models[m];
+        let rest = (p.action(a) - p.nu) as f32;
+        match o {
+            agents::Outcome::Los => {
+                lost += 1;
+                assert_relative_eq!(r, -1.0 + rest, epsilon = 1e-6);
+            }
+            agents::Outcome::Flying => {
+                flying += 1;
+                // At least 5 nmi from every intruder: R(s) ≥ −α + 5δ.
+                assert!(r >= (-p.alpha + 5.0 * p.delta) as f32 + rest - 1e-6, "{r}");
+            }
+            _ => {}
+        }
+    });
+    assert!(lost > 0 && flying > 0);
+}
+
+#[test]
+fn the_los_reward_setting_is_paid_at_a_loss() {
+    let config = EnvConfig { los_reward: agents::LOS_REWARD_ABSORBING, ..EnvConfig::default() };
+    let models = config.models.clone();
+    let mut lost = 0;
+    for_each_reward(Scenario::builtin("c").unwrap(), config, 2, |o, r, a, m| {
+        if o == agents::Outcome::Los {
+            lost += 1;
+            assert_relative_eq!(r as f64, -100.0 + models[m].action(a) - models[m].nu, epsilon = 1e-4);
+        }
+    });
+    assert!(lost > 0);
+}

@@ -24,6 +24,9 @@ pub struct EvalArgs {
     /// should be tested as it was trained.
     #[arg(long, default_value = "reachable")]
     intruders: String,
+    /// A learned policy takes its most likely advisory instead of sampling one.
+    #[arg(long)]
+    greedy: bool,
     /// Number of reward functions (R1..Rm of Table III).
     #[arg(long, default_value_t = 3)]
     models: usize,
@@ -74,7 +77,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
     if !(1..=5).contains(&args.models) {
         bail!("--models must be 1 to 5 (the reward functions of Table III), got {}", args.models);
     }
-    let make = crate::policies::factory(&args.policy, &scenario, args.models)?;
+    let make = crate::policies::factory(&args.policy, &scenario, args.models, args.greedy)?;
     let config = EnvConfig {
         models: RewardParams::first(args.models),
         intruders: crate::train::intruder_rule(&args.intruders)?,

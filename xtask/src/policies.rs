@@ -11,8 +11,9 @@ pub type Factory = Box<dyn Fn(usize) -> Box<dyn Policy> + Sync>;
 
 /// `random`, `hold`, `rule`, a folder written by `cargo xtask train` (its
 /// best weights, as the paper tests, or its latest when it has no best yet),
-/// or a checkpoint file; a learned policy's model count must be `models`.
-pub fn factory(name: &str, scenario: &Scenario, models: usize) -> Result<Factory> {
+/// or a checkpoint file; a learned policy's model count must be `models`,
+/// and it samples its advisories unless `greedy` (the most likely one).
+pub fn factory(name: &str, scenario: &Scenario, models: usize, greedy: bool) -> Result<Factory> {
     let nominal = scenario.performance.speed_initial;
     Ok(match name {
         "random" => Box::new(|_| Box::new(RandomPolicy)),
@@ -20,7 +21,8 @@ pub fn factory(name: &str, scenario: &Scenario, models: usize) -> Result<Factory
         "rule" => Box::new(move |_| Box::new(RulePolicy::new(nominal))),
         path if Path::new(path).exists() => {
             let file = weights_file(Path::new(path));
-            let learned = LearnedPolicy::load_all(&file)?;
+            let mut learned = LearnedPolicy::load_all(&file)?;
+            learned.iter_mut().for_each(|p| p.greedy = greedy);
             let dir = file.display();
             if learned.len() != models {
                 bail!("{dir} holds {} models; pass --models {}", learned.len(), learned.len());

@@ -46,7 +46,7 @@ pub fn run(args: ReplayArgs) -> Result<()> {
                 .with_context(|| format!("{} is not an episode record", path.display()))?
         }
         None => {
-            let make = crate::policies::factory(&args.policy, &scenario, args.models)?;
+            let make = crate::policies::factory(&args.policy, &scenario, args.models, false)?;
             let config = EnvConfig { models: RewardParams::first(args.models), ..EnvConfig::default() };
             let mut env = Env::new(scenario.clone(), config)?;
             let mut policies: Vec<_> = (0..args.models).map(&make).collect();

@@ -4,7 +4,7 @@
 //! 150-episode rolling mean of the training score, the weights the paper
 //! tests; `best.json` says which episode).
 
-use agents::{EnvConfig, IntruderRule, RewardParams};
+use agents::{IntruderRule, RewardParams};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use eval::curves::{RollingBest, ROLLING_WINDOW};
@@ -93,6 +93,10 @@ pub struct TrainArgs {
     /// Entropy coefficient, instead of the preset's (Table I: 1e-4).
     #[arg(long)]
     pub ent_coef: Option<f32>,
+    /// State reward of a step that ends in a loss of separation (the paper: −1;
+    /// −100 = −1 for every step it would have stayed lost, at γ = 0.99).
+    #[arg(long, allow_hyphen_values = true)]
+    pub los_reward: Option<f64>,
     /// Intruders an agent sees: reachable (ours) or paper.
     #[arg(long, default_value = "reachable")]
     pub intruders: String,
@@ -141,11 +145,14 @@ pub fn config(args: &TrainArgs) -> Result<TrainConfig> {
     let preset = Preset::from_name(&args.preset)
         .with_context(|| format!("unknown --preset `{}`: expected ours or paper", args.preset))?;
     let mut c = TrainConfig::preset(preset, framework(&args.framework)?, args.episodes, args.seed);
-    c.env = EnvConfig {
-        models: RewardParams::first(args.models),
-        intruders: intruder_rule(&args.intruders)?,
-        ..EnvConfig::default()
-    };
+    c.env.models = RewardParams::first(args.models);
+    c.env.intruders = intruder_rule(&args.intruders)?;
+    if let Some(r) = args.los_reward {
+        if !(r.is_finite() && r <= 0.0) {
+            bail!("--los-reward must be a number <= 0, got {r}");
+        }
+        c.env.los_reward = r;
+    }
     if let Some(w) = args.workers {
         if w == 0 || w > 1024 {
             bail!("--workers must be 1 to 1024, got {w}");

@@ -149,6 +149,51 @@ fn train_resume_and_evaluate_a_run() {
 }
 
 #[test]
+fn best_weights_are_those_of_the_best_rolling_window() {
+    let dir = std::env::temp_dir().join(format!("xtask-best-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let sector = dir.join("tiny.toml");
+    std::fs::write(
+        &sector,
+        "name = \"tiny\"\n[traffic]\naircraft = 3\ninterarrival_minutes = [1.0, 2.0]\n[[routes]]\nid = \"e\"\nwaypoints = [{ lat = 41.0, lon = -93.2 }, { lat = 41.0, lon = -92.8 }]\n[[routes]]\nid = \"n\"\nwaypoints = [{ lat = 40.85, lon = -93.0 }, { lat = 41.15, lon = -93.0 }]\n",
+    )
+    .unwrap();
+    let run = dir.join("run");
+    let (ok, _, err) = xtask(&[
+        "train",
+        "--scenario",
+        sector.to_str().unwrap(),
+        "--episodes",
+        "170",
+        "--models",
+        "1",
+        "--out",
+        run.to_str().unwrap(),
+        "--quiet",
+        "--episodes-per-update",
+        "10",
+        "--minibatch",
+        "256",
+    ]);
+    assert!(ok, "{err}");
+    let log = std::fs::read_to_string(run.join("episodes.csv")).unwrap();
+    let scores: Vec<f64> =
+        log.lines().skip(1).map(|l| l.split(',').nth(2).unwrap().parse().unwrap()).collect();
+    assert_eq!(scores.len(), 170);
+    // The first full 150-episode window with the highest mean.
+    let means: Vec<f64> = (149..170).map(|e| scores[e - 149..=e].iter().sum::<f64>() / 150.0).collect();
+    let top = means.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let expected = 149 + means.iter().position(|&m| m > top - 1e-9).unwrap();
+    let info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("best.json")).unwrap()).unwrap();
+    assert_eq!(info["episode"].as_u64().unwrap() as usize, expected, "means {means:?}");
+    assert!((info["rolling_mean"].as_f64().unwrap() - top).abs() < 1e-9);
+    assert_eq!(info["window"], 150);
+    assert!(run.join("best.safetensors").exists() && run.join("checkpoint.safetensors").exists());
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
 fn reproduce_smoke_writes_every_table_and_figure() {
     let dir = std::env::temp_dir().join(format!("xtask-smoke-{}", std::process::id()));
     let (ok, _, err) = xtask(&["reproduce", "--profile", "smoke", "--out", dir.to_str().unwrap(), "--quiet"]);

@@ -149,7 +149,7 @@ impl Stages<'_> {
                 }
                 other => (other.key().to_owned(), None),
             };
-            let make = crate::policies::factory(&name, &scenario, c.models)?;
+            let make = crate::policies::factory(&name, &scenario, c.models, false)?;
             let e = evaluate(&scenario, &config, &*make, self.budget.test_episodes, TEST_SEED_BASE);
             Ok(TestResult::of(&e, weights))
         })
