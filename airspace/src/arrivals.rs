@@ -12,6 +12,11 @@ use crate::units::minutes;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
+/// The most aircraft an episode may send: far above any real sector's
+/// traffic (the paper's is 50), and small enough that an episode's buffers
+/// and its quadratic pair checks stay within a laptop's memory and seconds.
+pub const MAX_AIRCRAFT: usize = 10_000;
+
 /// The traffic of one episode.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TrafficConfig {
@@ -34,6 +39,9 @@ impl TrafficConfig {
     pub fn validate(&self) -> Result<(), TrafficError> {
         if self.aircraft == 0 {
             return Err(TrafficError::NoAircraft);
+        }
+        if self.aircraft > MAX_AIRCRAFT {
+            return Err(TrafficError::TooManyAircraft(self.aircraft));
         }
         let (min, max) = (self.interarrival_min, self.interarrival_max);
         if !(min.is_finite() && max.is_finite() && min > 0.0 && min <= max) {

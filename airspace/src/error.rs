@@ -90,6 +90,9 @@ pub enum TrafficError {
     /// No aircraft to send.
     #[error("`aircraft` must be at least 1")]
     NoAircraft,
+    /// More aircraft than [`crate::arrivals::MAX_AIRCRAFT`].
+    #[error("`aircraft` must be at most {max}, got {0}", max = crate::arrivals::MAX_AIRCRAFT)]
+    TooManyAircraft(usize),
     /// No route to send them on.
     #[error("traffic needs at least one route")]
     NoRoutes,

@@ -119,11 +119,21 @@ pub fn save(path: &Path, meta: &Meta, nets: &mut [CpuNet], opts: &mut [Adam]) ->
         .map_err(|e| CheckpointError::Corrupt { path: path.to_owned(), reason: e.to_string() })?;
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir).map_err(io)?;
-    let tmp =
-        dir.join(format!(".{}.tmp", path.file_name().map_or("checkpoint".into(), |n| n.to_string_lossy())));
-    let mut f = std::fs::File::create(&tmp).map_err(io)?;
-    f.write_all(&bytes).and_then(|_| f.sync_all()).map_err(io)?;
-    std::fs::rename(&tmp, path).map_err(io)
+    // One temporary name per process, removed when the write fails; the
+    // folder synced so the rename survives a crash.
+    let name = path.file_name().map_or("checkpoint".into(), |n| n.to_string_lossy());
+    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
+    let written = std::fs::File::create(&tmp)
+        .and_then(|mut f| f.write_all(&bytes).and_then(|_| f.sync_all()))
+        .and_then(|_| std::fs::rename(&tmp, path));
+    if written.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    written.map_err(io)?;
+    if let Ok(d) = std::fs::File::open(dir) {
+        let _ = d.sync_all();
+    }
+    Ok(())
 }
 
 /// Reads and checks a checkpoint.
@@ -143,6 +153,15 @@ pub fn load(path: &Path) -> Result<Checkpoint, CheckpointError> {
         return Err(corrupt(format!("format version {} (this build reads {FORMAT_VERSION})", meta.format)));
     }
     let models = meta.models.len();
+    if models == 0 {
+        return Err(corrupt("the metadata lists no model".into()));
+    }
+    if meta.adam_steps.len() != models {
+        return Err(corrupt(format!(
+            "metadata field adam_steps has {} entries for {models} models",
+            meta.adam_steps.len()
+        )));
+    }
     let mut weights = vec![NamedValues::new(); models];
     let mut moments = vec![(NamedValues::new(), NamedValues::new()); models];
     for (name, view) in tensors.tensors() {
@@ -151,6 +170,11 @@ pub fn load(path: &Path) -> Result<Checkpoint, CheckpointError> {
         }
         let values: Vec<f32> =
             view.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+        // Weights and moments are finite by construction: a NaN or an
+        // infinity is damage (or a diverged run), not something to act on.
+        if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+            return Err(corrupt(format!("tensor {name} holds {} at index {i}", values[i])));
+        }
         let entry = (view.shape().to_vec(), values);
         let rest = name.strip_prefix("model").ok_or_else(|| corrupt(format!("unexpected tensor {name}")))?;
         let (m, param) = rest.split_once('.').ok_or_else(|| corrupt(format!("unexpected tensor {name}")))?;

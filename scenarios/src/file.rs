@@ -27,9 +27,20 @@
 //! waypoints = [{ lat = 41.0144, lon = -95.0246 }, { lat = 41.5919, lon = -90.1034 }]
 //! ```
 //!
-//! Unknown fields are rejected. Waypoints are WGS-84 degrees, entry first.
+//! Unknown fields are rejected. Waypoints are WGS-84 degrees, entry first;
+//! a waypoint may also be written as a `[lat, lon]` pair.
+//!
+//! Limits, each refused with the field named: at most
+//! [`airspace::arrivals::MAX_AIRCRAFT`] aircraft an episode, [`MAX_ROUTES`]
+//! routes and [`MAX_WAYPOINTS`] waypoints a route; every number finite, also
+//! once converted to SI (metres, seconds).
 
 use crate::error::{Problem, ScenarioError};
+
+/// The most routes a sector file may have.
+pub const MAX_ROUTES: usize = 100;
+/// The most waypoints a route may have.
+pub const MAX_WAYPOINTS: usize = 64;
 use crate::Scenario;
 use airspace::units::{minutes, nmi};
 use airspace::{AircraftType, GeoRoute, GeometryError, LatLon, Sector, SimConfig, TrafficConfig};
@@ -220,11 +231,13 @@ fn traffic(t: Option<&Spanned<TrafficFile>>, problems: &mut Problems<'_>) -> Opt
     let t = t.get_ref();
     let mut ok = true;
     if let Some(n) = t.aircraft {
-        if n < 1 {
-            problems.add("traffic.aircraft", Some(span.clone()), format!("must be at least 1, got {n}"));
-            ok = false;
-        } else {
-            out.aircraft = n as usize;
+        let max = airspace::arrivals::MAX_AIRCRAFT;
+        match usize::try_from(n) {
+            Ok(n) if (1..=max).contains(&n) => out.aircraft = n,
+            _ => {
+                problems.add("traffic.aircraft", Some(span.clone()), format!("must be 1 to {max}, got {n}"));
+                ok = false;
+            }
         }
     }
     if let Some(w) = &t.interarrival_minutes {
@@ -258,6 +271,11 @@ fn traffic(t: Option<&Spanned<TrafficFile>>, problems: &mut Problems<'_>) -> Opt
             }
         }
     }
+    // In seconds, as the simulator will use it (minutes × 60 can overflow).
+    if let (true, Err(e)) = (ok, out.validate()) {
+        problems.add("traffic.interarrival_minutes", Some(span.clone()), e.to_string());
+        ok = false;
+    }
     ok.then_some(out)
 }
 
@@ -281,6 +299,11 @@ fn simulation(s: Option<&Spanned<SimulationFile>>, problems: &mut Problems<'_>) 
     }
     if let Some(d) = s.los_detection {
         out.los_detection = d;
+    }
+    // In metres and seconds, as the simulator will use them (nmi × 1852 can overflow).
+    if let (true, Err(e)) = (ok, out.validate()) {
+        problems.add("simulation", Some(span.clone()), e.to_string());
+        ok = false;
     }
     ok.then_some(out)
 }
@@ -326,6 +349,15 @@ fn routes(routes: &Spanned<Vec<Spanned<RouteFile>>>, problems: &mut Problems<'_>
     if routes.get_ref().is_empty() {
         problems.add("routes", Some(routes.span()), "a sector needs at least one route");
     }
+    if routes.get_ref().len() > MAX_ROUTES {
+        let n = routes.get_ref().len();
+        problems.add(
+            "routes",
+            Some(routes.span()),
+            format!("a sector may have at most {MAX_ROUTES} routes, got {n}"),
+        );
+        return None;
+    }
     let geodesic = Geodesic::wgs84();
     let mut out = Vec::new();
     for (i, r) in routes.get_ref().iter().enumerate() {
@@ -336,6 +368,18 @@ fn routes(routes: &Spanned<Vec<Spanned<RouteFile>>>, problems: &mut Problems<'_>
                 Some(rspan.clone()),
                 format!("id `{}` is already used by routes[{j}]", r.id),
             );
+        }
+        if r.waypoints.len() > MAX_WAYPOINTS {
+            problems.add(
+                format!("routes[{i}].waypoints"),
+                Some(rspan.clone()),
+                format!(
+                    "route `{}` has {} waypoints; at most {MAX_WAYPOINTS} are allowed",
+                    r.id,
+                    r.waypoints.len()
+                ),
+            );
+            continue;
         }
         if r.waypoints.len() < 2 {
             problems.add(

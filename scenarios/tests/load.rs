@@ -110,7 +110,7 @@ fn empty_and_inverted_windows() {
 #[test]
 fn zero_aircraft() {
     let m = error(&format!("name = \"t\"\n[traffic]\naircraft = 0\n{R1}"));
-    assert!(m.contains("`traffic.aircraft`") && m.contains("at least 1"), "{m}");
+    assert!(m.contains("`traffic.aircraft`") && m.contains("must be 1 to"), "{m}");
 }
 
 #[test]
@@ -232,4 +232,34 @@ proptest! {
         let text = VALID.replacen(fields[which], &format!("{key} = {value}"), 1);
         let _ = Scenario::from_toml(&text, "fuzz.toml");
     }
+}
+
+/// The reliability probe's reproducers (shared/reliability): each is refused
+/// with the field named, where it used to panic, abort or take seconds.
+#[test]
+fn sizes_and_overflows_are_refused_with_the_field_named() {
+    let route =
+        "[[routes]]\nid = \"1\"\nwaypoints = [{ lat = 41.0, lon = -95.0 }, { lat = 41.5, lon = -90.0 }]\n";
+    for (head, field) in [
+        ("[traffic]\ninterarrival_minutes = [3.0, 1e307]\n", "traffic.interarrival_minutes"),
+        ("[traffic]\ninterarrival_minutes = [1e307, 1e307]\n", "traffic.interarrival_minutes"),
+        ("[traffic]\naircraft = 9223372036854775807\n", "traffic.aircraft"),
+        ("[traffic]\naircraft = 1000000000\n", "traffic.aircraft"),
+        ("[traffic]\naircraft = 10001\n", "traffic.aircraft"),
+        ("[simulation]\nseparation_nmi = 1e306\n", "simulation"),
+        ("[simulation]\ngoal_nmi = 1e307\n", "simulation"),
+    ] {
+        let e = error(&format!("name = \"X\"\n{head}{route}"));
+        assert!(e.contains(field), "{head}: {e}");
+    }
+    let zigzag: Vec<String> = (0..65)
+        .map(|i| format!("{{ lat = {}, lon = {} }}", 41.0 + 0.01 * (i % 2) as f64, -95.0 + 0.05 * i as f64))
+        .collect();
+    let e = error(&with_routes(&format!("[[routes]]\nid = \"z\"\nwaypoints = [{}]\n", zigzag.join(", "))));
+    assert!(e.contains("routes[0].waypoints") && e.contains("at most 64"), "{e}");
+    let many: String = (0..101).map(|i| format!("[[routes]]\nid = \"r{i}\"\nwaypoints = [{{ lat = 41.0, lon = -95.0 }}, {{ lat = 41.5, lon = -90.0 }}]\n")).collect();
+    assert!(error(&with_routes(&many)).contains("at most 100 routes"));
+    // The largest accepted traffic loads.
+    let ok = format!("name = \"X\"\n[traffic]\naircraft = 10000\n{route}");
+    assert_eq!(Scenario::from_toml(&ok, "ok.toml").unwrap().traffic.aircraft, 10_000);
 }

@@ -1,8 +1,8 @@
 //! `cargo xtask eval`: test episodes of a policy on a scenario.
 
-use agents::{EnvConfig, RewardParams};
+use agents::EnvConfig;
 use airspace::LosDetection;
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use clap::Args;
 use scenarios::Scenario;
 use serde::Serialize;
@@ -74,12 +74,9 @@ pub fn run(args: EvalArgs) -> Result<()> {
             format!("unknown --los-detection `{d}`: expected exact or intruders-at-steps")
         })?;
     }
-    if !(1..=5).contains(&args.models) {
-        bail!("--models must be 1 to 5 (the reward functions of Table III), got {}", args.models);
-    }
     let make = crate::policies::factory(&args.policy, &scenario, args.models, args.greedy)?;
     let config = EnvConfig {
-        models: RewardParams::first(args.models),
+        models: crate::policies::reward_functions(args.models)?,
         intruders: crate::train::intruder_rule(&args.intruders)?,
         ..EnvConfig::default()
     };

@@ -9,6 +9,7 @@ mod progress;
 mod replay;
 mod reproduce;
 mod scenario;
+mod study;
 mod train;
 mod write;
 
@@ -43,6 +44,8 @@ enum Command {
     Replay(replay::ReplayArgs),
     /// Runs the paper's experiments end to end.
     Reproduce(reproduce::ReproduceArgs),
+    /// The convergence study's scoreboard and curves from training run folders.
+    Study(study::StudyArgs),
     /// Learning speed: inference, PPO step and end-to-end training, ours
     /// against PyTorch's when it is installed.
     Bench(bench::BenchArgs),
@@ -70,5 +73,6 @@ fn run(command: Command) -> Result<()> {
         Command::Replay(args) => replay::run(args),
         Command::Reproduce(args) => reproduce::run(args),
         Command::Bench(args) => bench::run(args),
+        Command::Study(args) => study::run(args),
     }
 }

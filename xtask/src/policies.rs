@@ -6,6 +6,15 @@ use learning::LearnedPolicy;
 use scenarios::Scenario;
 use std::path::Path;
 
+/// The first `models` reward functions of Table III: the one check of `--models`.
+pub fn reward_functions(models: usize) -> Result<Vec<agents::RewardParams>> {
+    let all = agents::RewardParams::TABLE_III.len();
+    if !(1..=all).contains(&models) {
+        bail!("--models must be 1 to {all} (the reward functions of Table III), got {models}");
+    }
+    Ok(agents::RewardParams::first(models))
+}
+
 /// Makes one policy per model.
 pub type Factory = Box<dyn Fn(usize) -> Box<dyn Policy> + Sync>;
 

@@ -1,7 +1,7 @@
 //! `cargo xtask replay`: an episode as a self-contained HTML page (and a still SVG).
 
 use crate::write;
-use agents::{run_episode, Env, EnvConfig, EpisodeRecord, RewardParams};
+use agents::{run_episode, Env, EnvConfig, EpisodeRecord};
 use anyhow::{Context, Result};
 use clap::Args;
 use scenarios::Scenario;
@@ -47,7 +47,8 @@ pub fn run(args: ReplayArgs) -> Result<()> {
         }
         None => {
             let make = crate::policies::factory(&args.policy, &scenario, args.models, false)?;
-            let config = EnvConfig { models: RewardParams::first(args.models), ..EnvConfig::default() };
+            let config =
+                EnvConfig { models: crate::policies::reward_functions(args.models)?, ..EnvConfig::default() };
             let mut env = Env::new(scenario.clone(), config)?;
             let mut policies: Vec<_> = (0..args.models).map(&make).collect();
             run_episode(&mut env, &mut policies, args.seed)

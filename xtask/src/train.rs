@@ -4,7 +4,7 @@
 //! 150-episode rolling mean of the training score, the weights the paper
 //! tests; `best.json` says which episode).
 
-use agents::{IntruderRule, RewardParams};
+use agents::IntruderRule;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use eval::curves::{RollingBest, ROLLING_WINDOW};
@@ -139,13 +139,13 @@ pub fn scenario(args: &TrainArgs) -> Result<Scenario> {
 }
 
 pub fn config(args: &TrainArgs) -> Result<TrainConfig> {
-    if !(1..=5).contains(&args.models) {
-        bail!("--models must be 1 to 5 (the reward functions of Table III), got {}", args.models);
+    if args.episodes == 0 {
+        bail!("--episodes must be at least 1");
     }
     let preset = Preset::from_name(&args.preset)
         .with_context(|| format!("unknown --preset `{}`: expected ours or paper", args.preset))?;
     let mut c = TrainConfig::preset(preset, framework(&args.framework)?, args.episodes, args.seed);
-    c.env.models = RewardParams::first(args.models);
+    c.env.models = crate::policies::reward_functions(args.models)?;
     c.env.intruders = intruder_rule(&args.intruders)?;
     if let Some(r) = args.los_reward {
         if !(r.is_finite() && r <= 0.0) {

@@ -123,6 +123,7 @@ impl Stages<'_> {
                 TrainConfig::preset(self.budget.preset, f, self.budget.train_episodes, TRAIN_SEED);
             config.env.models = RewardParams::first(c.models);
             if let Some(w) = self.workers {
+                anyhow::ensure!((1..=1024).contains(&w), "--workers must be 1 to 1024, got {w}");
                 config.workers = w;
             }
             let run =
