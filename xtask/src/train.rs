@@ -266,6 +266,7 @@ pub fn train(
     let log = run.out.join(LOG);
     std::fs::create_dir_all(&run.out).with_context(|| format!("cannot create {}", run.out.display()))?;
     let _lock = lock(&run.out)?;
+    remove_stale_temporaries(&run.out)?;
     let run_file = RunFile {
         scenario: scenario.name.clone(),
         until_converged: run.until_converged,
@@ -398,6 +399,20 @@ fn lock(dir: &Path) -> Result<std::fs::File> {
             Err(e).with_context(|| format!("cannot lock {}", path.display()))
         }
     }
+}
+
+/// With the folder's lock held no other run writes here: a temporary file
+/// left is a write that a kill interrupted.
+fn remove_stale_temporaries(dir: &Path) -> Result<()> {
+    let entries = std::fs::read_dir(dir).with_context(|| format!("cannot read {}", dir.display()))?;
+    for e in entries.flatten() {
+        let name = e.file_name();
+        let name = name.to_string_lossy();
+        if name.starts_with('.') && name.contains(".tmp") {
+            remove_if_exists(&e.path())?;
+        }
+    }
+    Ok(())
 }
 
 fn remove_if_exists(path: &Path) -> Result<()> {
