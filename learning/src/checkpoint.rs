@@ -19,7 +19,7 @@ use thiserror::Error;
 /// The metadata key.
 const META_KEY: &str = "maasa";
 /// Bumped when the layout changes.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 
 /// A checkpoint that cannot be written or used.
 #[derive(Debug, Error)]
@@ -97,6 +97,21 @@ fn add(tensors: &mut Vec<(String, Vec<usize>, Vec<u8>)>, prefix: &str, values: &
     }
 }
 
+/// The metadata key of the tensors' checksum.
+const CHECKSUM_KEY: &str = "crc32";
+
+/// CRC-32 of every tensor's name and bytes, in name order, as hex.
+fn checksum<'a>(tensors: impl Iterator<Item = (&'a str, &'a [u8])>) -> String {
+    let mut all: Vec<(&str, &[u8])> = tensors.collect();
+    all.sort_unstable_by_key(|t| t.0);
+    let mut h = crc32fast::Hasher::new();
+    for (name, data) in all {
+        h.update(name.as_bytes());
+        h.update(data);
+    }
+    format!("{:08x}", h.finalize())
+}
+
 /// Writes a checkpoint atomically.
 pub fn save(path: &Path, meta: &Meta, nets: &mut [CpuNet], opts: &mut [Adam]) -> Result<(), CheckpointError> {
     let io = |source| CheckpointError::Io { path: path.to_owned(), source };
@@ -114,7 +129,8 @@ pub fn save(path: &Path, meta: &Meta, nets: &mut [CpuNet], opts: &mut [Adam]) ->
         })
         .collect();
     let json = serde_json::to_string(meta).expect("metadata serialises");
-    let metadata = Some(HashMap::from([(META_KEY.to_owned(), json)]));
+    let sum = checksum(tensors.iter().map(|(n, _, data)| (n.as_str(), data.as_slice())));
+    let metadata = Some(HashMap::from([(META_KEY.to_owned(), json), (CHECKSUM_KEY.to_owned(), sum)]));
     let bytes = safetensors::serialize(views, &metadata)
         .map_err(|e| CheckpointError::Corrupt { path: path.to_owned(), reason: e.to_string() })?;
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
@@ -149,8 +165,22 @@ pub fn load(path: &Path) -> Result<Checkpoint, CheckpointError> {
         .and_then(|m| m.get(META_KEY))
         .ok_or_else(|| corrupt(format!("no `{META_KEY}` metadata")))?;
     let meta: Meta = serde_json::from_str(json).map_err(|e| corrupt(format!("metadata: {e}")))?;
-    if meta.format != FORMAT_VERSION {
-        return Err(corrupt(format!("format version {} (this build reads {FORMAT_VERSION})", meta.format)));
+    // Format 1 (before checksums) still loads; 2 must carry its checksum.
+    if !(1..=FORMAT_VERSION).contains(&meta.format) {
+        return Err(corrupt(format!(
+            "format version {} (this build reads 1 to {FORMAT_VERSION})",
+            meta.format
+        )));
+    }
+    if meta.format >= 2 {
+        let stored = header.metadata().as_ref().and_then(|m| m.get(CHECKSUM_KEY));
+        let stored = stored.ok_or_else(|| corrupt(format!("no `{CHECKSUM_KEY}` metadata")))?;
+        let found = checksum(tensors.tensors().iter().map(|(n, v)| (n.as_str(), v.data())));
+        if *stored != found {
+            return Err(corrupt(format!(
+                "tensor data checksum {found} does not match the stored {stored}: the file is damaged"
+            )));
+        }
     }
     let models = meta.models.len();
     if models == 0 {

@@ -4,6 +4,7 @@
 
 mod bench;
 mod eval;
+mod fuzz;
 mod policies;
 mod progress;
 mod replay;
@@ -44,6 +45,8 @@ enum Command {
     Replay(replay::ReplayArgs),
     /// Runs the paper's experiments end to end.
     Reproduce(reproduce::ReproduceArgs),
+    /// Hostile sector files and damaged checkpoints through the library, in-process: panics and slow cases.
+    Fuzz(fuzz::FuzzArgs),
     /// The convergence study's scoreboard and curves from training run folders.
     Study(study::StudyArgs),
     /// Learning speed: inference, PPO step and end-to-end training, ours
@@ -74,5 +77,6 @@ fn run(command: Command) -> Result<()> {
         Command::Reproduce(args) => reproduce::run(args),
         Command::Bench(args) => bench::run(args),
         Command::Study(args) => study::run(args),
+        Command::Fuzz(args) => fuzz::run(args),
     }
 }

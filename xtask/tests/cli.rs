@@ -301,3 +301,12 @@ fn bench_reports_ours_beside_a_torch_run() {
     assert!(ppo.ends_with(&format!("{:.2}x", 7.0 / ours)), "{ppo}");
     std::fs::remove_dir_all(dir).ok();
 }
+
+#[test]
+fn fuzzed_sector_files_and_checkpoints_never_panic() {
+    let dir = std::env::temp_dir().join(format!("xtask-fuzz-{}", std::process::id()));
+    let (ok, out, err) = xtask(&["fuzz", "--cases", "2000", "--seed", "7", "--out", dir.to_str().unwrap()]);
+    assert!(ok, "{out}{err}");
+    assert!(out.contains("0 panics, 0 over 2 s"), "{out}");
+    std::fs::remove_dir_all(dir).ok();
+}
