@@ -160,23 +160,20 @@ impl Sector {
     /// `ra` that neither aircraft has passed. `None` for the same route, or
     /// when every meeting point is behind one of them.
     pub fn meeting(&self, ra: usize, sa: f64, rb: usize, sb: f64) -> Option<Meeting> {
-        if ra == rb {
-            return None;
-        }
+        self.signed_meetings(ra, sa, rb, sb)
+            .filter(|m| m.distance[0] >= 0.0 && m.distance[1] >= 0.0)
+            .min_by(|a, b| a.distance[0].total_cmp(&b.distance[0]))
+    }
+
+    /// Every meeting point of the two routes, with the along-track distance
+    /// still to fly to it for each aircraft (negative once passed).
+    fn signed_meetings(&self, ra: usize, sa: f64, rb: usize, sb: f64) -> impl Iterator<Item = Meeting> + '_ {
         let (lo, hi, swap) = if ra < rb { (ra, rb, false) } else { (rb, ra, true) };
         let (s_lo, s_hi) = if swap { (sb, sa) } else { (sa, sb) };
-        let mut best: Option<Meeting> = None;
-        for x in self.intersections.iter().filter(|x| x.routes == [lo, hi]) {
+        self.intersections.iter().filter(move |x| ra != rb && x.routes == [lo, hi]).map(move |x| {
             let d = [x.along[0] - s_lo, x.along[1] - s_hi];
-            if d[0] < 0.0 || d[1] < 0.0 {
-                continue;
-            }
-            let distance = if swap { [d[1], d[0]] } else { d };
-            if best.is_none_or(|m| distance[0] < m.distance[0]) {
-                best = Some(Meeting { kind: x.kind, point: x.point, distance });
-            }
-        }
-        best
+            Meeting { kind: x.kind, point: x.point, distance: if swap { [d[1], d[0]] } else { d } }
+        })
     }
 
     /// Whether two aircraft fly the same path now: the same route, or both
@@ -210,23 +207,8 @@ impl Sector {
     /// both along-track distances), with signed distances: negative for an
     /// aircraft past it. `None` when the routes never meet.
     fn last_meeting(&self, ra: usize, sa: f64, rb: usize, sb: f64) -> Option<Meeting> {
-        if ra == rb {
-            return None;
-        }
-        let (lo, hi, swap) = if ra < rb { (ra, rb, false) } else { (rb, ra, true) };
-        let (s_lo, s_hi) = if swap { (sb, sa) } else { (sa, sb) };
-        self.intersections
-            .iter()
-            .filter(|x| x.routes == [lo, hi])
-            .map(|x| {
-                let d = [x.along[0] - s_lo, x.along[1] - s_hi];
-                let distance = if swap { [d[1], d[0]] } else { d };
-                Meeting { kind: x.kind, point: x.point, distance }
-            })
-            .min_by(|a, b| {
-                let key = |m: &Meeting| m.distance[0].abs() + m.distance[1].abs();
-                key(a).total_cmp(&key(b))
-            })
+        let key = |m: &Meeting| m.distance[0].abs() + m.distance[1].abs();
+        self.signed_meetings(ra, sa, rb, sb).min_by(|a, b| key(a).total_cmp(&key(b)))
     }
 }
 
