@@ -97,7 +97,7 @@ fn add(tensors: &mut Vec<(String, Vec<usize>, Vec<u8>)>, prefix: &str, values: &
     }
 }
 
-/// The metadata key of the tensors' checksum.
+/// The metadata field of the tensors' checksum.
 const CHECKSUM_KEY: &str = "crc32";
 
 /// CRC-32 of every tensor's name and bytes, in name order, as hex.
@@ -128,9 +128,13 @@ pub fn save(path: &Path, meta: &Meta, nets: &mut [CpuNet], opts: &mut [Adam]) ->
             (n.clone(), TensorView::new(Dtype::F32, shape.clone(), data).expect("sizes match"))
         })
         .collect();
-    let json = serde_json::to_string(meta).expect("metadata serialises");
+    // One metadata entry (safetensors keeps them in a HashMap, whose order
+    // would change the file's bytes from run to run): the meta JSON with the
+    // checksum as one more field.
+    let mut json = serde_json::to_value(meta).expect("metadata serialises");
     let sum = checksum(tensors.iter().map(|(n, _, data)| (n.as_str(), data.as_slice())));
-    let metadata = Some(HashMap::from([(META_KEY.to_owned(), json), (CHECKSUM_KEY.to_owned(), sum)]));
+    json[CHECKSUM_KEY] = serde_json::Value::String(sum);
+    let metadata = Some(HashMap::from([(META_KEY.to_owned(), json.to_string())]));
     let bytes = safetensors::serialize(views, &metadata)
         .map_err(|e| CheckpointError::Corrupt { path: path.to_owned(), reason: e.to_string() })?;
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
@@ -164,7 +168,10 @@ pub fn load(path: &Path) -> Result<Checkpoint, CheckpointError> {
         .as_ref()
         .and_then(|m| m.get(META_KEY))
         .ok_or_else(|| corrupt(format!("no `{META_KEY}` metadata")))?;
-    let meta: Meta = serde_json::from_str(json).map_err(|e| corrupt(format!("metadata: {e}")))?;
+    let mut value: serde_json::Value =
+        serde_json::from_str(json).map_err(|e| corrupt(format!("metadata: {e}")))?;
+    let stored = value.as_object_mut().and_then(|o| o.remove(CHECKSUM_KEY));
+    let meta: Meta = serde_json::from_value(value).map_err(|e| corrupt(format!("metadata: {e}")))?;
     // Format 1 (before checksums) still loads; 2 must carry its checksum.
     if !(1..=FORMAT_VERSION).contains(&meta.format) {
         return Err(corrupt(format!(
@@ -173,8 +180,8 @@ pub fn load(path: &Path) -> Result<Checkpoint, CheckpointError> {
         )));
     }
     if meta.format >= 2 {
-        let stored = header.metadata().as_ref().and_then(|m| m.get(CHECKSUM_KEY));
-        let stored = stored.ok_or_else(|| corrupt(format!("no `{CHECKSUM_KEY}` metadata")))?;
+        let stored = stored.and_then(|v| v.as_str().map(str::to_owned));
+        let stored = stored.ok_or_else(|| corrupt(format!("metadata has no `{CHECKSUM_KEY}` field")))?;
         let found = checksum(tensors.tensors().iter().map(|(n, v)| (n.as_str(), v.data())));
         if *stored != found {
             return Err(corrupt(format!(

@@ -63,10 +63,11 @@ fn killed_and_resumed_training_equals_an_uninterrupted_run() {
     let status = train(&sector, &killed, true).status().unwrap();
     assert!(status.success());
 
-    for file in ["checkpoint.safetensors", "episodes.csv", "best.json", "config.json"] {
-        let (a, b) = (std::fs::read(whole.join(file)), std::fs::read(killed.join(file)));
-        assert!(a.is_ok() == b.is_ok() && a.ok() == b.ok(), "{file} differs after kills and resumes");
-    }
+    let differ: Vec<&str> = ["checkpoint.safetensors", "episodes.csv", "best.json", "config.json"]
+        .into_iter()
+        .filter(|file| std::fs::read(whole.join(file)).ok() != std::fs::read(killed.join(file)).ok())
+        .collect();
+    assert!(differ.is_empty(), "{differ:?} differ after kills and resumes (kept in {})", dir.display());
     assert!(!temporary_checkpoint(&killed), "a temporary file was left behind");
     std::fs::remove_dir_all(dir).ok();
 }
