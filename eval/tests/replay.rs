@@ -41,6 +41,8 @@ fn still_svg_draws_the_aircraft_and_the_loss() {
 #[allow(clippy::print_stderr)]
 fn the_page_in_a_headless_browser_shows_the_record() {
     if !Path::new(CHROMIUM).exists() {
+        // CI installs the browser: there a missing one is a failure, not a skip.
+        assert!(std::env::var("CI").is_err(), "CI is set but there is no browser at {CHROMIUM}");
         eprintln!("SKIPPED: no browser at {CHROMIUM} (`apt-get install chromium`; .ci/run installs it)");
         return;
     }
