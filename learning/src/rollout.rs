@@ -315,3 +315,46 @@ fn advantages(samples: &mut [Samples], links: &[Link], bootstrap: &[f32], gae: G
         next[l.agent as usize] = Some((v, adv));
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    /// GAE by hand, γ = 0.9, λ = 0.5, two agents interleaved in one model's
+    /// samples: agent 0 flies, flies, reaches its goal (terminal); agent 1
+    /// flies, then the episode is truncated (bootstrap from its value 2).
+    #[test]
+    fn gae_known_answer_with_termination_and_truncation() {
+        // Sample order (as played): a0 s0, a1 s0, a0 s1, a1 s1, a0 s2.
+        let mut s = Samples::default();
+        s.values = vec![1.0, 0.5, 2.0, 1.5, 3.0];
+        s.rewards = vec![0.1, -0.2, 0.3, 0.4, -1.0];
+        s.actions = vec![1; 5];
+        let link = |index, agent, outcome| Link { model: 0, index, agent, outcome };
+        let links = [
+            link(0, 0, Outcome::Flying),
+            link(1, 1, Outcome::Flying),
+            link(2, 0, Outcome::Flying),
+            link(3, 1, Outcome::Truncated),
+            link(4, 0, Outcome::Goal),
+        ];
+        let mut samples = vec![s];
+        advantages(&mut samples, &links, &[0.0, 2.0], Gae { gamma: 0.9, lambda: 0.5 });
+        let a = &samples[0].advantages;
+        // Agent 0: δ2 = −1 − 3 = −4 (terminal); δ1 = 0.3 + 0.9·3 − 2 = 1.0;
+        // δ0 = 0.1 + 0.9·2 − 1 = 0.9. A2 = −4, A1 = 1 + 0.45·(−4) = −0.8,
+        // A0 = 0.9 + 0.45·(−0.8) = 0.54.
+        assert_relative_eq!(a[4], -4.0, epsilon = 1e-6);
+        assert_relative_eq!(a[2], -0.8, epsilon = 1e-6);
+        assert_relative_eq!(a[0], 0.54, epsilon = 1e-6);
+        // Agent 1: truncated, bootstraps 2: δ1 = 0.4 + 0.9·2 − 1.5 = 0.7 = A1;
+        // δ0 = −0.2 + 0.9·1.5 − 0.5 = 0.65, A0 = 0.65 + 0.45·0.7 = 0.965.
+        assert_relative_eq!(a[3], 0.7, epsilon = 1e-6);
+        assert_relative_eq!(a[1], 0.965, epsilon = 1e-6);
+        // Returns are advantages plus the acting values.
+        for i in 0..5 {
+            assert_relative_eq!(samples[0].returns[i], a[i] + samples[0].values[i], epsilon = 1e-6);
+        }
+    }
+}
