@@ -327,10 +327,12 @@ mod tests {
     #[test]
     fn gae_known_answer_with_termination_and_truncation() {
         // Sample order (as played): a0 s0, a1 s0, a0 s1, a1 s1, a0 s2.
-        let mut s = Samples::default();
-        s.values = vec![1.0, 0.5, 2.0, 1.5, 3.0];
-        s.rewards = vec![0.1, -0.2, 0.3, 0.4, -1.0];
-        s.actions = vec![1; 5];
+        let s = Samples {
+            values: vec![1.0, 0.5, 2.0, 1.5, 3.0],
+            rewards: vec![0.1, -0.2, 0.3, 0.4, -1.0],
+            actions: vec![1; 5],
+            ..Samples::default()
+        };
         let link = |index, agent, outcome| Link { model: 0, index, agent, outcome };
         let links = [
             link(0, 0, Outcome::Flying),
@@ -353,8 +355,8 @@ mod tests {
         assert_relative_eq!(a[3], 0.7, epsilon = 1e-6);
         assert_relative_eq!(a[1], 0.965, epsilon = 1e-6);
         // Returns are advantages plus the acting values.
-        for i in 0..5 {
-            assert_relative_eq!(samples[0].returns[i], a[i] + samples[0].values[i], epsilon = 1e-6);
+        for ((r, a), v) in samples[0].returns.iter().zip(a).zip(&samples[0].values) {
+            assert_relative_eq!(*r, a + v, epsilon = 1e-6);
         }
     }
 }
