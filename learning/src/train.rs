@@ -77,9 +77,11 @@ impl TrainConfig {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Preset {
-    /// Ours, chosen by measured runs (`docs/convergence.md`): 4 episodes per
-    /// update, 2 epochs of minibatch 1,024, gradient-norm clip 0.5,
-    /// orthogonal initialisation, learning rate 1e-3 annealed to 0.
+    /// Ours: 4 episodes per update, 2 epochs of minibatch 1,024,
+    /// gradient-norm clip 0.5, orthogonal initialisation, learning rate 1e-3
+    /// annealed to 0 over the budget. Measured against its variants in
+    /// `docs/convergence.md`; on case A at 1,000 episodes it has not yet
+    /// been shown better than the same with a constant rate.
     #[default]
     Ours,
     /// The paper's authors' code: one episode from each of 75 workers per
