@@ -321,9 +321,11 @@ impl Encoder {
                 let (d_own, d_int) = match sector.relation(own.route, own.along, other.route, other.along) {
                     Relation::SamePath => (SAME_PATH, SAME_PATH),
                     Relation::Ahead(m) => scaled(&m),
-                    Relation::Apart(_) if d2 >= reach2 => continue,
-                    Relation::Apart(Some(m)) => scaled(&m),
-                    Relation::Apart(None) => (NEVER_MEET, NEVER_MEET),
+                    // Only pairs within reach pay for the search of a passed meeting point.
+                    Relation::Apart if d2 >= reach2 => continue,
+                    Relation::Apart => sector
+                        .nearest_meeting(own.route, own.along, other.route, other.along)
+                        .map_or((NEVER_MEET, NEVER_MEET), |m| scaled(&m)),
                 };
                 self.candidates.push((d2.sqrt(), j as u32, d_own, d_int));
             }

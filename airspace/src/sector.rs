@@ -199,14 +199,14 @@ impl Sector {
         } else if let Some(m) = self.meeting(ra, sa, rb, sb) {
             Relation::Ahead(m)
         } else {
-            Relation::Apart(self.last_meeting(ra, sa, rb, sb))
+            Relation::Apart
         }
     }
 
     /// The meeting point of the two routes nearest to the pair (by the sum of
     /// both along-track distances), with signed distances: negative for an
     /// aircraft past it. `None` when the routes never meet.
-    fn last_meeting(&self, ra: usize, sa: f64, rb: usize, sb: f64) -> Option<Meeting> {
+    pub fn nearest_meeting(&self, ra: usize, sa: f64, rb: usize, sb: f64) -> Option<Meeting> {
         let key = |m: &Meeting| m.distance[0].abs() + m.distance[1].abs();
         self.signed_meetings(ra, sa, rb, sb).min_by(|a, b| key(a).total_cmp(&key(b)))
     }
@@ -219,15 +219,15 @@ pub enum Relation {
     SamePath,
     /// Their routes meet ahead of both.
     Ahead(Meeting),
-    /// Neither: the routes never meet (`None`) or one aircraft has passed
-    /// every meeting point; the nearest meeting point, distances signed.
-    Apart(Option<Meeting>),
+    /// Neither: the routes never meet, or one aircraft has passed every
+    /// meeting point ([`Sector::nearest_meeting`] says where it was).
+    Apart,
 }
 
 impl Relation {
     /// Whether the pair are each other's intruders under the paper's rule.
     pub fn is_intruder(&self) -> bool {
-        !matches!(self, Relation::Apart(_))
+        !matches!(self, Relation::Apart)
     }
 }
 

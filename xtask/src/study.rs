@@ -2,7 +2,7 @@
 //! folders — episodes (and wall time) to reach rolling means of 45, 48, 49.5
 //! and 50, the best rolling mean, and the learning curves as a figure.
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Args;
 use eval::curves::{rolling_mean, ROLLING_WINDOW};
 use eval::plots::{line_chart, Series};
@@ -33,14 +33,7 @@ pub fn run(args: StudyArgs) -> Result<()> {
     );
     let mut curves = Vec::new();
     for dir in &args.runs {
-        let log = dir.join(crate::train::LOG);
-        let mut r = csv::Reader::from_path(&log).with_context(|| format!("cannot read {}", log.display()))?;
-        let col = r.headers()?.iter().position(|h| h == "score");
-        let col = col.with_context(|| format!("{} has no score column", log.display()))?;
-        let scores: Vec<f64> = r
-            .records()
-            .map(|row| row?.get(col).and_then(|s| s.parse().ok()).context("bad score"))
-            .collect::<Result<_>>()?;
+        let scores = crate::train::read_scores(&dir.join(crate::train::LOG))?;
         let mean = rolling_mean(&scores, ROLLING_WINDOW);
         // Full windows only, as the paper's criterion.
         let full = || mean.iter().enumerate().skip(ROLLING_WINDOW - 1);

@@ -381,6 +381,20 @@ pub fn train(
     Ok(())
 }
 
+/// The training scores of a run's episode log, in episode order.
+pub fn read_scores(log: &Path) -> Result<Vec<f64>> {
+    let mut r = csv::Reader::from_path(log).with_context(|| format!("cannot read {}", log.display()))?;
+    let col = r.headers()?.iter().position(|h| h == "score");
+    let col = col.with_context(|| format!("{} has no score column", log.display()))?;
+    r.records()
+        .enumerate()
+        .map(|(i, row)| {
+            let s = row?.get(col).and_then(|s| s.parse().ok());
+            s.with_context(|| format!("{}: bad score in row {}", log.display(), i + 2))
+        })
+        .collect()
+}
+
 /// Takes the run folder's lock, or says who holds it.
 fn lock(dir: &Path) -> Result<std::fs::File> {
     let path = dir.join(LOCK);

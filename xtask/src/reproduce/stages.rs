@@ -133,7 +133,7 @@ impl Stages<'_> {
             })?;
             Ok(true)
         })?;
-        read_scores(&dir.join(LOG))
+        train::read_scores(&dir.join(LOG))
     }
 
     /// Tests a policy under a condition and a detection convention (once).
@@ -155,11 +155,4 @@ impl Stages<'_> {
             Ok(TestResult::of(&e, weights))
         })
     }
-}
-
-fn read_scores(log: &Path) -> Result<Vec<f64>> {
-    let mut r = csv::Reader::from_path(log).with_context(|| format!("cannot read {}", log.display()))?;
-    let col = r.headers()?.iter().position(|h| h == "score");
-    let col = col.with_context(|| format!("{} has no score column", log.display()))?;
-    r.records().map(|row| row?.get(col).and_then(|s| s.parse().ok()).context("bad score")).collect()
 }
