@@ -1,8 +1,9 @@
 //! The multi-agent reinforcement-learning view of the airspace: a parallel
 //! environment (every aircraft an agent), the paper's observations and
 //! rewards R1–R5, heterogeneous model assignment, the [`Policy`] trait that
-//! learned and classical controllers share, the Random, Hold and rule-based
-//! baselines, and episode records.
+//! learned and classical controllers share, the Random, Hold, rule-based and
+//! MVP baselines, a runtime-assurance [`Shield`] for any policy, and episode
+//! records.
 //!
 //! ```
 //! use agents::{run_episode, Env, EnvConfig, HoldPolicy, Policy};
@@ -16,15 +17,18 @@
 //! ```
 
 mod env;
+mod mvp;
 pub mod obs;
 mod policy;
 mod record;
 pub mod reward;
+mod shield;
 
 pub use env::{
     episode_seed, Decisions, Env, EnvConfig, EnvError, Outcome, Transition, LOS_REWARD_ABSORBING,
-    LOS_REWARD_PAPER,
+    LOS_REWARD_OURS, LOS_REWARD_PAPER,
 };
+pub use mvp::MvpPolicy;
 pub use obs::{IntruderRule, ModelBatch, Normalisation, Observation, INTRUDER_FEATURES, OWNSHIP_FEATURES};
 pub use policy::{HoldPolicy, Policy, RandomPolicy, RulePolicy};
 pub use record::{
@@ -32,3 +36,4 @@ pub use record::{
     StepRecord, StepView,
 };
 pub use reward::RewardParams;
+pub use shield::{Override, Shield};

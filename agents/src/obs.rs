@@ -78,6 +78,11 @@ impl IntruderRule {
             IntruderRule::Reachable => "reachable",
         }
     }
+
+    /// Parses [`IntruderRule::name`].
+    pub fn from_name(name: &str) -> Option<Self> {
+        [IntruderRule::Paper, IntruderRule::Reachable].into_iter().find(|r| r.name() == name)
+    }
 }
 
 /// The constants that map physical values to features (see the module docs).
@@ -134,6 +139,11 @@ impl Normalisation {
     pub fn speed(&self, feature: f32) -> f64 {
         let p = &self.performance;
         p.speed_min + feature as f64 * (p.speed_max - p.speed_min)
+    }
+
+    /// Decodes encoded position features (0 and 1) back to planar metres.
+    pub fn position(&self, x: f32, y: f32) -> DVec2 {
+        self.centre + DVec2::new(x as f64, y as f64) * self.half_size
     }
 
     /// Decodes an encoded route-distance feature back to metres.

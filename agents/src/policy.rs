@@ -28,6 +28,12 @@ pub trait Policy: Send {
     fn predicted_intent(&self, _batch: &ModelBatch, _out: &mut Vec<[f32; 3]>) -> bool {
         false
     }
+
+    /// For a shielded policy ([`crate::Shield`]): the decisions it took and
+    /// the advisories its shield overrode since the last call.
+    fn take_shield_counts(&mut self) -> Option<(u64, u64)> {
+        None
+    }
 }
 
 /// Uniformly random advisories, as the paper's random agent.
@@ -153,14 +159,37 @@ impl RulePolicy {
                 return SpeedAdvisory::Decelerate;
             }
         }
-        if own_v < self.nominal_speed - self.tolerance {
-            SpeedAdvisory::Accelerate
-        } else if own_v > self.nominal_speed + self.tolerance {
-            SpeedAdvisory::Decelerate
-        } else {
-            SpeedAdvisory::Hold
-        }
+        towards(own_v, self.nominal_speed, self.tolerance)
     }
+}
+
+/// The advisory that brings speed `v` back within `tolerance` of `nominal` (m/s).
+pub(crate) fn towards(v: f64, nominal: f64, tolerance: f64) -> SpeedAdvisory {
+    if v < nominal - tolerance {
+        SpeedAdvisory::Accelerate
+    } else if v > nominal + tolerance {
+        SpeedAdvisory::Decelerate
+    } else {
+        SpeedAdvisory::Hold
+    }
+}
+
+/// [`Policy::act`] of a deterministic policy: `decide(k)` for each agent,
+/// and, when asked, distributions with all mass on the advisory taken.
+pub(crate) fn act_each(
+    actions: &mut [SpeedAdvisory],
+    probs: Option<&mut [[f32; 3]]>,
+    decide: impl Fn(usize) -> SpeedAdvisory,
+) -> bool {
+    for (k, a) in actions.iter_mut().enumerate() {
+        *a = decide(k);
+    }
+    let Some(p) = probs else { return false };
+    for (p, a) in p.iter_mut().zip(actions) {
+        *p = [0.0; 3];
+        p[a.index()] = 1.0;
+    }
+    true
 }
 
 /// The unsigned angle between two headings, radians in [0, π].
@@ -183,16 +212,6 @@ impl Policy for RulePolicy {
         probs: Option<&mut [[f32; 3]]>,
     ) -> bool {
         debug_assert_eq!(batch.ownship.len(), actions.len() * OWNSHIP_FEATURES);
-        for (k, a) in actions.iter_mut().enumerate() {
-            *a = self.decide(batch, norm, k);
-        }
-        if let Some(p) = probs {
-            for (p, a) in p.iter_mut().zip(actions.iter()) {
-                *p = [0.0; 3];
-                p[a.index()] = 1.0;
-            }
-            return true;
-        }
-        false
+        act_each(actions, probs, |k| self.decide(batch, norm, k))
     }
 }

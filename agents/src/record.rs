@@ -194,7 +194,7 @@ impl<A: EpisodeObserver, B: EpisodeObserver> EpisodeObserver for (A, B) {
 }
 
 /// Records every step of an episode into an [`EpisodeRecord`].
-#[derive(Debug, Default)]
+#[derive(Debug, Clone, Default)]
 pub struct EpisodeRecorder {
     steps: Vec<StepRecord>,
     flights: Vec<Flight>,
@@ -256,13 +256,13 @@ impl EpisodeObserver for EpisodeRecorder {
 }
 
 impl EpisodeRecorder {
-    /// The record of the episode just played.
-    pub fn finish(self, env: &Env, policies: &[Box<dyn Policy>], seed: u64) -> EpisodeRecord {
+    /// The record of the episode just played, by the policies named (one a model).
+    pub fn finish(self, env: &Env, policies: Vec<String>, seed: u64) -> EpisodeRecord {
         EpisodeRecord {
             scenario: env.scenario().name.clone(),
             seed,
             decision_step: env.scenario().sim.decision_step,
-            policies: policies.iter().map(|p| p.name()).collect(),
+            policies,
             aircraft: env.scenario().traffic.aircraft,
             flights: self.flights,
             steps: self.steps,
@@ -274,5 +274,5 @@ impl EpisodeRecorder {
 pub fn run_episode(env: &mut Env, policies: &mut [Box<dyn Policy>], seed: u64) -> EpisodeRecord {
     let mut rec = EpisodeRecorder::default();
     play_episode(env, policies, seed, &mut rec);
-    rec.finish(env, policies, seed)
+    rec.finish(env, policies.iter().map(|p| p.name()).collect(), seed)
 }

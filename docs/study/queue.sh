@@ -3,7 +3,8 @@
 # Each line of queue.txt is `NAME ARGS...` for `xtask train`; a finished run
 # leaves logs/NAME.done, a failed one logs/NAME.failed. Outputs go to
 # $STUDY_DIR (default out/study), outside git.
-#   cargo build --release -p xtask && docs/study/queue.sh
+#   cargo build --release -p xtask && docs/study/queue.sh [NAME...]
+# With NAMEs, only those lines run, in the order of queue.txt.
 set -u
 here="$(cd "$(dirname "$0")" && pwd)"
 XTASK="${XTASK:-$here/../../target/release/xtask}"
@@ -13,6 +14,7 @@ cd "$STUDY_DIR"
 while read -r name args; do
   [ -z "${name:-}" ] && continue
   [[ "$name" == \#* ]] && continue
+  if [ $# -gt 0 ] && [[ " $* " != *" $name "* ]]; then continue; fi
   [ -e "logs/$name.done" ] || [ -e "logs/$name.failed" ] && continue
   start=$(date +%s)
   # shellcheck disable=SC2086

@@ -22,6 +22,8 @@ pub struct EpisodeMetrics {
     pub min_separation_nmi: f64,
     /// Advisories other than hold.
     pub advisories: usize,
+    /// For a shielded policy: its decisions and the advisories its shield overrode.
+    pub shield: Option<(u64, u64)>,
     /// Mean delay of the aircraft that reached their goal against flying the
     /// route at the entry speed from the scheduled entry time, s (negative: early).
     pub mean_delay_s: f64,
@@ -62,5 +64,6 @@ pub fn measure(record: &EpisodeRecord, scenario: &Scenario) -> EpisodeMetrics {
         min_separation_nmi: to_nmi(min_sep),
         advisories,
         mean_delay_s: if goals > 0 { delay / goals as f64 } else { f64::NAN },
+        shield: None,
     }
 }

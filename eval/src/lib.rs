@@ -62,6 +62,8 @@ pub struct Evaluation {
     pub delay_s: Stats,
     /// Intent prediction quality, where the policies predict intent.
     pub intent: Option<IntentStats>,
+    /// For shielded policies: decisions and overrides over all episodes.
+    pub shield: Option<(u64, u64)>,
 }
 
 /// Runs `episodes` test episodes (in parallel; results do not depend on the
@@ -86,8 +88,13 @@ pub fn evaluate(
                 let seed = episode_seed(seed, i);
                 let mut observers = (EpisodeRecorder::default(), IntentObserver::default());
                 play_episode(env, policies, seed, &mut observers);
-                let record = observers.0.finish(env, policies, seed);
-                (measure(&record, scenario), observers.1)
+                let record = observers.0.finish(env, policies.iter().map(|p| p.name()).collect(), seed);
+                let mut metrics = measure(&record, scenario);
+                metrics.shield = policies
+                    .iter_mut()
+                    .filter_map(|p| p.take_shield_counts())
+                    .reduce(|a, b| (a.0 + b.0, a.1 + b.1));
+                (metrics, observers.1)
             },
         )
         .collect();
@@ -108,6 +115,7 @@ pub fn evaluate(
         advisories: Stats::of(metrics.iter().map(|m| m.advisories as f64)),
         delay_s: Stats::of(metrics.iter().map(|m| m.mean_delay_s).filter(|d| d.is_finite())),
         intent: intent.stats(),
+        shield: metrics.iter().filter_map(|m| m.shield).reduce(|a, b| (a.0 + b.0, a.1 + b.1)),
         episodes: metrics,
     }
 }

@@ -1,6 +1,10 @@
 //! Figures as SVG and PNG (plotters): line charts (learning curves, aircraft
 //! airborne over time) and bar charts (LOS totals). Each figure is written to
 //! `STEM.svg` and `STEM.png` through temporary files and renames.
+//!
+//! Text is drawn with a font shipped in the crate (DejaVu Sans,
+//! `eval/fonts/`, its licence beside it) through plotters' `ab_glyph`
+//! backend: no system font library or font is needed.
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -8,15 +12,29 @@ use std::path::{Path, PathBuf};
 
 /// Figure size, px.
 const SIZE: (u32, u32) = (900, 540);
-/// Series colours, cycled.
-const COLOURS: [RGBColor; 6] = [
+/// Series colours (matplotlib's tab10), cycled.
+const COLOURS: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
     RGBColor(148, 103, 189),
     RGBColor(255, 127, 14),
     RGBColor(23, 190, 207),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
 ];
+
+/// DejaVu Sans, registered as plotters' `sans-serif` on first use.
+static FONT: &[u8] = include_bytes!("../fonts/DejaVuSans.ttf");
+
+fn register_font() -> Result<(), String> {
+    static REGISTERED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    let ok = *REGISTERED
+        .get_or_init(|| plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_ok());
+    ok.then_some(()).ok_or_else(|| "the shipped font eval/fonts/DejaVuSans.ttf does not parse".to_owned())
+}
 
 /// A figure that could not be written.
 #[derive(Debug, thiserror::Error)]
@@ -45,6 +63,7 @@ fn both(
 ) -> Result<(), PlotError> {
     let err = |path: &Path, message: String| PlotError { path: path.to_owned(), message };
     let (svg, png) = (stem.with_extension("svg"), stem.with_extension("png"));
+    register_font().map_err(|m| err(&png, m))?;
     let tmp =
         |p: &Path| p.with_extension(format!("{}.tmp", p.extension().and_then(|e| e.to_str()).unwrap_or("")));
     if let Some(dir) = stem.parent() {

@@ -4,6 +4,9 @@
 //! Tensors are named `model{m}.{param}`, `model{m}.adam_m1.{param}` and
 //! `model{m}.adam_m2.{param}`. Files are written to a temporary name and
 //! renamed, so a crash never leaves a torn checkpoint in place of a good one.
+//! A CRC-32 in the metadata covers the metadata's values and every tensor
+//! (format 3; format 2 covered the tensors only, format 1 nothing): a
+//! damaged file is refused, naming it.
 
 use crate::net::Framework;
 use crate::params::{export, import, Adam, CpuNet, NamedValues};
@@ -18,8 +21,8 @@ use thiserror::Error;
 
 /// The metadata key.
 const META_KEY: &str = "maasa";
-/// Bumped when the layout changes.
-pub const FORMAT_VERSION: u32 = 2;
+/// Bumped when the layout changes (3: the checksum covers the metadata too).
+pub const FORMAT_VERSION: u32 = 3;
 
 /// A checkpoint that cannot be written or used.
 #[derive(Debug, Error)]
@@ -100,11 +103,16 @@ fn add(tensors: &mut Vec<(String, Vec<usize>, Vec<u8>)>, prefix: &str, values: &
 /// The metadata field of the tensors' checksum.
 const CHECKSUM_KEY: &str = "crc32";
 
-/// CRC-32 of every tensor's name and bytes, in name order, as hex.
-fn checksum<'a>(tensors: impl Iterator<Item = (&'a str, &'a [u8])>) -> String {
+/// CRC-32, as hex, of the metadata's canonical JSON (format 3 on; `None`
+/// for format 2) and of every tensor's name and bytes, in name order.
+fn checksum<'a>(meta: Option<&Meta>, tensors: impl Iterator<Item = (&'a str, &'a [u8])>) -> String {
     let mut all: Vec<(&str, &[u8])> = tensors.collect();
     all.sort_unstable_by_key(|t| t.0);
     let mut h = crc32fast::Hasher::new();
+    if let Some(meta) = meta {
+        // Re-serialised from the parsed values: a damaged number changes them.
+        h.update(serde_json::to_string(meta).expect("metadata serialises").as_bytes());
+    }
     for (name, data) in all {
         h.update(name.as_bytes());
         h.update(data);
@@ -132,7 +140,7 @@ pub fn save(path: &Path, meta: &Meta, nets: &mut [CpuNet], opts: &mut [Adam]) ->
     // would change the file's bytes from run to run): the meta JSON with the
     // checksum as one more field.
     let mut json = serde_json::to_value(meta).expect("metadata serialises");
-    let sum = checksum(tensors.iter().map(|(n, _, data)| (n.as_str(), data.as_slice())));
+    let sum = checksum(Some(meta), tensors.iter().map(|(n, _, data)| (n.as_str(), data.as_slice())));
     json[CHECKSUM_KEY] = serde_json::Value::String(sum);
     let metadata = Some(HashMap::from([(META_KEY.to_owned(), json.to_string())]));
     let bytes = safetensors::serialize(views, &metadata)
@@ -182,10 +190,12 @@ pub fn load(path: &Path) -> Result<Checkpoint, CheckpointError> {
     if meta.format >= 2 {
         let stored = stored.and_then(|v| v.as_str().map(str::to_owned));
         let stored = stored.ok_or_else(|| corrupt(format!("metadata has no `{CHECKSUM_KEY}` field")))?;
-        let found = checksum(tensors.tensors().iter().map(|(n, v)| (n.as_str(), v.data())));
+        let covered = (meta.format >= 3).then_some(&meta);
+        let found = checksum(covered, tensors.tensors().iter().map(|(n, v)| (n.as_str(), v.data())));
         if *stored != found {
+            let what = if covered.is_some() { "metadata and tensor" } else { "tensor" };
             return Err(corrupt(format!(
-                "tensor data checksum {found} does not match the stored {stored}: the file is damaged"
+                "{what} data checksum {found} does not match the stored {stored}: the file is damaged"
             )));
         }
     }

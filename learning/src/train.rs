@@ -60,7 +60,7 @@ impl TrainConfig {
         let (ppo, episodes_per_update) = preset.ppo();
         Self {
             framework,
-            env: EnvConfig::default(),
+            env: EnvConfig { los_reward: preset.los_reward(), ..EnvConfig::default() },
             ppo,
             episodes,
             episodes_per_update,
@@ -79,9 +79,10 @@ impl TrainConfig {
 pub enum Preset {
     /// Ours: 4 episodes per update, 2 epochs of minibatch 1,024,
     /// gradient-norm clip 0.5, orthogonal initialisation, learning rate 1e-3
-    /// annealed to 0 over the budget. Measured against its variants in
-    /// `docs/convergence.md`; on case A at 1,000 episodes it has not yet
-    /// been shown better than the same with a constant rate.
+    /// annealed to 0 over the budget, and a loss of separation paid
+    /// [`agents::LOS_REWARD_OURS`] = −5 in training (the paper: −1; tests
+    /// count aircraft, whatever the training reward). Measured against its
+    /// variants in `docs/convergence.md`.
     #[default]
     Ours,
     /// The paper's authors' code: one episode from each of 75 workers per
@@ -102,6 +103,14 @@ impl Preset {
     /// Parses [`Preset::name`].
     pub fn from_name(name: &str) -> Option<Self> {
         [Preset::Ours, Preset::Paper].into_iter().find(|p| p.name() == name)
+    }
+
+    /// The state reward of the step that ends in a loss of separation, in training.
+    pub fn los_reward(self) -> f64 {
+        match self {
+            Preset::Ours => agents::LOS_REWARD_OURS,
+            Preset::Paper => agents::LOS_REWARD_PAPER,
+        }
     }
 
     /// The PPO settings and episodes per update.

@@ -213,6 +213,16 @@ fn bad_checkpoints_are_clear_errors_and_never_overwrite() {
     assert!(matches!(e, CheckpointError::Corrupt { .. }), "{e}");
     assert!(e.to_string().contains("truncated.safetensors"), "{e}");
 
+    // One digit of the metadata's numbers changed (the file still parses): refused by the checksum.
+    let key = bytes.windows(7).position(|w| w == b"updates").expect("the metadata counts updates");
+    let at = key + bytes[key..].iter().position(u8::is_ascii_digit).expect("a number follows");
+    let mut damaged = bytes.clone();
+    damaged[at] = if damaged[at] == b'7' { b'8' } else { b'7' };
+    let meta = dir.join("meta.safetensors");
+    std::fs::write(&meta, &damaged).unwrap();
+    let e = checkpoint::load(&meta).err().unwrap();
+    assert!(e.to_string().contains("checksum") && e.to_string().contains("meta.safetensors"), "{e}");
+
     let garbage = dir.join("garbage.safetensors");
     std::fs::write(&garbage, b"not a checkpoint").unwrap();
     assert!(matches!(checkpoint::load(&garbage), Err(CheckpointError::Corrupt { .. })));

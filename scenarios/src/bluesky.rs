@@ -1,8 +1,13 @@
 //! One episode's traffic as a BlueSky scenario file (`.scn`), so the same
 //! arrivals can be flown in BlueSky for comparison.
 //!
-//! Mapping, one block per aircraft at its scheduled entry time
-//! (`HH:MM:SS.hh>` prefix, in time order):
+//! Mapping, one block per aircraft at its entry time (`HH:MM:SS.hh>` prefix,
+//! in time order). [`EntryTimes::Flown`] (the default of `cargo xtask
+//! scenario export-bluesky`) writes when this framework's simulator actually
+//! creates the aircraft with no advisories — at the first decision step at
+//! or after its schedule, later while its entry is held — so that BlueSky
+//! flies the same traffic; [`EntryTimes::Scheduled`] writes the drawn
+//! schedule (0–12 s earlier, more for a held entry).
 //! - `CRE AC###,TYPE,LAT,LON,HDG,FLxxx,CAS` creates it at the route's entry,
 //!   heading the initial geodesic course to the next waypoint, at the type's
 //!   level and creation speed (kt CAS). `AC###` is the aircraft's index in the
@@ -16,7 +21,10 @@
 //! its exit; BlueSky flies on to the exit).
 
 use crate::Scenario;
+use airspace::arrivals::Arrival;
+use airspace::{Simulator, SpeedAdvisory};
 use geographiclib_rs::{Geodesic, InverseGeodesic};
+use std::collections::HashMap;
 use std::fmt::Write;
 
 /// Formats seconds as BlueSky's `HH:MM:SS.hh`.
@@ -27,13 +35,59 @@ fn timestamp(seconds: f64) -> String {
     format!("{h:02}:{m:02}:{:02}.{:02}", rest / 100, rest % 100)
 }
 
+/// Which time each aircraft is created at in the exported file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EntryTimes {
+    /// When the simulator creates it, flown without advisories.
+    Flown,
+    /// The drawn schedule.
+    Scheduled,
+}
+
+/// Each arrival's creation time in the simulator flown with every aircraft
+/// holding its speed (as BlueSky flies the file: no advisories).
+fn flown_entry_times(scenario: &Scenario, arrivals: &[Arrival]) -> Vec<f64> {
+    let mut times = vec![f64::NAN; arrivals.len()];
+    let mut sim = scenario.simulator();
+    // Arrivals are distinct in (time, route); the simulator keeps both on each aircraft.
+    let index: HashMap<(u64, usize), usize> =
+        arrivals.iter().enumerate().map(|(i, a)| ((a.time.to_bits(), a.route), i)).collect();
+    let mut note = |sim: &Simulator| {
+        for a in sim.aircraft() {
+            if let Some(&i) = index.get(&(a.scheduled.to_bits(), a.route)) {
+                if times[i].is_nan() {
+                    times[i] = a.entered;
+                }
+            }
+        }
+    };
+    if sim.reset(arrivals.to_vec()).is_err() {
+        return arrivals.iter().map(|a| a.time).collect();
+    }
+    note(&sim);
+    while !sim.is_done() {
+        for i in 0..sim.aircraft().len() {
+            sim.advise(i, SpeedAdvisory::Hold);
+        }
+        sim.step();
+        note(&sim);
+    }
+    times
+}
+
 /// The `.scn` text of the episode with this seed.
-pub fn bluesky_scenario(scenario: &Scenario, seed: u64) -> String {
+pub fn bluesky_scenario(scenario: &Scenario, seed: u64, entry: EntryTimes) -> String {
     let t = &scenario.aircraft_type;
     let level = format!("FL{:03.0}", t.altitude_ft / 100.0);
     let cas = t.cas_initial_kt;
     let geodesic = Geodesic::wgs84();
     let arrivals = scenario.arrivals(seed);
+    let times = match entry {
+        EntryTimes::Flown => flown_entry_times(scenario, &arrivals),
+        EntryTimes::Scheduled => arrivals.iter().map(|a| a.time).collect(),
+    };
+    let mut order: Vec<usize> = (0..arrivals.len()).collect();
+    order.sort_by(|&a, &b| times[a].total_cmp(&times[b]));
     let mut out = String::new();
     let _ = writeln!(
         out,
@@ -42,11 +96,12 @@ pub fn bluesky_scenario(scenario: &Scenario, seed: u64) -> String {
         scenario.source,
         arrivals.len()
     );
-    for (i, a) in arrivals.iter().enumerate() {
+    for i in order {
+        let a = &arrivals[i];
         let route = &scenario.routes[a.route];
         let (entry, next) = (route.waypoints[0], route.waypoints[1]);
         let (azimuth, _, _): (f64, f64, f64) = geodesic.inverse(entry.lat, entry.lon, next.lat, next.lon);
-        let ts = timestamp(a.time);
+        let ts = timestamp(times[i]);
         let acid = format!("AC{i:03}");
         let _ = writeln!(
             out,

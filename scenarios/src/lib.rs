@@ -25,7 +25,7 @@ mod draw;
 mod error;
 pub mod file;
 
-pub use bluesky::bluesky_scenario;
+pub use bluesky::{bluesky_scenario, EntryTimes};
 pub use draw::{draw_svg, draw_svg_with};
 pub use error::{Problem, ScenarioError};
 

@@ -2,7 +2,7 @@
 
 use approx::assert_relative_eq;
 use proptest::prelude::*;
-use scenarios::{bluesky_scenario, draw_svg, Scenario, ScenarioError};
+use scenarios::{bluesky_scenario, draw_svg, EntryTimes, Scenario, ScenarioError};
 
 const VALID: &str = include_str!("../data/a.toml");
 
@@ -181,7 +181,7 @@ fn svg_has_one_path_per_route_and_every_intersection() {
 #[test]
 fn bluesky_export_has_one_cre_per_aircraft_in_time_order() {
     let s = Scenario::builtin("c").unwrap();
-    let scn = bluesky_scenario(&s, 42);
+    let scn = bluesky_scenario(&s, 42, EntryTimes::Flown);
     let cre: Vec<&str> = scn.lines().filter(|l| l.contains(">CRE ")).collect();
     assert_eq!(cre.len(), 50);
     let times: Vec<&str> =
@@ -195,7 +195,29 @@ fn bluesky_export_has_one_cre_per_aircraft_in_time_order() {
         cre.iter().filter(|l| l.contains(",40.514400,-95.024600,")).count(),
         arrivals.iter().filter(|a| a.route == 0).count()
     );
-    assert_ne!(scn, bluesky_scenario(&s, 43));
+    assert_ne!(scn, bluesky_scenario(&s, 43, EntryTimes::Flown));
+
+    // Flown entry times are the first decision step at or after the schedule (or later, held).
+    let scheduled = bluesky_scenario(&s, 42, EntryTimes::Scheduled);
+    let seconds = |scn: &str| -> Vec<f64> {
+        scn.lines()
+            .filter(|l| l.contains(">CRE "))
+            .map(|l| {
+                let t: Vec<f64> =
+                    l.split('>').next().unwrap().split(':').map(|x| x.parse().unwrap()).collect();
+                t[0] * 3600.0 + t[1] * 60.0 + t[2]
+            })
+            .collect()
+    };
+    let (flown, drawn) = (seconds(&scn), seconds(&scheduled));
+    let step = s.sim.decision_step;
+    for (f, d) in flown.iter().zip(&drawn) {
+        assert!(
+            *f >= *d - 0.01 && (f / step - (f / step).round()).abs() < 1e-6,
+            "flown {f} s, scheduled {d} s"
+        );
+    }
+    assert!(flown.iter().zip(&drawn).any(|(f, d)| f - d > 0.5), "some arrivals wait for the next step");
 }
 
 /// Mutations of a valid file: a byte range replaced by arbitrary text.

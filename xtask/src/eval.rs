@@ -12,7 +12,7 @@ pub struct EvalArgs {
     /// A built-in name (a, b, c, d) or a sector file.
     #[arg(long)]
     scenario: String,
-    /// random, hold, rule, a run folder of `cargo xtask train` (its best
+    /// random, hold, rule, mvp, a run folder of `cargo xtask train` (its best
     /// weights; its latest when none were kept) or a checkpoint file.
     #[arg(long)]
     policy: String,
@@ -27,6 +27,11 @@ pub struct EvalArgs {
     /// A learned policy takes its most likely advisory instead of sampling one.
     #[arg(long)]
     greedy: bool,
+    /// Fly the policy under a runtime-assurance shield whose fallback is
+    /// this policy (mvp or rule): where a loss of separation is predicted
+    /// under the proposed advisory, the fallback's is flown.
+    #[arg(long)]
+    shield: Option<String>,
     /// Number of reward functions (R1..Rm of Table III).
     #[arg(long, default_value_t = 3)]
     models: usize,
@@ -65,6 +70,8 @@ struct Output<'a> {
     min_separation_nmi: f64,
     mean_advisories: f64,
     mean_delay_s: f64,
+    /// Under --shield: the share of decisions the shield overrode.
+    override_rate: Option<f64>,
 }
 
 pub fn run(args: EvalArgs) -> Result<()> {
@@ -75,6 +82,10 @@ pub fn run(args: EvalArgs) -> Result<()> {
         })?;
     }
     let make = crate::policies::factory(&args.policy, &scenario, args.models, args.greedy)?;
+    let make = match &args.shield {
+        None => make,
+        Some(name) => crate::policies::shielded(make, name, &scenario)?,
+    };
     let config = EnvConfig {
         models: crate::policies::reward_functions(args.models)?,
         intruders: crate::train::intruder_rule(&args.intruders)?,
@@ -109,6 +120,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
         min_separation_nmi: e.min_separation_nmi,
         mean_advisories: e.advisories.mean,
         mean_delay_s: e.delay_s.mean,
+        override_rate: e.shield.map(|(decisions, overrides)| overrides as f64 / decisions.max(1) as f64),
     };
     if args.json {
         println!("{}", serde_json::to_string_pretty(&out)?);
@@ -123,6 +135,9 @@ pub fn run(args: EvalArgs) -> Result<()> {
             out.los_detection, out.aircraft_lost, out.los_pairs, out.min_separation_nmi,
             out.mean_episode_min_separation_nmi, out.mean_advisories, out.mean_delay_s
         );
+        if let Some(rate) = out.override_rate {
+            println!("shield: {:.3} % of decisions overridden", 100.0 * rate);
+        }
     }
     Ok(())
 }

@@ -126,7 +126,7 @@ fn sector_case(text: &str, seed: u64) -> bool {
     let Ok(scenario) = scenarios::Scenario::from_toml(text, "fuzz.toml") else { return false };
     let _ = scenario.summary();
     let _ = scenarios::draw_svg(&scenario);
-    let _ = scenarios::bluesky_scenario(&scenario, seed);
+    let _ = scenarios::bluesky_scenario(&scenario, seed, scenarios::EntryTimes::Scheduled);
     let Ok(mut env) = agents::Env::new(scenario, agents::EnvConfig::default()) else { return true };
     env.reset(seed);
     let mut d = agents::Decisions::default();
@@ -166,7 +166,9 @@ fn checkpoint_case(bytes: &[u8], rng: &mut ChaCha8Rng, path: &std::path::Path) -
         _ => b.extend((0..rng.gen_range(1..64)).map(|_| rng.gen::<u8>())),
     }
     std::fs::write(path, &b)?;
-    Ok(learning::LearnedPolicy::load_all(path).is_ok())
+    let loads = learning::LearnedPolicy::load_all(path).is_ok();
+    // A substitution can put back the byte that was there: not a damage.
+    Ok(loads && b != bytes)
 }
 
 pub fn run(args: FuzzArgs) -> Result<()> {
@@ -234,7 +236,7 @@ pub fn run(args: FuzzArgs) -> Result<()> {
     let _ = std::panic::take_hook();
     std::fs::remove_dir_all(&dir).ok();
     println!(
-        "{} sector cases ({accepted} accepted, the rest refused with an error) and {} checkpoint cases ({loaded} still loadable): \
+        "{} sector cases ({accepted} accepted, the rest refused with an error) and {} checkpoint cases ({loaded} damaged and still loadable): \
          {panics} panics, {slow} over {} s, slowest {:.3} s",
         args.cases,
         args.cases.div_ceil(50),

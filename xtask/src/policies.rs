@@ -1,6 +1,6 @@
 //! Policies by name: the baselines, or a training run folder.
 
-use agents::{HoldPolicy, Policy, RandomPolicy, RulePolicy};
+use agents::{HoldPolicy, MvpPolicy, Policy, RandomPolicy, RulePolicy, Shield};
 use anyhow::{bail, Result};
 use learning::LearnedPolicy;
 use scenarios::Scenario;
@@ -18,7 +18,7 @@ pub fn reward_functions(models: usize) -> Result<Vec<agents::RewardParams>> {
 /// Makes one policy per model.
 pub type Factory = Box<dyn Fn(usize) -> Box<dyn Policy> + Sync>;
 
-/// `random`, `hold`, `rule`, a folder written by `cargo xtask train` (its
+/// `random`, `hold`, `rule`, `mvp`, a folder written by `cargo xtask train` (its
 /// best weights, as the paper tests, or its latest when it has no best yet),
 /// or a checkpoint file; a learned policy's model count must be `models`,
 /// and it samples its advisories unless `greedy` (the most likely one).
@@ -28,6 +28,7 @@ pub fn factory(name: &str, scenario: &Scenario, models: usize, greedy: bool) -> 
         "random" => Box::new(|_| Box::new(RandomPolicy)),
         "hold" => Box::new(|_| Box::new(HoldPolicy)),
         "rule" => Box::new(move |_| Box::new(RulePolicy::new(nominal))),
+        "mvp" => Box::new(move |_| Box::new(MvpPolicy::new(nominal))),
         path if Path::new(path).exists() => {
             let file = weights_file(Path::new(path));
             let mut learned = LearnedPolicy::load_all(&file)?;
@@ -38,8 +39,19 @@ pub fn factory(name: &str, scenario: &Scenario, models: usize, greedy: bool) -> 
             }
             Box::new(move |m| Box::new(learned[m].clone()))
         }
-        other => bail!("unknown policy `{other}`: expected random, hold, rule, a training run folder or a checkpoint file"),
+        other => bail!("unknown policy `{other}`: expected random, hold, rule, mvp, a training run folder or a checkpoint file"),
     })
+}
+
+/// `make`'s policies under a [`Shield`] whose fallback is `fallback` (mvp or rule).
+pub fn shielded(make: Factory, fallback: &str, scenario: &Scenario) -> Result<Factory> {
+    let nominal = scenario.performance.speed_initial;
+    let fallback: fn(f64) -> Box<dyn Policy> = match fallback {
+        "mvp" => |v| Box::new(MvpPolicy::new(v)),
+        "rule" => |v| Box::new(RulePolicy::new(v)),
+        other => bail!("unknown --shield fallback `{other}`: expected mvp or rule"),
+    };
+    Ok(Box::new(move |m| Box::new(Shield::new(make(m), fallback(nominal)))))
 }
 
 /// The weights a path names: a file itself, or a run folder's best weights

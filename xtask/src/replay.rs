@@ -12,7 +12,7 @@ pub struct ReplayArgs {
     /// A built-in name (a, b, c, d) or a sector file.
     #[arg(long)]
     scenario: String,
-    /// random, hold, rule, or a run folder of `cargo xtask train`.
+    /// random, hold, rule, mvp, or a run folder of `cargo xtask train`.
     #[arg(long, default_value = "rule")]
     policy: String,
     /// Number of reward functions.

@@ -3,7 +3,7 @@
 use crate::write;
 use anyhow::Result;
 use clap::Subcommand;
-use scenarios::{bluesky_scenario, draw_svg, Scenario};
+use scenarios::{bluesky_scenario, draw_svg, EntryTimes, Scenario};
 use std::path::PathBuf;
 
 #[derive(Subcommand)]
@@ -33,6 +33,10 @@ pub enum Command {
         /// Episode seed.
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// Create each aircraft at its drawn schedule instead of when the
+        /// simulator creates it (the next decision step, later while held).
+        #[arg(long)]
+        schedule: bool,
         /// Output file.
         #[arg(long)]
         out: PathBuf,
@@ -87,9 +91,10 @@ pub fn run(command: Command) -> Result<()> {
             write::atomic(&out, draw_svg(&s).as_bytes())?;
             println!("wrote {}", out.display());
         }
-        Command::ExportBluesky { scenario, seed, out } => {
+        Command::ExportBluesky { scenario, seed, schedule, out } => {
             let s = Scenario::load(&scenario)?;
-            write::atomic(&out, bluesky_scenario(&s, seed).as_bytes())?;
+            let entry = if schedule { EntryTimes::Scheduled } else { EntryTimes::Flown };
+            write::atomic(&out, bluesky_scenario(&s, seed, entry).as_bytes())?;
             println!("wrote {} ({} aircraft, seed {seed})", out.display(), s.traffic.aircraft);
         }
     }

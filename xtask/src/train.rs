@@ -93,8 +93,9 @@ pub struct TrainArgs {
     /// Entropy coefficient, instead of the preset's (Table I: 1e-4).
     #[arg(long)]
     pub ent_coef: Option<f32>,
-    /// State reward of a step that ends in a loss of separation (the paper: −1;
-    /// −100 = −1 for every step it would have stayed lost, at γ = 0.99).
+    /// State reward of a step that ends in a loss of separation, instead of
+    /// the preset's (ours: −5; the paper: −1; −100 = −1 for every step it
+    /// would have stayed lost, at γ = 0.99).
     #[arg(long, allow_hyphen_values = true)]
     pub los_reward: Option<f64>,
     /// Intruders an agent sees: reachable (ours) or paper.
@@ -109,11 +110,8 @@ pub struct TrainArgs {
 }
 
 pub fn intruder_rule(name: &str) -> Result<IntruderRule> {
-    match name {
-        "reachable" => Ok(IntruderRule::Reachable),
-        "paper" => Ok(IntruderRule::Paper),
-        other => bail!("unknown intruder rule `{other}`: expected reachable or paper"),
-    }
+    IntruderRule::from_name(name)
+        .with_context(|| format!("unknown intruder rule `{name}`: expected reachable or paper"))
 }
 
 pub fn framework(name: &str) -> Result<Framework> {
@@ -265,7 +263,7 @@ pub fn train(
     let ckpt = run.out.join(CHECKPOINT);
     let log = run.out.join(LOG);
     std::fs::create_dir_all(&run.out).with_context(|| format!("cannot create {}", run.out.display()))?;
-    let _lock = lock(&run.out)?;
+    let _lock = crate::write::lock(&run.out.join(LOCK), "another training run")?;
     remove_stale_temporaries(&run.out)?;
     let run_file = RunFile {
         scenario: scenario.name.clone(),
@@ -393,26 +391,6 @@ pub fn read_scores(log: &Path) -> Result<Vec<f64>> {
             s.with_context(|| format!("{}: bad score in row {}", log.display(), i + 2))
         })
         .collect()
-}
-
-/// Takes the run folder's lock, or says who holds it.
-fn lock(dir: &Path) -> Result<std::fs::File> {
-    let path = dir.join(LOCK);
-    let f = std::fs::OpenOptions::new()
-        .create(true)
-        .truncate(false)
-        .write(true)
-        .open(&path)
-        .with_context(|| format!("cannot open {}", path.display()))?;
-    match f.try_lock() {
-        Ok(()) => Ok(f),
-        Err(std::fs::TryLockError::WouldBlock) => {
-            bail!("{} is in use by another training run (lock {})", dir.display(), path.display())
-        }
-        Err(std::fs::TryLockError::Error(e)) => {
-            Err(e).with_context(|| format!("cannot lock {}", path.display()))
-        }
-    }
 }
 
 /// With the folder's lock held no other run writes here: a temporary file

@@ -194,7 +194,7 @@ fn best_weights_are_those_of_the_best_rolling_window() {
 }
 
 #[test]
-fn reproduce_smoke_writes_every_table_and_figure() {
+fn reproduce_smoke_every_table_and_one_report_apart_or_killed() {
     let dir = std::env::temp_dir().join(format!("xtask-smoke-{}", std::process::id()));
     let (ok, _, err) = xtask(&["reproduce", "--profile", "smoke", "--out", dir.to_str().unwrap(), "--quiet"]);
     assert!(ok, "{err}");
@@ -215,8 +215,8 @@ fn reproduce_smoke_writes_every_table_and_figure() {
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["budget"]["profile"], "Smoke");
     // 8 conditions × 2 trainings, + tests under 2 detections: 4 main
-    // conditions × 5 policies and 4 sweeps × 2 frameworks.
-    assert_eq!(std::fs::read_dir(dir.join("stages")).unwrap().count(), 16 + 2 * (4 * 5 + 4 * 2));
+    // conditions × 6 policies and 4 sweeps × 2 frameworks.
+    assert_eq!(std::fs::read_dir(dir.join("stages")).unwrap().count(), 16 + 2 * (4 * 6 + 4 * 2));
     assert!(report.contains("What the paper's check misses") && report.contains("## Conventions"));
     // A second run finds every stage done: no training log changes.
     let log = dir.join("runs").join("a-m3-i6-maasa").join("episodes.csv");
@@ -224,7 +224,97 @@ fn reproduce_smoke_writes_every_table_and_figure() {
     let (ok, _, err) = xtask(&["reproduce", "--profile", "smoke", "--out", dir.to_str().unwrap(), "--quiet"]);
     assert!(ok, "{err}");
     assert_eq!(std::fs::read(&log).unwrap(), before);
-    std::fs::remove_dir_all(dir).ok();
+
+    // The same profile as separate processes, one stage each (as a job
+    // array runs it), wave by wave and two at a time, then `--collect`.
+    let apart = dir.with_extension("apart");
+    let out = apart.to_str().unwrap();
+    let (ok, list, err) = xtask(&["reproduce", "--profile", "smoke", "--list-stages", "--json"]);
+    assert!(ok, "{err}");
+    let list: Vec<serde_json::Value> = serde_json::from_str(&list).unwrap();
+    assert_eq!(list.len(), 80);
+    let (ok, _, err) = xtask(&["reproduce", "--profile", "smoke", "--out", out, "--collect", "--quiet"]);
+    assert!(!ok && err.contains("80 of 80 stages are not finished"), "{err}");
+    for wave in 0..=1 {
+        let mut indices: Vec<String> =
+            list.iter().filter(|s| s["wave"] == wave).map(|s| s["index"].to_string()).collect();
+        // Two processes that pick the same stage: one runs it, the other is refused, nothing corrupts.
+        indices.insert(1, indices[0].clone());
+        for pair in indices.chunks(2) {
+            let children: Vec<_> = pair
+                .iter()
+                .map(|i| {
+                    Command::new(env!("CARGO_BIN_EXE_xtask"))
+                        .args([
+                            "reproduce",
+                            "--profile",
+                            "smoke",
+                            "--out",
+                            out,
+                            "--quiet",
+                            "--stage-index",
+                            i,
+                        ])
+                        .output()
+                })
+                .collect();
+            for child in children {
+                let child = child.unwrap();
+                let err = String::from_utf8_lossy(&child.stderr);
+                assert!(
+                    child.status.success() || err.contains("held by another process running stage"),
+                    "{err}"
+                );
+            }
+        }
+    }
+    let (ok, _, err) = xtask(&["reproduce", "--profile", "smoke", "--out", out, "--collect", "--quiet"]);
+    assert!(ok, "{err}");
+    assert_eq!(report_without_timings(&apart), report_without_timings(&dir), "stages apart + collect");
+
+    // Killed (`kill -9`) at several points, rerun each time: the same report.
+    let killed = dir.with_extension("killed");
+    let out = killed.to_str().unwrap();
+    let finished = |n: usize| std::fs::read_dir(killed.join("stages")).map_or(0, |d| d.count()) >= n;
+    let training = || {
+        std::fs::read_dir(killed.join("runs"))
+            .into_iter()
+            .flatten()
+            .flatten()
+            .any(|r| r.path().join("episodes.csv").exists() && !r.path().join("best.json").exists())
+    };
+    for ready in [&(|| true) as &dyn Fn() -> bool, &|| finished(3), &training, &|| finished(40)] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_xtask"))
+            .args(["reproduce", "--profile", "smoke", "--out", out, "--quiet"])
+            .spawn()
+            .unwrap();
+        let start = std::time::Instant::now();
+        while !ready() && child.try_wait().unwrap().is_none() && start.elapsed().as_secs() < 120 {
+            std::thread::sleep(std::time::Duration::from_millis(2));
+        }
+        let _ = child.kill();
+        let _ = child.wait();
+    }
+    let (ok, _, err) = xtask(&["reproduce", "--profile", "smoke", "--out", out, "--quiet"]);
+    assert!(ok, "{err}");
+    assert_eq!(report_without_timings(&killed), report_without_timings(&dir), "killed and rerun");
+    for d in [dir, apart, killed] {
+        std::fs::remove_dir_all(d).ok();
+    }
+}
+
+/// A report with its two measured timings (wall time, real-time latency) blanked.
+fn report_without_timings(dir: &std::path::Path) -> String {
+    let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    report
+        .lines()
+        .map(|l| match (l.find("Wall time"), l.find("Stages run apart")) {
+            _ if l.starts_with("Case D at its peak") => "(real time)",
+            (Some(i), _) | (None, Some(i)) => &l[..i],
+            (None, None) => l,
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
 }
 
 #[test]
@@ -308,5 +398,61 @@ fn fuzzed_sector_files_and_checkpoints_never_panic() {
     let (ok, out, err) = xtask(&["fuzz", "--cases", "2000", "--seed", "7", "--out", dir.to_str().unwrap()]);
     assert!(ok, "{out}{err}");
     assert!(out.contains("0 panics, 0 over 2 s"), "{out}");
+    assert!(out.contains("(0 damaged and still loadable)"), "{out}");
+    std::fs::remove_dir_all(dir).ok();
+}
+
+/// The reliability probe's command lines (shared/reliability/cli-panics.txt)
+/// are clear errors: no panic, no abort, no success that wrote nothing.
+#[test]
+fn hostile_command_lines_are_clear_errors() {
+    let dir = std::env::temp_dir().join(format!("xtask-hostile-{}", std::process::id()));
+    let out = dir.join("o");
+    let o = out.to_str().unwrap();
+    let train = |extra: &[&str]| {
+        let mut a = vec!["train", "--scenario", "a", "--episodes", "3", "--quiet", "--out", o];
+        a.extend_from_slice(extra);
+        xtask(&a)
+    };
+    for (extra, says) in [
+        (&["--workers", "18446744073709551615"][..], "--workers"),
+        (&["--workers", "9223372036854775808"], "--workers"),
+        (&["--workers", "1000000"], "--workers must be 1 to 1024"),
+        (&["--aircraft", "18446744073709551615"], "aircraft"),
+        (&["--aircraft", "1000000000"], "aircraft"),
+    ] {
+        let (ok, _, err) = train(extra);
+        assert!(
+            !ok && err.starts_with("Error:") && err.contains(says) && !err.contains("panicked"),
+            "{extra:?}: {err}"
+        );
+    }
+    let (ok, _, err) = xtask(&["train", "--scenario", "a", "--episodes", "0", "--out", o]);
+    assert!(!ok && err.contains("--episodes must be at least 1"), "{err}");
+    let replay = dir.join("r.html");
+    let (ok, _, err) =
+        xtask(&["replay", "--scenario", "a", "--models", "6", "--out", replay.to_str().unwrap()]);
+    assert!(!ok && err.contains("--models must be 1 to 5") && !err.contains("panicked"), "{err}");
+    // A device is never replaced by a regular file.
+    let (ok, _, err) = xtask(&["scenario", "draw", "a", "--out", "/dev/full"]);
+    assert!(!ok && err.contains("not a regular file"), "{err}");
+    assert!(!std::fs::metadata("/dev/full").unwrap().is_file());
+
+    // Two trainings on one folder: the second is refused while the first runs.
+    let busy = dir.join("busy");
+    let b = busy.to_str().unwrap();
+    let mut first = std::process::Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args(["train", "--scenario", "a", "--episodes", "400", "--quiet", "--out", b])
+        .spawn()
+        .unwrap();
+    let start = std::time::Instant::now();
+    while !busy.join("config.json").exists() && start.elapsed().as_secs() < 60 {
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    let (ok, _, err) =
+        xtask(&["train", "--scenario", "a", "--episodes", "400", "--quiet", "--out", b, "--resume"]);
+    let _ = first.kill();
+    let _ = first.wait();
+    assert!(!ok && err.contains("held by another training run"), "{err}");
     std::fs::remove_dir_all(dir).ok();
 }

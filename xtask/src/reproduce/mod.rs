@@ -16,11 +16,11 @@ mod stages;
 use crate::progress::Progress;
 use crate::write;
 use agents::{EnvConfig, Policy, RewardParams, RulePolicy};
-use anyhow::Result;
+use anyhow::{bail, Context, Result};
 use clap::Args;
 use eval::{Stats, TEST_SEED_BASE};
 use learning::{Framework, LearnedPolicy};
-use plan::{Budget, Case, Condition, Profile, DETECTIONS, FRAMEWORKS};
+use plan::{Budget, Case, Condition, Profile, Stage};
 use report::{Cell, Curve, Results};
 use serde::Serialize;
 use stages::Stages;
@@ -42,12 +42,36 @@ pub struct ReproduceArgs {
     /// No progress display.
     #[arg(long)]
     quiet: bool,
+    /// Print the profile's stages (index, name, wave, what each needs) and stop.
+    #[arg(long)]
+    list_stages: bool,
+    /// With --list-stages: as JSON.
+    #[arg(long, requires = "list_stages")]
+    json: bool,
+    /// Run only this stage (a name from --list-stages) into --out.
+    #[arg(long, conflicts_with_all = ["stage_index", "collect", "list_stages"])]
+    stage: Option<String>,
+    /// Run only the stage at this index of --list-stages (a job array's task index).
+    #[arg(long, conflicts_with_all = ["collect", "list_stages"])]
+    stage_index: Option<usize>,
+    /// Build the report from the finished stages only; fail naming the missing ones.
+    #[arg(long, conflicts_with = "list_stages")]
+    collect: bool,
+}
+
+#[derive(Serialize)]
+struct StageInfo {
+    index: usize,
+    name: String,
+    wave: usize,
+    needs: Vec<String>,
 }
 
 #[derive(Serialize)]
 struct Summary<'a> {
     budget: &'a Budget,
-    seconds: f64,
+    /// Wall time of a single-process run; null when collected from stages run apart.
+    seconds: Option<f64>,
     /// (condition, framework, first convergence episode, training episodes played).
     convergence: Vec<(String, &'static str, Option<usize>, usize)>,
     /// (condition, policy, detection, result).
@@ -59,35 +83,60 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
     let started = Instant::now();
     let budget = Budget::of(args.profile);
     let conditions = plan::conditions(&budget);
-    let count: usize =
-        conditions.iter().map(|c| FRAMEWORKS.len() + DETECTIONS.len() * plan::tested(c).len()).sum();
+    let all = plan::stages(&budget);
+    if args.list_stages {
+        return list(&all, args.json);
+    }
+    let chosen = match (&args.stage, args.stage_index) {
+        (Some(name), _) => Some(*all.iter().find(|s| s.name() == *name).with_context(|| {
+            format!("no stage `{name}` in profile {:?} (see --list-stages)", args.profile)
+        })?),
+        (None, Some(i)) => Some(*all.get(i).with_context(|| {
+            format!("--stage-index {i}: profile {:?} has stages 0 to {}", args.profile, all.len() - 1)
+        })?),
+        (None, None) => None,
+    };
     let stages = Stages {
         out: &args.out,
         budget: &budget,
         workers: args.workers,
-        progress: Progress::new(count as u64, "stages", args.quiet),
+        progress: Progress::new(chosen.map_or(all.len(), |_| 1) as u64, "stages", args.quiet),
+        collect: args.collect,
     };
+    if let Some(stage) = chosen {
+        stages.run(&stage)?;
+        stages.progress.finish();
+        println!("stage {} done: {}", stage.name(), stages.result_file(&stage).display());
+        return Ok(());
+    }
 
-    let (mut curves, mut cells) = (Vec::new(), Vec::new());
-    for c in &conditions {
-        for f in FRAMEWORKS {
-            curves.push(Curve { condition: *c, framework: f, scores: stages.train(c, f)? });
-        }
-        for tested in plan::tested(c) {
-            for detection in DETECTIONS {
-                cells.push(Cell {
-                    condition: *c,
-                    tested,
-                    detection,
-                    result: stages.test(c, tested, detection)?,
-                });
+    let (mut curves, mut cells, mut missing) = (Vec::new(), Vec::new(), Vec::new());
+    for stage in &all {
+        match (stages.run(stage), *stage) {
+            (Ok(stages::Output::Scores(scores)), Stage::Train(condition, framework)) => {
+                curves.push(Curve { condition, framework, scores })
             }
+            (Ok(stages::Output::Test(result)), Stage::Test(condition, tested, detection)) => {
+                cells.push(Cell { condition, tested, detection, result })
+            }
+            (Err(e), _) if e.is::<stages::Missing>() => missing.push(stage.name()),
+            (Err(e), _) => return Err(e),
+            (Ok(_), _) => unreachable!("a stage gives the output of its kind"),
         }
+    }
+    if !missing.is_empty() {
+        bail!(
+            "{} of {} stages are not finished in {}: {} (run each with --stage NAME)",
+            missing.len(),
+            all.len(),
+            args.out.display(),
+            missing.join(", ")
+        );
     }
     stages.progress.finish();
     let realtime = realtime(&stages, &conditions)?;
-    let results =
-        Results { budget: &budget, curves, cells, realtime, seconds: started.elapsed().as_secs_f64() };
+    let seconds = (!args.collect).then(|| started.elapsed().as_secs_f64());
+    let results = Results { budget: &budget, curves, cells, realtime, seconds };
 
     let mut md = report::markdown(&results);
     let stems = figures::draw(&args.out.join("figures"), &results)?;
@@ -99,6 +148,29 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
     write::atomic(&args.out.join("report.md"), md.as_bytes())?;
     write_data(&args.out, &results)?;
     println!("report: {}", args.out.join("report.md").display());
+    Ok(())
+}
+
+fn list(all: &[Stage], json: bool) -> Result<()> {
+    let infos: Vec<StageInfo> = all
+        .iter()
+        .enumerate()
+        .map(|(index, s)| StageInfo {
+            index,
+            name: s.name(),
+            wave: s.wave(),
+            needs: s.needs().iter().map(Stage::name).collect(),
+        })
+        .collect();
+    if json {
+        println!("{}", serde_json::to_string_pretty(&infos)?);
+    } else {
+        for i in &infos {
+            let needs =
+                if i.needs.is_empty() { String::new() } else { format!("  needs {}", i.needs.join(", ")) };
+            println!("{:>4}  wave {}  {}{needs}", i.index, i.wave, i.name);
+        }
+    }
     Ok(())
 }
 

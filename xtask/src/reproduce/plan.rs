@@ -10,7 +10,8 @@ use serde::{Deserialize, Serialize};
 pub enum Profile {
     /// Every table on tiny budgets (CI): minutes.
     Smoke,
-    /// Case A only, MAASA and D2MAV-A against the baselines: about 10 minutes.
+    /// Case A only, MAASA and D2MAV-A trained to the paper's convergence
+    /// (or 1,000 episodes) against the baselines: 30–45 minutes on 2 cores.
     Quick,
     /// Every table in at most 2 hours on 2 cores.
     Default,
@@ -49,8 +50,9 @@ impl Budget {
         match p {
             Profile::Smoke => Budget { aircraft: Some(6), ..budget(2, 2, all, true, Preset::Ours) },
             // Measured on this kind of machine (2.0 GHz Xeon, AVX-512): case A
-            // trains at 1.2–1.5 episodes/s; see README.
-            Profile::Quick => budget(300, 30, vec![Case::A], false, Preset::Ours),
+            // trains at 1.2–1.5 episodes/s, and at preset `ours` MAASA's
+            // rolling mean reaches 50 in 700–950 episodes (docs/convergence.md).
+            Profile::Quick => budget(1_000, 100, vec![Case::A], false, Preset::Ours),
             Profile::Default => budget(300, 40, all, true, Preset::Ours),
             Profile::Paper => budget(150_000, 200, all, true, Preset::Paper),
         }
@@ -122,10 +124,11 @@ pub enum Tested {
     Random,
     Hold,
     Rule,
+    Mvp,
 }
 
 impl Tested {
-    pub const BASELINES: [Tested; 3] = [Tested::Random, Tested::Hold, Tested::Rule];
+    pub const BASELINES: [Tested; 4] = [Tested::Random, Tested::Hold, Tested::Rule, Tested::Mvp];
 
     pub fn key(self) -> &'static str {
         match self {
@@ -133,6 +136,7 @@ impl Tested {
             Tested::Random => "random",
             Tested::Hold => "hold",
             Tested::Rule => "rule",
+            Tested::Mvp => "mvp",
         }
     }
 }
@@ -162,5 +166,51 @@ pub fn tested(c: &Condition) -> Vec<Tested> {
     if c.is_main() {
         out.extend(Tested::BASELINES);
     }
+    out
+}
+
+/// One unit of a profile's work, runnable on its own (`--stage`): a
+/// training run, or a test cell.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Stage {
+    Train(Condition, Framework),
+    Test(Condition, Tested, LosDetection),
+}
+
+impl Stage {
+    /// The stage's name: its result is `OUT/stages/NAME.json`.
+    pub fn name(&self) -> String {
+        match self {
+            Stage::Train(c, f) => format!("train-{}-{}", c.key(), f.name()),
+            Stage::Test(c, t, d) => format!("test-{}-{}-{}", c.key(), t.key(), d.name()),
+        }
+    }
+
+    /// The stage whose result this one reads: a learned policy's test needs its training.
+    pub fn needs(&self) -> Option<Stage> {
+        match *self {
+            Stage::Test(c, Tested::Learned(f), _) => Some(Stage::Train(c, f)),
+            _ => None,
+        }
+    }
+
+    /// 0 for a stage that needs nothing, 1 for one that needs a wave-0 stage:
+    /// a batch engine runs wave 0, then wave 1.
+    pub fn wave(&self) -> usize {
+        usize::from(self.needs().is_some())
+    }
+}
+
+/// Every stage of a budget, in the order a single process runs them: wave
+/// 0 first, so that each wave is one range of indices (a job array's).
+pub fn stages(budget: &Budget) -> Vec<Stage> {
+    let mut out = Vec::new();
+    for c in conditions(budget) {
+        out.extend(FRAMEWORKS.iter().map(|&f| Stage::Train(c, f)));
+        for t in tested(&c) {
+            out.extend(DETECTIONS.iter().map(|&d| Stage::Test(c, t, d)));
+        }
+    }
+    out.sort_by_key(Stage::wave);
     out
 }

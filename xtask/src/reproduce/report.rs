@@ -33,7 +33,8 @@ pub struct Results<'a> {
     pub cells: Vec<Cell>,
     /// Case D at its peak: (aircraft, ms per step, ms per aircraft).
     pub realtime: Option<(usize, f64, f64)>,
-    pub seconds: f64,
+    /// Wall time; `None` when collected from stages run apart.
+    pub seconds: Option<f64>,
 }
 
 impl Results<'_> {
@@ -83,14 +84,14 @@ pub fn markdown(r: &Results<'_>) -> String {
     let _ = writeln!(md, "# Reproduction report\n");
     let _ = writeln!(
         md,
-        "Profile **{:?}**: up to {} training episodes per run (stopping at convergence), PPO preset `{}`, {} test episodes per cell{}, seeds: training {TRAIN_SEED}, test base {TEST_SEED_BASE:#x}. Wall time {:.0} s. \
+        "Profile **{:?}**: up to {} training episodes per run (stopping at convergence), PPO preset `{}`, {} test episodes per cell{}, seeds: training {TRAIN_SEED}, test base {TEST_SEED_BASE:#x}. {}. \
          The paper trained up to 150,000 episodes and tested 200: a smaller budget is not a result to compare as equal, and cells say so.\n",
         b.profile,
         b.train_episodes,
         b.preset.name(),
         b.test_episodes,
         b.aircraft.map_or(String::new(), |n| format!(", **{n} aircraft an episode instead of 50**")),
-        r.seconds
+        r.seconds.map_or("Stages run apart, then collected (`--collect`): no single wall time".to_owned(), |s| format!("Wall time {s:.0} s"))
     );
     let _ = writeln!(md, "## Conventions\n");
     let _ = writeln!(md, "| what | this report | the paper |\n|---|---|---|");
@@ -105,7 +106,13 @@ pub fn markdown(r: &Results<'_>) -> String {
     let _ = writeln!(md, "| convergence | first full window with mean {PERFECT_SCORE} | the same |");
     let _ = writeln!(md, "| intruders an agent sees | `reachable`: the paper's, plus any aircraft that could lose separation before the next decision | same path or meeting ahead |");
     let _ = writeln!(md, "| W1 of intent (Table IX) | both: `ordered-support` (ours) and `values-as-samples` (the paper's) | values as samples |");
-    let _ = writeln!(md, "| PPO where the paper is silent | preset `{}` | preset `paper` (75 episodes an update, 8 epochs, minibatch 512, no clipping, Glorot) |\n", b.preset.name());
+    let _ = writeln!(md, "| PPO where the paper is silent | preset `{}` | preset `paper` (75 episodes an update, 8 epochs, minibatch 512, no clipping, Glorot) |", b.preset.name());
+    let _ = writeln!(
+        md,
+        "| LOS reward in training | {} (preset `{}`) | −1 |\n",
+        b.preset.los_reward(),
+        b.preset.name()
+    );
     let _ = writeln!(md, "Cells are `mean ± std (median)` of the score (aircraft that reached their goal without a loss of separation).\n");
 
     let _ = writeln!(md, "## Table IV — training episodes until convergence ({ROLLING_WINDOW}-episode rolling mean = {PERFECT_SCORE})\n");
@@ -156,7 +163,7 @@ pub fn markdown(r: &Results<'_>) -> String {
     }
 
     let _ = writeln!(md, "\n## Table V — test scores (exact detection)\n");
-    let _ = writeln!(md, "| case | MAASA | D2MAV-A | Random | Hold | Rule-based | paper MAASA | paper D2MAV-A | paper Random |\n|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(md, "| case | MAASA | D2MAV-A | Random | Hold | Rule-based | MVP (speed) | paper MAASA | paper D2MAV-A | paper Random |\n|---|---|---|---|---|---|---|---|---|---|");
     for &case in &b.cases {
         let c = Condition::main(case);
         let mut row: Vec<String> = FRAMEWORKS.iter().map(|&f| r.learned_cell(&c, f, true)).collect();

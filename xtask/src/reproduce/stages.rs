@@ -3,13 +3,13 @@
 //! what is missing. Training runs call `learning` through the training
 //! command's run loop; test cells call `eval` directly.
 
-use super::plan::{Budget, Condition, Tested};
+use super::plan::{Budget, Condition, Stage, Tested};
 use crate::progress::Progress;
 use crate::train::{self, RunOptions, LOG};
 use crate::write;
 use agents::{EnvConfig, RewardParams};
 use airspace::LosDetection;
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use eval::{evaluate, Evaluation, Stats, TEST_SEED_BASE};
 use learning::{Framework, TrainConfig};
 use scenarios::Scenario;
@@ -76,6 +76,21 @@ pub struct Stages<'a> {
     pub budget: &'a Budget,
     pub workers: Option<usize>,
     pub progress: Progress,
+    /// Only read finished stages (`--collect`): a missing one is [`Missing`].
+    pub collect: bool,
+}
+
+/// A stage that `--collect` found unfinished.
+#[derive(Debug, thiserror::Error)]
+#[error("stage {0} is not finished")]
+pub struct Missing(pub String);
+
+/// What a stage gives the report.
+pub enum Output {
+    /// A training run's score per episode.
+    Scores(Vec<f64>),
+    /// A test cell.
+    Test(TestResult),
 }
 
 impl Stages<'_> {
@@ -95,21 +110,56 @@ impl Stages<'_> {
         Ok(s)
     }
 
+    /// The file holding a finished stage's result.
+    pub fn result_file(&self, stage: &Stage) -> PathBuf {
+        self.out.join("stages").join(format!("{}.json", stage.name()))
+    }
+
+    /// Runs (or reads, when finished) one stage.
+    pub fn run(&self, stage: &Stage) -> Result<Output> {
+        match *stage {
+            Stage::Train(c, f) => self.train(&c, f).map(Output::Scores),
+            Stage::Test(c, t, d) => self.test(&c, t, d).map(Output::Test),
+        }
+    }
+
+    fn read<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<Option<T>> {
+        match std::fs::read_to_string(path) {
+            Ok(text) => serde_json::from_str(&text).map(Some).with_context(|| {
+                format!("corrupt stage file {}: delete it to redo the stage", path.display())
+            }),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+            Err(e) => Err(e).with_context(|| format!("cannot read {}", path.display())),
+        }
+    }
+
+    /// A stage's result: read when finished, else computed by `f` under the
+    /// stage's lock (so two processes never run one stage at once) and
+    /// written atomically.
     fn cached<T: Serialize + for<'de> Deserialize<'de>>(
         &self,
-        name: &str,
+        stage: &Stage,
         f: impl FnOnce() -> Result<T>,
     ) -> Result<T> {
-        self.progress.message(name);
-        let path = self.out.join("stages").join(format!("{name}.json"));
-        let out = if let Ok(text) = std::fs::read_to_string(&path) {
-            serde_json::from_str(&text).with_context(|| {
-                format!("corrupt stage file {}: delete it to redo the stage", path.display())
-            })?
-        } else {
-            let v = f()?;
-            write::atomic(&path, serde_json::to_string_pretty(&v)?.as_bytes())?;
-            v
+        let name = stage.name();
+        self.progress.message(&name);
+        let path = self.result_file(stage);
+        let out = match Self::read(&path)? {
+            Some(v) => v,
+            None if self.collect => return Err(Missing(name).into()),
+            None => {
+                let lock = self.out.join("locks").join(format!("{name}.lock"));
+                let _held = write::lock(&lock, &format!("another process running stage {name}"))?;
+                // It may have finished while this process waited to look.
+                match Self::read(&path)? {
+                    Some(v) => v,
+                    None => {
+                        let v = f()?;
+                        write::atomic(&path, serde_json::to_string_pretty(&v)?.as_bytes())?;
+                        v
+                    }
+                }
+            }
         };
         self.progress.inc();
         Ok(out)
@@ -118,7 +168,7 @@ impl Stages<'_> {
     /// Trains a framework under a condition (once); returns its training scores.
     pub fn train(&self, c: &Condition, f: Framework) -> Result<Vec<f64>> {
         let dir = self.run_dir(c, f);
-        self.cached(&format!("train-{}-{}", c.key(), f.name()), || {
+        self.cached(&Stage::Train(*c, f), || {
             let mut config =
                 TrainConfig::preset(self.budget.preset, f, self.budget.train_episodes, TRAIN_SEED);
             config.env.models = RewardParams::first(c.models);
@@ -138,7 +188,17 @@ impl Stages<'_> {
 
     /// Tests a policy under a condition and a detection convention (once).
     pub fn test(&self, c: &Condition, tested: Tested, detection: LosDetection) -> Result<TestResult> {
-        self.cached(&format!("test-{}-{}-{}", c.key(), tested.key(), detection.name()), || {
+        let stage = Stage::Test(*c, tested, detection);
+        if let Some(needed) = stage.needs().filter(|n| !self.result_file(n).exists()) {
+            if !self.collect {
+                bail!(
+                    "stage {} needs stage {} finished first (see --list-stages)",
+                    stage.name(),
+                    needed.name()
+                );
+            }
+        }
+        self.cached(&stage, || {
             let mut scenario = self.scenario(c)?;
             scenario.sim.los_detection = detection;
             let config = EnvConfig { models: RewardParams::first(c.models), ..EnvConfig::default() };

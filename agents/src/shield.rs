@@ -1,0 +1,177 @@
+//! A runtime-assurance shield for any policy (the simplex pattern): the
+//! policy flies; at each decision, for each aircraft, the shield predicts
+//! the closest approach to each intruder over a lookahead under the
+//! advisory the policy proposes, and where a loss of separation is
+//! predicted it substitutes the fallback policy's advisory.
+//!
+//! The prediction is the simulator's exact encounter code
+//! ([`airspace::separation::encounter`]) on straight-line motions built from
+//! the observation: the ownship accelerates at the envelope's rate towards
+//! the speed its proposed advisory sets ([`airspace::Performance::target`])
+//! and then holds it; an intruder keeps accelerating the way it is (its
+//! acceleration feature) up to the envelope's limit. Routes' turns inside
+//! the lookahead are not modelled, nor are the intruders' next advisories:
+//! the shield is as good as that prediction. A predicted loss is a closest
+//! approach below `margin · separation`.
+//!
+//! Every override is recorded (aircraft, decision, proposed, substituted);
+//! [`Policy::take_shield_counts`] gives the decisions and overrides so far.
+
+use crate::obs::{ModelBatch, Normalisation};
+use crate::policy::Policy;
+use airspace::separation::{encounter, Motion};
+use airspace::{AircraftId, SpeedAdvisory};
+use glam::DVec2;
+use rand::RngCore;
+
+/// One substituted advisory.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Override {
+    /// The aircraft.
+    pub aircraft: AircraftId,
+    /// The shield's decision count when it happened (its calls' agents, in order).
+    pub decision: u64,
+    /// What the policy proposed.
+    pub proposed: SpeedAdvisory,
+    /// What the fallback gave instead.
+    pub substituted: SpeedAdvisory,
+}
+
+/// A policy under a shield (see the module docs).
+pub struct Shield {
+    inner: Box<dyn Policy>,
+    fallback: Box<dyn Policy>,
+    /// Prediction horizon, s.
+    pub lookahead: f64,
+    /// Factor on the separation below which a closest approach is a predicted loss.
+    pub margin: f64,
+    decisions: u64,
+    overrides: Vec<Override>,
+    counted: (u64, u64),
+    scratch: Vec<SpeedAdvisory>,
+}
+
+impl Shield {
+    /// `inner` shielded by `fallback`, with a 120 s lookahead (ten decisions) and a 1.05 margin.
+    pub fn new(inner: Box<dyn Policy>, fallback: Box<dyn Policy>) -> Self {
+        Self {
+            inner,
+            fallback,
+            lookahead: 120.0,
+            margin: 1.05,
+            decisions: 0,
+            overrides: Vec::new(),
+            counted: (0, 0),
+            scratch: Vec::new(),
+        }
+    }
+
+    /// Every override so far.
+    pub fn overrides(&self) -> &[Override] {
+        &self.overrides
+    }
+
+    /// Whether agent `k` of `batch`, flying `advisory`, is predicted to lose
+    /// separation with an intruder within the lookahead.
+    pub fn predicts_loss(
+        &self,
+        batch: &ModelBatch,
+        norm: &Normalisation,
+        k: usize,
+        advisory: SpeedAdvisory,
+    ) -> bool {
+        let own = batch.ownship_row(k);
+        let v = norm.speed(own[3]);
+        let (own_motion, n) = motion(norm, own, norm.performance.target(advisory, v), self.lookahead);
+        batch.intruder_range(k).any(|r| {
+            let row = batch.intruder_row(r);
+            let v = norm.speed(row[3]);
+            let target = match row[4] {
+                a if a > 0.0 => norm.performance.speed_max,
+                a if a < 0.0 => norm.performance.speed_min,
+                _ => v,
+            };
+            let (theirs, m) = motion(norm, row, target, self.lookahead);
+            encounter(&own_motion[..n], &theirs[..m], self.margin * norm.separation)
+                .is_some_and(|e| e.loss.is_some())
+        })
+    }
+}
+
+/// Straight-line motion from kinematic features `f` (position, speed,
+/// heading), accelerating at the envelope's rate to `target` and then
+/// holding it, over `[0, horizon]`: one or two pieces, in a fixed array (no
+/// allocation per pair), with how many are used.
+fn motion(norm: &Normalisation, f: &[f32], target: f64, horizon: f64) -> ([Motion; 2], usize) {
+    let (p, v, h) = (norm.position(f[0], f[1]), norm.speed(f[3]), norm.heading(f[5]));
+    let along = DVec2::new(h.sin(), h.cos());
+    let rate = norm.performance.acceleration;
+    let change = (target - v).clamp(-rate * horizon, rate * horizon);
+    let ramp = change.abs() / rate;
+    let hold = |t0: f64, position: DVec2, velocity: DVec2| Motion {
+        t0,
+        t1: horizon,
+        position,
+        velocity,
+        acceleration: DVec2::ZERO,
+    };
+    if ramp <= 0.0 {
+        return ([hold(0.0, p, along * v); 2], 1);
+    }
+    let first = Motion {
+        t0: 0.0,
+        t1: ramp,
+        position: p,
+        velocity: along * v,
+        acceleration: along * rate * change.signum(),
+    };
+    let second = hold(ramp, first.position_at(ramp), first.velocity_at(ramp));
+    ([first, second], if ramp < horizon { 2 } else { 1 })
+}
+
+impl Policy for Shield {
+    fn name(&self) -> String {
+        format!("{}+shield({})", self.inner.name(), self.fallback.name())
+    }
+
+    fn act(
+        &mut self,
+        batch: &ModelBatch,
+        norm: &Normalisation,
+        rng: &mut dyn RngCore,
+        actions: &mut [SpeedAdvisory],
+        probs: Option<&mut [[f32; 3]]>,
+    ) -> bool {
+        let wrote = self.inner.act(batch, norm, rng, actions, probs);
+        self.scratch.clear();
+        self.scratch.resize(actions.len(), SpeedAdvisory::Hold);
+        self.fallback.act(batch, norm, rng, &mut self.scratch, None);
+        for (k, a) in actions.iter_mut().enumerate() {
+            let decision = self.decisions;
+            self.decisions += 1;
+            let safe = self.scratch[k];
+            if *a != safe && self.predicts_loss(batch, norm, k, *a) {
+                self.overrides.push(Override {
+                    aircraft: batch.agents[k],
+                    decision,
+                    proposed: *a,
+                    substituted: safe,
+                });
+                *a = safe;
+            }
+        }
+        // The distributions are the inner policy's: they describe what it proposed.
+        wrote
+    }
+
+    fn predicted_intent(&self, batch: &ModelBatch, out: &mut Vec<[f32; 3]>) -> bool {
+        self.inner.predicted_intent(batch, out)
+    }
+
+    fn take_shield_counts(&mut self) -> Option<(u64, u64)> {
+        let now = (self.decisions, self.overrides.len() as u64);
+        let delta = (now.0 - self.counted.0, now.1 - self.counted.1);
+        self.counted = now;
+        Some(delta)
+    }
+}

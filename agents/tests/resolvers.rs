@@ -1,0 +1,135 @@
+//! The speed-only MVP resolver and the shield on hand-built encounters.
+
+use agents::{HoldPolicy, ModelBatch, MvpPolicy, Normalisation, Policy, Shield, INTRUDER_FEATURES};
+use airspace::{Performance, SpeedAdvisory};
+use glam::DVec2;
+use std::f64::consts::{FRAC_PI_2, TAU};
+
+fn norm() -> Normalisation {
+    Normalisation {
+        centre: DVec2::ZERO,
+        half_size: 100_000.0,
+        max_route_length: 200_000.0,
+        performance: Performance::a320(),
+        intruder_radius: 92_600.0,
+        separation: 5_556.0,
+        models: 1,
+    }
+}
+
+/// The kinematic features of an aircraft at `p` (m), `heading` (rad), `speed` (m/s).
+fn row(n: &Normalisation, p: DVec2, heading: f64, speed: f64) -> [f32; 6] {
+    let perf = n.performance;
+    [
+        (p.x / n.half_size) as f32,
+        (p.y / n.half_size) as f32,
+        0.5,
+        ((speed - perf.speed_min) / (perf.speed_max - perf.speed_min)) as f32,
+        0.0,
+        (heading / TAU) as f32,
+    ]
+}
+
+/// One agent with one intruder.
+fn encounter(own: [f32; 6], intruder: [f32; 6], n: &Normalisation) -> ModelBatch {
+    let mut b = ModelBatch::default();
+    b.agents.push(airspace::AircraftId(0));
+    b.sim_index.push(0);
+    b.ownship.extend_from_slice(&own);
+    b.ownship.extend_from_slice(&[0.06, 0.0]);
+    let d = (DVec2::new(intruder[0] as f64, intruder[1] as f64) - DVec2::new(own[0] as f64, own[1] as f64))
+        * n.half_size;
+    let mut r = intruder.to_vec();
+    r.extend_from_slice(&[0.0, (d.length() / n.intruder_radius) as f32, 0.1, 0.1]);
+    assert_eq!(r.len(), INTRUDER_FEATURES);
+    b.intruders.extend_from_slice(&r);
+    b.offsets = vec![0, 1];
+    b.intruder_ids.push(airspace::AircraftId(1));
+    b.intruder_sim_index.push(1);
+    b
+}
+
+fn advise(b: &ModelBatch, n: &Normalisation, v: f64) -> SpeedAdvisory {
+    let mut actions = [SpeedAdvisory::Hold];
+    let mut rng = rand::rngs::mock::StepRng::new(0, 1);
+    MvpPolicy::new(v).act(b, n, &mut rng, &mut actions, None);
+    actions[0]
+}
+
+#[test]
+fn at_a_90_degree_crossing_the_later_aircraft_slows_and_the_earlier_speeds_up() {
+    let n = norm();
+    let v = n.performance.speed_initial;
+    // North-bound 20 km before the crossing, east-bound 19 km before it: 500 m apart at CPA.
+    let north = row(&n, DVec2::new(0.0, -20_000.0), 0.0, v);
+    let east = row(&n, DVec2::new(-19_000.0, 0.0), FRAC_PI_2, v);
+    let later = MvpPolicy::new(v).speed_change(&encounter(north, east, &n), &n, 0).unwrap();
+    // By hand: t = 39,000 / (2v), miss (500, 500), Δv·ĥ = −(R − 707.1) / t · 0.7071, R = 1.05 · 5,556.
+    let t = 39_000.0 / (2.0 * v);
+    let want = -(1.05 * 5_556.0 - 500.0 * 2f64.sqrt()) / t * 0.5f64.sqrt();
+    approx::assert_relative_eq!(later, want, max_relative = 1e-4);
+    assert_eq!(advise(&encounter(north, east, &n), &n, v), SpeedAdvisory::Decelerate);
+    assert_eq!(advise(&encounter(east, north, &n), &n, v), SpeedAdvisory::Accelerate);
+}
+
+#[test]
+fn in_trail_the_faster_follower_slows() {
+    let n = norm();
+    let (slow, fast) = (n.performance.speed_min + 5.0, n.performance.speed_max - 5.0);
+    let leader = row(&n, DVec2::new(0.0, 10_000.0), 0.0, slow);
+    let follower = row(&n, DVec2::new(0.0, 0.0), 0.0, fast);
+    assert_eq!(advise(&encounter(follower, leader, &n), &n, fast), SpeedAdvisory::Decelerate);
+    assert_eq!(advise(&encounter(leader, follower, &n), &n, slow), SpeedAdvisory::Accelerate);
+}
+
+#[test]
+fn with_no_conflict_it_returns_to_its_nominal_speed() {
+    let n = norm();
+    let v = n.performance.speed_initial;
+    // Diverging: the intruder is behind and flies away from the ownship's path.
+    let own = row(&n, DVec2::new(0.0, 0.0), 0.0, v);
+    let away = row(&n, DVec2::new(-30_000.0, -30_000.0), 1.5 * FRAC_PI_2 * 2.0, v);
+    assert_eq!(MvpPolicy::new(v).speed_change(&encounter(own, away, &n), &n, 0), None);
+    assert_eq!(advise(&encounter(own, away, &n), &n, v), SpeedAdvisory::Hold);
+    assert_eq!(advise(&encounter(own, away, &n), &n, v + 20.0), SpeedAdvisory::Accelerate);
+}
+
+/// Hold under an MVP shield, one decision: (advisory flown, overrides).
+fn shielded_hold(b: &ModelBatch, n: &Normalisation) -> (SpeedAdvisory, u64) {
+    let v = n.performance.speed_initial;
+    let mut shield = Shield::new(Box::new(HoldPolicy), Box::new(MvpPolicy::new(v)));
+    let mut actions = [SpeedAdvisory::Hold];
+    let mut rng = rand::rngs::mock::StepRng::new(0, 1);
+    shield.act(b, n, &mut rng, &mut actions, None);
+    let (decisions, overrides) = shield.take_shield_counts().unwrap();
+    assert_eq!(decisions, 1);
+    assert_eq!(shield.overrides().len() as u64, overrides);
+    (actions[0], overrides)
+}
+
+#[test]
+fn the_shield_overrides_exactly_when_a_loss_is_predicted_within_its_lookahead() {
+    let n = norm();
+    let v = n.performance.speed_initial;
+    // A collision course under Hold: 500 m apart at the crossing, reached in 85 s (inside 120 s).
+    let near = encounter(
+        row(&n, DVec2::new(0.0, -20_000.0), 0.0, v),
+        row(&n, DVec2::new(-19_000.0, 0.0), FRAC_PI_2, v),
+        &n,
+    );
+    assert_eq!(shielded_hold(&near, &n), (SpeedAdvisory::Decelerate, 1));
+    // The same geometry 60 km out: the crossing is 255 s away, beyond the lookahead.
+    let far = encounter(
+        row(&n, DVec2::new(0.0, -60_000.0), 0.0, v),
+        row(&n, DVec2::new(-59_000.0, 0.0), FRAC_PI_2, v),
+        &n,
+    );
+    assert_eq!(shielded_hold(&far, &n), (SpeedAdvisory::Hold, 0));
+    // A 10 km passage gap: no loss predicted, no override.
+    let clear = encounter(
+        row(&n, DVec2::new(0.0, -20_000.0), 0.0, v),
+        row(&n, DVec2::new(-30_000.0, 0.0), FRAC_PI_2, v),
+        &n,
+    );
+    assert_eq!(shielded_hold(&clear, &n), (SpeedAdvisory::Hold, 0));
+}

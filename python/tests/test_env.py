@@ -1,0 +1,177 @@
+"""maasa_env against PettingZoo's API tests and against the Rust framework.
+
+The parity fixtures in data/ were written by the Rust command line:
+    cargo xtask eval --scenario a --policy hold --episodes 4 --json
+    cargo xtask eval --scenario b --policy hold --episodes 2 --los-detection intruders-at-steps --json
+"""
+
+import json
+import pathlib
+
+import numpy as np
+import pytest
+from pettingzoo.test import parallel_api_test, parallel_seed_test
+
+import maasa_env
+
+DATA = pathlib.Path(__file__).parent / "data"
+HOLD = 1
+
+
+def play_hold(env, seed=None):
+    """One episode under Hold; returns (score, los_pairs) from the environment's own counters."""
+    env.reset(seed=seed)
+    while env.agents:
+        env.step({a: HOLD for a in env.agents})
+    stats = env.episode_stats()
+    return stats["score"], stats["los_pairs"]
+
+
+def test_pettingzoo_parallel_api():
+    parallel_api_test(maasa_env.parallel_env("a", max_intruders=10, seed=3), num_cycles=3000)
+
+
+def test_pettingzoo_seed():
+    parallel_seed_test(lambda: maasa_env.parallel_env("a", max_intruders=10))
+
+
+@pytest.mark.parametrize(
+    "fixture, scenario, kwargs",
+    [("hold-a-4.json", "a", {}), ("hold-b-2-paper-check.json", "b", {"los_detection": "intruders-at-steps"})],
+)
+def test_hold_matches_the_rust_eval(fixture, scenario, kwargs):
+    want = json.loads((DATA / fixture).read_text())
+    env = maasa_env.parallel_env(scenario, **kwargs)
+    scores, pairs = [], 0
+    # reset(seed=S) and then reset() play `cargo xtask eval --seed S`'s episodes 0, 1, ...
+    for i in range(want["episodes"]):
+        s, p = play_hold(env, maasa_env.TEST_SEED_BASE if i == 0 else None)
+        assert env.episode_stats()["seed"] == maasa_env.episode_seed(maasa_env.TEST_SEED_BASE, i)
+        scores.append(s)
+        pairs += p
+    assert np.mean(scores) == pytest.approx(want["mean_score"], abs=1e-12)
+    assert pairs == want["los_pairs"]
+    assert 50 * want["episodes"] - sum(scores) == want["aircraft_lost"]
+
+
+def test_reset_without_seed_continues_the_runs_sequence():
+    """reset(seed=S) then reset() plays episodes 0, 1, ... of base S, as `cargo xtask eval --seed S`."""
+    env = maasa_env.parallel_env("a")
+    env.reset(seed=maasa_env.TEST_SEED_BASE)
+    env.reset()
+    assert env.episode_stats()["seed"] == maasa_env.episode_seed(maasa_env.TEST_SEED_BASE, 1)
+
+
+def test_spaces_and_infos():
+    env = maasa_env.parallel_env("a", max_intruders=10, models=5)
+    obs, infos = env.reset(seed=1)
+    agent = env.agents[0]
+    assert env.observation_space(agent) is env.observation_space(agent)
+    assert env.action_space(agent).n == 3
+    assert obs[agent]["own"].shape == (maasa_env.OWNSHIP_FEATURES,)
+    assert obs[agent]["intruders"].shape == (10, maasa_env.INTRUDER_FEATURES)
+    assert env.observation_space(agent).contains(obs[agent])
+    seen_models = set()
+    for _ in range(300):
+        before = {a: o["mask"].astype(bool) for a, o in obs.items()}
+        acted = list(env.agents)
+        obs, rewards, terms, truncs, infos = env.step({a: HOLD for a in acted})
+        for a in acted:
+            intent = infos[a]["intent"]
+            # Under Hold every intruder took action 1; padding is -1 exactly where the mask is off.
+            assert np.all(intent[before[a]] == HOLD)
+            assert np.all(intent[~before[a]] == -1)
+            seen_models.add(infos[a]["model"])
+            if terms[a] and rewards[a] <= -1:
+                assert not np.any(obs[a]["mask"])  # an ended aircraft has no observation
+        if not env.agents:
+            break
+    assert seen_models <= set(range(5)) and len(seen_models) > 1
+
+
+def test_vec_env_equals_one_env_at_a_time():
+    """Four environments stepped together on rayon's threads play the episodes one env plays in turn."""
+    base, n_envs = 11, 4
+    vec = maasa_env.VecEnv("a", num_envs=n_envs, seed=base)
+    a = vec.reset()
+    assert a["own"].shape == (n_envs, vec.num_agents, maasa_env.OWNSHIP_FEATURES)
+    assert a["intruders"].shape == (n_envs, vec.num_agents, vec.max_intruders, maasa_env.INTRUDER_FEATURES)
+    while not a["done"].all():
+        a = vec.step(np.ones((n_envs, vec.num_agents), np.int64))
+        assert not (a["active"] & a["done"][:, None]).any()
+    single = maasa_env.parallel_env("a")
+    for i in range(n_envs):
+        score, pairs = play_hold(single, base if i == 0 else None)
+        assert (a["score"][i], a["los_pairs"][i]) == (score, pairs)
+    with pytest.raises(ValueError, match="every episode is over"):
+        vec.step(np.ones((n_envs, vec.num_agents), np.int64))
+
+
+def test_vec_env_autoreset():
+    vec = maasa_env.VecEnv("a", num_envs=2, seed=5, autoreset=True, max_steps=40)
+    a = vec.reset()
+    first = a["seed"].copy()
+    for _ in range(40):
+        a = vec.step(np.ones((2, vec.num_agents), np.int64))
+    assert a["done"].all() and a["truncated"].any()
+    a = vec.step(np.ones((2, vec.num_agents), np.int64))
+    assert not a["done"].any()
+    assert list(a["seed"]) == [maasa_env.episode_seed(5, 2), maasa_env.episode_seed(5, 3)]
+    assert list(first) == [maasa_env.episode_seed(5, 0), maasa_env.episode_seed(5, 1)]
+    assert not a["reward"].any()
+
+
+def test_render_html():
+    env = maasa_env.parallel_env("a", render_mode="html")
+    env.reset(seed=2)
+    for _ in range(5):
+        env.step({a: HOLD for a in env.agents})
+    page = env.render()
+    assert page.lstrip().lower().startswith("<!doctype html")
+    assert maasa_env.parallel_env("a").render() is None
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"scenario": "zz"}, "zz"),
+        ({"scenario": "a", "models": 9}, "models must be 1 to 5"),
+        ({"scenario": "a", "max_intruders": 0}, "max_intruders"),
+        ({"scenario": "a", "intruders": "all"}, "unknown intruders `all`"),
+        ({"scenario": "a", "los_detection": "sometimes"}, "unknown los_detection"),
+        ({"scenario": "a", "los_reward": float("nan")}, "los_reward"),
+        ({"scenario": "a", "render_mode": "human"}, "render_mode"),
+    ],
+)
+def test_bad_arguments_raise(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        maasa_env.parallel_env(**kwargs)
+
+
+def test_bad_sector_file_names_the_file(tmp_path):
+    path = tmp_path / "broken.toml"
+    path.write_text("[traffic]\naircraft = -3\n")
+    with pytest.raises(ValueError, match="broken.toml"):
+        maasa_env.parallel_env(str(path))
+
+
+def test_bad_steps_raise():
+    env = maasa_env.parallel_env("a")
+    with pytest.raises(ValueError, match="reset"):
+        env.step({})
+    env.reset(seed=1)
+    with pytest.raises(ValueError, match="action 7"):
+        env.step({a: 7 for a in env.agents})
+    with pytest.raises(ValueError, match="no action for"):
+        env.step({})
+    vec = maasa_env.VecEnv("a", num_envs=2)
+    vec.reset()
+    with pytest.raises(ValueError, match="shape"):
+        vec.step(np.ones((3, vec.num_agents), np.int64))
+    with pytest.raises(ValueError, match="num_envs"):
+        maasa_env.VecEnv("a", num_envs=0)
+    short = maasa_env.VecEnv("a", max_steps=1)
+    short.reset()
+    short.step(np.ones((1, short.num_agents), np.int64))
+    with pytest.raises(ValueError, match="every episode is over"):
+        short.step(np.ones((1, short.num_agents), np.int64))
