@@ -20,7 +20,9 @@
 //! assert_eq!(out.intent.map(|i| i.len()), Some(1));
 //! ```
 
-use crate::kernels::{self, AttentionState, AttentionWeights, DenseInput, Segments};
+use crate::kernels::{
+    self, AttentionState, AttentionWeights, DenseInput, Precision, PrecisionUnavailable, Segments,
+};
 use crate::net::{Framework, Network, HIDDEN, LEAKY_SLOPE, TRUNK};
 use crate::ops::read;
 use agents::{ModelBatch, INTRUDER_FEATURES, OWNSHIP_FEATURES};
@@ -113,6 +115,7 @@ impl Layer {
 pub struct Frozen {
     framework: Framework,
     layers: Vec<Layer>,
+    precision: Precision,
 }
 
 // Indices into `Frozen::layers`, in `Network`'s field order.
@@ -188,7 +191,17 @@ impl Frozen {
             Layer::of(&net.policy),
             Layer::of(&net.value_head),
         ];
-        Self { framework, layers }
+        Self { framework, layers, precision: Precision::F32 }
+    }
+
+    /// The same weights, run in `precision` (f32 by default).
+    pub fn with_precision(self, precision: Precision) -> Result<Self, PrecisionUnavailable> {
+        Ok(Self { precision: precision.check()?, ..self })
+    }
+
+    /// The arithmetic of its products.
+    pub fn precision(&self) -> Precision {
+        self.precision
     }
 
     /// The network's framework.
@@ -234,6 +247,10 @@ impl Frozen {
 
     /// The forward pass of `rows`, leaving its outputs in `ws`.
     fn run(&self, rows: &Rows, ws: &mut Workspace) {
+        kernels::with_precision(self.precision, || self.run_in_scope(rows, ws));
+    }
+
+    fn run_in_scope(&self, rows: &Rows, ws: &mut Workspace) {
         let l = &self.layers;
         let (b, offsets) = (rows.len(), rows.offsets.as_slice());
         let n = offsets[b] as usize;

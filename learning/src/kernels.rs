@@ -3,9 +3,106 @@
 //! micro-kernels, split over rayon's threads when the product is large) and
 //! single-pass element-wise work, split over *fixed* row chunks so that
 //! results never depend on the number of threads.
+//!
+//! Products run in the [`Precision`] of the calling thread's scope
+//! ([`with_precision`]): f32 on gemm, or bf16 inputs with f32 accumulation
+//! on AMX tiles ([`amx`]). Everything else is f32 whatever the precision.
+
+mod amx;
 
 use multiversion::multiversion;
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::cell::Cell;
+
+/// The arithmetic of the matrix products (forward and backward); biases,
+/// activations, softmax, losses, the optimiser and the weights stay f32.
+///
+/// ```
+/// use learning::Precision;
+/// assert_eq!(Precision::from_name("bf16"), Some(Precision::Bf16));
+/// assert_eq!(Precision::default(), Precision::F32);
+/// // `auto` is bf16 only where this machine runs it.
+/// assert!(Precision::auto().supported());
+/// ```
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Precision {
+    /// f32 throughout (gemm's AVX-512 / AVX2 kernels).
+    #[default]
+    F32,
+    /// Inputs rounded to bf16 (to nearest, ties to even), products summed
+    /// in f32, on Intel AMX tiles: relative error about 2⁻⁸ per product
+    /// against f32; subnormal inputs count as 0 (as the tiles read them).
+    /// Needs a CPU with AMX-BF16 and an OS that grants it.
+    Bf16,
+}
+
+/// A precision this machine cannot run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("bf16 precision needs Intel AMX (amx_bf16 and amx_tile in /proc/cpuinfo, and Linux ≥ 5.16 granting tile data); this machine has not got it: use f32")]
+pub struct PrecisionUnavailable;
+
+impl Precision {
+    /// The name used in flags and reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Precision::F32 => "f32",
+            Precision::Bf16 => "bf16",
+        }
+    }
+
+    /// The precision of a name (`f32`, `bf16`).
+    pub fn from_name(name: &str) -> Option<Self> {
+        [Precision::F32, Precision::Bf16].into_iter().find(|p| p.name() == name)
+    }
+
+    /// Whether this machine runs it.
+    pub fn supported(self) -> bool {
+        self == Precision::F32 || amx::available()
+    }
+
+    /// `Ok(self)` when this machine runs it.
+    pub fn check(self) -> Result<Self, PrecisionUnavailable> {
+        if self.supported() {
+            Ok(self)
+        } else {
+            Err(PrecisionUnavailable)
+        }
+    }
+
+    /// The fastest precision this machine runs: bf16 with AMX, else f32.
+    pub fn auto() -> Self {
+        if Precision::Bf16.supported() {
+            Precision::Bf16
+        } else {
+            Precision::F32
+        }
+    }
+}
+
+thread_local! {
+    static PRECISION: Cell<Precision> = const { Cell::new(Precision::F32) };
+}
+
+/// Runs `f` with the products of this thread in precision `p` (the
+/// precision before is restored after, also on a panic). Work `f` hands to
+/// other threads carries it explicitly.
+pub fn with_precision<R>(p: Precision, f: impl FnOnce() -> R) -> R {
+    struct Restore(Precision);
+    impl Drop for Restore {
+        fn drop(&mut self) {
+            PRECISION.set(self.0);
+        }
+    }
+    let _restore = Restore(PRECISION.replace(p));
+    f()
+}
+
+/// The precision of this thread's products.
+fn precision() -> Precision {
+    PRECISION.get()
+}
 
 /// Multiply-adds from which a product is worth splitting over threads.
 const PARALLEL_MACS: usize = 1 << 23;
@@ -41,6 +138,10 @@ impl<'a> Mat<'a> {
         Self { data: &self.data[off.min(self.data.len())..], ..self }
     }
 
+    fn strided(self) -> amx::Strided<'a> {
+        amx::Strided { data: self.data, rs: self.rs, cs: self.cs }
+    }
+
     fn fits(&self, rows: usize, cols: usize) -> bool {
         rows == 0 || cols == 0 || (rows - 1) * self.rs + (cols - 1) * self.cs < self.data.len()
     }
@@ -62,6 +163,10 @@ pub(crate) fn matmul(
     b: Mat<'_>,
     accumulate: bool,
 ) {
+    if precision() == Precision::Bf16 {
+        assert!(dst.len() >= m * n && a.fits(m, k) && b.fits(k, n), "matmul: operand too small");
+        return amx::matmul(dst, (m, n, k), a.strided(), b.strided(), accumulate);
+    }
     if k >= 2 * K_SLICE && k >= 8 * m.max(n) {
         assert!(dst.len() >= m * n && a.fits(m, k) && b.fits(k, n), "matmul: operand too small");
         let partials: Vec<Vec<f32>> = (0..k.div_ceil(K_SLICE))
@@ -92,7 +197,7 @@ pub(crate) fn matmul(
 pub(crate) fn matmul_into(dst: &mut Vec<f32>, (m, n, k): (usize, usize, usize), a: Mat<'_>, b: Mat<'_>) {
     let len = m * n;
     let sliced = k >= 2 * K_SLICE && k >= 8 * m.max(n);
-    if dst.len() >= len || k == 0 || sliced {
+    if dst.len() >= len || k == 0 || sliced || precision() == Precision::Bf16 {
         if dst.len() < len {
             dst.resize(len, 0.0);
         }

@@ -34,6 +34,7 @@ pub mod rollout;
 mod train;
 
 pub use checkpoint::CheckpointError;
+pub use kernels::{with_precision, Precision, PrecisionUnavailable};
 pub use net::{Framework, Network};
 pub use policy::LearnedPolicy;
 pub use ppo::{Init, PpoConfig, UpdateStats};

@@ -2,6 +2,7 @@
 
 use crate::checkpoint::{load, CheckpointError};
 use crate::infer::{Frozen, Rows, Workspace};
+use crate::kernels::{Precision, PrecisionUnavailable};
 use crate::net::{Framework, Network};
 use crate::params::CpuNet;
 use crate::rollout::sample;
@@ -35,6 +36,12 @@ impl LearnedPolicy {
     /// A policy from frozen weights, acting as model `model`.
     pub fn new(net: Arc<Frozen>, model: usize) -> Self {
         Self { net, model, greedy: false, last_intent: None, rows: Rows::default(), ws: Workspace::default() }
+    }
+
+    /// The same policy, its network run in `precision`.
+    pub fn with_precision(self, precision: Precision) -> Result<Self, PrecisionUnavailable> {
+        let net = Arc::new(Frozen::clone(&self.net).with_precision(precision)?);
+        Ok(Self { net, ..self })
     }
 
     /// A policy from a network.

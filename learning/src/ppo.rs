@@ -4,6 +4,7 @@
 //! gives one, CleanRL's otherwise.
 
 use crate::batch::gather;
+use crate::kernels::{with_precision, Precision};
 use crate::net::Framework;
 use crate::params::{Adam, CpuGrads, CpuNet};
 use crate::rollout::Samples;
@@ -46,6 +47,9 @@ pub struct PpoConfig {
     /// How the weights start.
     #[serde(default)]
     pub init: Init,
+    /// The arithmetic of the network's matrix products in the update.
+    #[serde(default)]
+    pub precision: Precision,
 }
 
 /// Weight initialisation.
@@ -79,6 +83,7 @@ impl Default for PpoConfig {
             max_grad_norm: Some(0.5),
             target_kl: None,
             init: Init::Orthogonal,
+            precision: Precision::F32,
         }
     }
 }
@@ -120,9 +125,24 @@ pub struct NonFiniteLoss {
     pub minibatch: usize,
 }
 
-/// One PPO update of `net` on `samples`. `grads` is the reusable gradient
-/// buffer of `net`.
+/// One PPO update of `net` on `samples`, its products in `cfg.precision`.
+/// `grads` is the reusable gradient buffer of `net`.
+///
+/// # Panics
+/// If `cfg.precision` is not [`Precision::supported`] here.
 pub fn update(
+    net: &mut CpuNet,
+    opt: &mut Adam,
+    grads: &mut Option<CpuGrads>,
+    framework: Framework,
+    samples: &Samples,
+    cfg: &PpoConfig,
+    rng: &mut impl Rng,
+) -> Result<UpdateStats, NonFiniteLoss> {
+    with_precision(cfg.precision, || update_in_scope(net, opt, grads, framework, samples, cfg, rng))
+}
+
+fn update_in_scope(
     net: &mut CpuNet,
     opt: &mut Adam,
     grads: &mut Option<CpuGrads>,

@@ -7,6 +7,7 @@
 
 use crate::checkpoint::{self, CheckpointError, Meta};
 use crate::infer::Frozen;
+use crate::kernels::PrecisionUnavailable;
 use crate::net::{Framework, Network};
 use crate::params::{glorot_init, orthogonal_init, Adam, CpuGrads, CpuNet};
 use crate::ppo::{update, Init, NonFiniteLoss, PpoConfig, UpdateStats};
@@ -153,6 +154,9 @@ pub enum TrainError {
     /// Checkpoint trouble.
     #[error(transparent)]
     Checkpoint(#[from] CheckpointError),
+    /// The configured precision does not run on this machine.
+    #[error(transparent)]
+    Precision(#[from] PrecisionUnavailable),
 }
 
 /// What one update did.
@@ -195,6 +199,7 @@ pub struct Trainer {
 impl Trainer {
     /// A fresh run.
     pub fn new(scenario: Scenario, config: TrainConfig) -> Result<Self, TrainError> {
+        config.ppo.precision.check()?;
         let env = Env::new(scenario.clone(), config.env.clone())?;
         let dev = Cpu::seed_from_u64(config.seed);
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
@@ -296,7 +301,12 @@ impl Trainer {
         let first = self.episode;
         let gae = Gae { gamma: self.config.ppo.gamma, lambda: self.config.ppo.gae_lambda };
         let (framework, base) = (self.config.framework, self.config.seed);
-        let frozen: Vec<Frozen> = self.nets.iter().map(|n| Frozen::new(n, framework)).collect();
+        let precision = self.config.ppo.precision;
+        let frozen: Vec<Frozen> = self
+            .nets
+            .iter()
+            .map(|n| Frozen::new(n, framework).with_precision(precision))
+            .collect::<Result<_, _>>()?;
         let nets = &frozen;
         let lockstep = self.config.lockstep.max(1);
         let groups: Vec<std::ops::Range<usize>> =

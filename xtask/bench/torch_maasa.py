@@ -64,20 +64,12 @@ def median_time(f, warmup, reps):
     return statistics.median(times)
 
 
-def main():
-    p = argparse.ArgumentParser()
-    p.add_argument("--threads", type=int, default=2)
-    p.add_argument("--slots", type=int, default=10)
-    p.add_argument("--samples", type=int, default=2048)
-    p.add_argument("--reps", type=int, default=20)
-    args = p.parse_args()
-    torch.set_num_threads(args.threads)
-    torch.manual_seed(0)
-    k = args.slots
-    net = Maasa()
-    out = {"torch": torch.__version__, "threads": torch.get_num_threads(), "inference_s": {}}
-
-    with torch.inference_mode():
+def measure(net, k, args, precision):
+    # bf16: PyTorch's fastest CPU setting, the forward's products in bf16
+    # (oneDNN, AMX where present); the backward follows the forward's dtypes.
+    ctx = lambda: torch.autocast("cpu", dtype=torch.bfloat16, enabled=precision == "bf16")
+    run = {"inference_s": {}}
+    with torch.inference_mode(), ctx():
         for b in (1, 32, 256):
             own, intr, mask = torch.rand(b, OWN) * 2 - 1, torch.rand(b, k, INTR) * 2 - 1, torch.ones(b, k)
 
@@ -85,7 +77,7 @@ def main():
                 logits, value, intent = net(own, intr, mask)
                 return logits.softmax(-1), value, intent.softmax(-1)
 
-            out["inference_s"][str(b)] = median_time(infer, 10, max(args.reps, 200 // b))
+            run["inference_s"][str(b)] = median_time(infer, 10, max(args.reps, 200 // b))
 
     n = args.samples
     own, intr, mask = torch.rand(n, OWN) * 2 - 1, torch.rand(n, k, INTR) * 2 - 1, torch.ones(n, k)
@@ -94,15 +86,16 @@ def main():
     opt = torch.optim.Adam(net.parameters(), lr=1e-4)
 
     def ppo_step():
-        logits, value, intent = net(own, intr, mask)
-        logp_all = logits.log_softmax(-1)
+        with ctx():
+            logits, value, intent = net(own, intr, mask)
+        logp_all = logits.float().log_softmax(-1)
         logp = logp_all.gather(1, actions.unsqueeze(1)).squeeze(1)
         ratio = (logp - old_logp).exp()
         a = (adv - adv.mean()) / (adv.std() + 1e-8)
         pg = -torch.min(ratio * a, ratio.clamp(0.6, 1.4) * a).mean()
-        v = ((value - ret) ** 2).mean()
+        v = ((value.float() - ret) ** 2).mean()
         ent = -(logp_all.exp() * logp_all).sum(-1).mean()
-        ce = F.cross_entropy(intent.reshape(-1, A), labels.reshape(-1), reduction="none")
+        ce = F.cross_entropy(intent.float().reshape(-1, A), labels.reshape(-1), reduction="none")
         ce = (ce * mask.reshape(-1)).sum() / mask.sum()
         loss = pg + v - 1e-4 * ent + ce
         opt.zero_grad(set_to_none=False)
@@ -110,8 +103,26 @@ def main():
         nn.utils.clip_grad_norm_(net.parameters(), 0.5)
         opt.step()
 
-    out["ppo_step_s"] = median_time(ppo_step, 3, args.reps)
-    out["ppo_samples"] = n
+    run["ppo_step_s"] = median_time(ppo_step, 3, args.reps)
+    return run
+
+
+def main():
+    p = argparse.ArgumentParser()
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--slots", type=int, default=10)
+    p.add_argument("--samples", type=int, default=2048)
+    p.add_argument("--reps", type=int, default=20)
+    p.add_argument("--precisions", default="f32", help="comma-separated: f32, bf16 (torch.autocast)")
+    args = p.parse_args()
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(0)
+    k = args.slots
+    net = Maasa()
+    out = {"torch": torch.__version__, "threads": torch.get_num_threads(), "runs": {}}
+    for precision in args.precisions.split(","):
+        out["runs"][precision] = measure(net, k, args, precision)
+    out["ppo_samples"] = args.samples
     out["slots"] = k
     print(json.dumps(out))
 

@@ -7,6 +7,10 @@
 //! PyTorch's: the same network and PPO step (`bench/torch_maasa.py`), when
 //! `import torch` works with the given Python. Every figure is the median of
 //! `--reps` timings after a warm-up.
+//!
+//! Each figure is taken in every precision asked for (`--precision`; by
+//! default f32 and, where the CPU has AMX, bf16), ours against PyTorch's
+//! f32 and its `torch.autocast("cpu", dtype=torch.bfloat16)`.
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
@@ -14,7 +18,7 @@ use learning::infer::{Frozen, Workspace};
 use learning::params::Adam;
 use learning::ppo::update;
 use learning::rollout::Samples;
-use learning::{Framework, Network, PpoConfig, TrainConfig, Trainer};
+use learning::{Framework, Network, PpoConfig, Precision, TrainConfig, Trainer};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use scenarios::Scenario;
@@ -43,6 +47,10 @@ pub struct BenchArgs {
     /// Also write the figures as JSON here.
     #[arg(long, value_name = "FILE")]
     json: Option<PathBuf>,
+    /// Precisions to measure, comma-separated: f32, bf16, auto (default:
+    /// f32, and bf16 where this machine runs it).
+    #[arg(long, value_delimiter = ',', value_parser = crate::precision::parse)]
+    precision: Vec<Precision>,
 }
 
 const BATCHES: [usize; 3] = [1, 32, 256];
@@ -52,20 +60,34 @@ const PPO_SAMPLES: usize = 2048;
 struct Figures {
     threads: usize,
     slots: usize,
+    ours: Vec<Ours>,
+    torch: Option<TorchFigures>,
+}
+
+/// Our figures in one precision.
+#[derive(Serialize)]
+struct Ours {
+    precision: Precision,
     /// Seconds per batched inference, per B.
     inference_s: Vec<(usize, f64)>,
     ppo_step_s: f64,
     /// Agent-steps per second, case A, learning included.
     case_a_agent_steps_per_s: f64,
-    torch: Option<TorchFigures>,
+}
+
+/// PyTorch's figures in one precision (f32, or bf16 under autocast).
+#[derive(Serialize, serde::Deserialize)]
+struct TorchRun {
+    inference_s: std::collections::BTreeMap<String, f64>,
+    ppo_step_s: f64,
 }
 
 #[derive(Serialize, serde::Deserialize)]
 struct TorchFigures {
     torch: String,
     threads: usize,
-    inference_s: std::collections::BTreeMap<String, f64>,
-    ppo_step_s: f64,
+    /// By precision name: `f32`, and `bf16` (autocast) when it ran.
+    runs: std::collections::BTreeMap<String, TorchRun>,
 }
 
 /// The median of at least `reps` timings of `f`, taken for at least half a
@@ -86,7 +108,7 @@ fn median(mut f: impl FnMut(), reps: usize) -> f64 {
     t[t.len() / 2]
 }
 
-fn torch(args: &BenchArgs, threads: usize) -> Result<Option<TorchFigures>> {
+fn torch(args: &BenchArgs, threads: usize, precisions: &[Precision]) -> Result<Option<TorchFigures>> {
     if args.no_torch {
         return Ok(None);
     }
@@ -100,6 +122,7 @@ fn torch(args: &BenchArgs, threads: usize) -> Result<Option<TorchFigures>> {
         .arg(&script)
         .args(["--threads", &threads.to_string(), "--slots", &args.slots.to_string()])
         .args(["--samples", &PPO_SAMPLES.to_string(), "--reps", &args.reps.to_string()])
+        .args(["--precisions", &precisions.iter().map(|p| p.name()).collect::<Vec<_>>().join(",")])
         .output()
         .with_context(|| format!("cannot run {} {}", args.python, script.display()))?;
     if !out.status.success() {
@@ -112,11 +135,11 @@ fn torch(args: &BenchArgs, threads: usize) -> Result<Option<TorchFigures>> {
     Ok(Some(figures))
 }
 
-pub fn run(args: BenchArgs) -> Result<()> {
-    let threads = rayon::current_num_threads();
+/// Our figures in precision `p`.
+fn ours(args: &BenchArgs, p: Precision) -> Result<Ours> {
     let dev = dfdx::prelude::Cpu::default();
     let net = Network::new(&dev);
-    let frozen = Frozen::new(&net, Framework::Maasa);
+    let frozen = Frozen::new(&net, Framework::Maasa).with_precision(p)?;
     let mut ws = Workspace::default();
     let inference_s: Vec<(usize, f64)> = BATCHES
         .iter()
@@ -127,7 +150,8 @@ pub fn run(args: BenchArgs) -> Result<()> {
         .collect();
 
     let samples = Samples::synthetic(PPO_SAMPLES, args.slots, 0);
-    let cfg = PpoConfig { update_epochs: 1, minibatch_size: PPO_SAMPLES, ..PpoConfig::default() };
+    let cfg =
+        PpoConfig { update_epochs: 1, minibatch_size: PPO_SAMPLES, precision: p, ..PpoConfig::default() };
     let (mut n, mut opt, mut grads) = (net.clone(), Adam::new(Default::default(), Some(0.5)), None);
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let ppo_step_s = median(
@@ -139,7 +163,8 @@ pub fn run(args: BenchArgs) -> Result<()> {
     );
 
     // The trainer's defaults: 4 episodes an update, 2 in lockstep per worker.
-    let config = TrainConfig::new(Framework::Maasa, 1_000_000, 3);
+    let mut config = TrainConfig::new(Framework::Maasa, 1_000_000, 3);
+    config.ppo.precision = p;
     let mut trainer = Trainer::new(Scenario::builtin("a")?, config)?;
     trainer.step()?;
     let mut rates: Vec<f64> = (0..args.updates.max(1))
@@ -151,48 +176,64 @@ pub fn run(args: BenchArgs) -> Result<()> {
         })
         .collect::<Result<_>>()?;
     rates.sort_by(f64::total_cmp);
-    let case_a = rates[rates.len() / 2];
+    Ok(Ours { precision: p, inference_s, ppo_step_s, case_a_agent_steps_per_s: rates[rates.len() / 2] })
+}
 
-    let torch = torch(&args, threads)?;
+pub fn run(args: BenchArgs) -> Result<()> {
+    let threads = rayon::current_num_threads();
+    let mut precisions: Vec<Precision> = if args.precision.is_empty() {
+        [Precision::F32, Precision::Bf16].into_iter().filter(|p| p.supported()).collect()
+    } else {
+        args.precision.clone()
+    };
+    precisions.dedup();
+    let ours: Vec<Ours> = precisions.iter().map(|&p| self::ours(&args, p)).collect::<Result<_>>()?;
+    let torch = torch(&args, threads, &precisions)?;
     println!("Learning speed, {threads} threads, K = {} intruders (medians)", args.slots);
     match &torch {
-        Some(t) => println!("PyTorch {} on {} threads, same run\n", t.torch, t.threads),
+        Some(t) => {
+            println!("PyTorch {} on {} threads, same run (bf16: torch.autocast)\n", t.torch, t.threads)
+        }
         None => println!(),
     }
-    println!("{:<34} {:>14} {:>14} {:>10}", "figure", "ours", "PyTorch", "speed-up");
-    for &(b, s) in &inference_s {
-        let theirs = torch.as_ref().and_then(|t| t.inference_s.get(&b.to_string()).copied());
-        let per_s = |s: f64| format!("{:.1}k/s", b as f64 / s / 1e3);
+    println!("{:<40} {:>12} {:>12} {:>10}", "figure", "ours", "PyTorch", "speed-up");
+    let theirs = |p: Precision| torch.as_ref().and_then(|t| t.runs.get(p.name()));
+    for o in &ours {
+        let tag = o.precision.name();
+        for &(b, s) in &o.inference_s {
+            let t = theirs(o.precision).and_then(|t| t.inference_s.get(&b.to_string()).copied());
+            let per_s = |s: f64| format!("{:.1}k/s", b as f64 / s / 1e3);
+            println!(
+                "{:<40} {:>12} {:>12} {:>10}",
+                format!("{tag} inference B={b} (decisions/s)"),
+                per_s(s),
+                t.map_or("-".into(), per_s),
+                t.map_or("-".into(), |t| format!("{:.2}x", t / s)),
+            );
+        }
+        let t = theirs(o.precision).map(|t| t.ppo_step_s);
         println!(
-            "{:<34} {:>14} {:>14} {:>10}",
-            format!("inference B={b} (decisions/s)"),
-            per_s(s),
-            theirs.map_or("-".into(), per_s),
-            theirs.map_or("-".into(), |t| format!("{:.2}x", t / s)),
+            "{:<40} {:>12} {:>12} {:>10}",
+            format!("{tag} PPO step on {PPO_SAMPLES} samples (ms)"),
+            format!("{:.1}", o.ppo_step_s * 1e3),
+            t.map_or("-".into(), |t| format!("{:.1}", t * 1e3)),
+            t.map_or("-".into(), |t| format!("{:.2}x", t / o.ppo_step_s)),
         );
         println!(
-            "{:<34} {:>14}",
-            format!("  ms per decision at B={b}"),
-            format!("{:.4}", s * 1e3 / b as f64)
+            "{:<40} {:>12}",
+            format!("{tag} case A training (agent-steps/s)"),
+            format!("{:.0}", o.case_a_agent_steps_per_s)
         );
     }
-    let theirs = torch.as_ref().map(|t| t.ppo_step_s);
-    println!(
-        "{:<34} {:>14} {:>14} {:>10}",
-        format!("PPO step on {PPO_SAMPLES} samples (ms)"),
-        format!("{:.1}", ppo_step_s * 1e3),
-        theirs.map_or("-".into(), |t| format!("{:.1}", t * 1e3)),
-        theirs.map_or("-".into(), |t| format!("{:.2}x", t / ppo_step_s)),
-    );
-    println!("{:<34} {:>14}", "case A training (agent-steps/s)", format!("{case_a:.0}"));
-    let figures = Figures {
-        threads,
-        slots: args.slots,
-        inference_s,
-        ppo_step_s,
-        case_a_agent_steps_per_s: case_a,
-        torch,
-    };
+    if let [f, h] = &ours[..] {
+        println!("\n{} over {} (ours, same run):", h.precision.name(), f.precision.name());
+        for (&(b, sf), &(_, sh)) in f.inference_s.iter().zip(&h.inference_s) {
+            println!("  inference B={b}: {:.2}x", sf / sh);
+        }
+        println!("  PPO step: {:.2}x", f.ppo_step_s / h.ppo_step_s);
+        println!("  case A training: {:.2}x", h.case_a_agent_steps_per_s / f.case_a_agent_steps_per_s);
+    }
+    let figures = Figures { threads, slots: args.slots, ours, torch };
     if let Some(path) = &args.json {
         crate::write::atomic(path, serde_json::to_string_pretty(&figures)?.as_bytes())?;
     }

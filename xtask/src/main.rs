@@ -6,6 +6,7 @@ mod bench;
 mod eval;
 mod fuzz;
 mod policies;
+mod precision;
 mod progress;
 mod replay;
 mod reproduce;

@@ -2,7 +2,7 @@
 
 use agents::{HoldPolicy, MvpPolicy, Policy, RandomPolicy, RulePolicy, Shield};
 use anyhow::{bail, Result};
-use learning::LearnedPolicy;
+use learning::{LearnedPolicy, Precision};
 use scenarios::Scenario;
 use std::path::Path;
 
@@ -21,8 +21,14 @@ pub type Factory = Box<dyn Fn(usize) -> Box<dyn Policy> + Sync>;
 /// `random`, `hold`, `rule`, `mvp`, a folder written by `cargo xtask train` (its
 /// best weights, as the paper tests, or its latest when it has no best yet),
 /// or a checkpoint file; a learned policy's model count must be `models`,
-/// and it samples its advisories unless `greedy` (the most likely one).
-pub fn factory(name: &str, scenario: &Scenario, models: usize, greedy: bool) -> Result<Factory> {
+/// and it samples its advisories unless `greedy` (the most likely one), its
+/// network run in `precision`.
+pub fn factory(
+    name: &str,
+    scenario: &Scenario,
+    models: usize,
+    (greedy, precision): (bool, Precision),
+) -> Result<Factory> {
     let nominal = scenario.performance.speed_initial;
     Ok(match name {
         "random" => Box::new(|_| Box::new(RandomPolicy)),
@@ -31,7 +37,10 @@ pub fn factory(name: &str, scenario: &Scenario, models: usize, greedy: bool) -> 
         "mvp" => Box::new(move |_| Box::new(MvpPolicy::new(nominal))),
         path if Path::new(path).exists() => {
             let file = weights_file(Path::new(path));
-            let mut learned = LearnedPolicy::load_all(&file)?;
+            let mut learned = LearnedPolicy::load_all(&file)?
+                .into_iter()
+                .map(|p| p.with_precision(precision))
+                .collect::<Result<Vec<_>, _>>()?;
             learned.iter_mut().for_each(|p| p.greedy = greedy);
             let dir = file.display();
             if learned.len() != models {

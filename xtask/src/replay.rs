@@ -9,6 +9,10 @@ use std::path::PathBuf;
 
 #[derive(Args)]
 pub struct ReplayArgs {
+    /// Arithmetic of the network's matrix products: f32, bf16 (Intel AMX
+    /// tiles, f32 accumulation) or auto (bf16 where this machine runs it).
+    #[arg(long, default_value = "f32", value_parser = crate::precision::parse)]
+    pub precision: learning::Precision,
     /// A built-in name (a, b, c, d) or a sector file.
     #[arg(long)]
     scenario: String,
@@ -46,7 +50,8 @@ pub fn run(args: ReplayArgs) -> Result<()> {
                 .with_context(|| format!("{} is not an episode record", path.display()))?
         }
         None => {
-            let make = crate::policies::factory(&args.policy, &scenario, args.models, false)?;
+            let make =
+                crate::policies::factory(&args.policy, &scenario, args.models, (false, args.precision))?;
             let config =
                 EnvConfig { models: crate::policies::reward_functions(args.models)?, ..EnvConfig::default() };
             let mut env = Env::new(scenario.clone(), config)?;

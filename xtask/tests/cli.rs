@@ -373,21 +373,24 @@ fn bench_reports_ours_beside_a_torch_run() {
     let dir = std::env::temp_dir().join(format!("xtask-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let fake = dir.join("python");
-    let line = r#"{"torch": "fake", "threads": 2, "inference_s": {"1": 0.5, "32": 0.5, "256": 0.5}, "ppo_step_s": 7.0}"#;
+    let line = r#"{"torch": "fake", "threads": 2, "runs": {"f32": {"inference_s": {"1": 0.5, "32": 0.5, "256": 0.5}, "ppo_step_s": 7.0}}}"#;
     std::fs::write(&fake, format!("#!/bin/sh\n[ \"$1\" = -c ] && exit 0\necho '{line}'\n")).unwrap();
     use std::os::unix::fs::PermissionsExt;
     std::fs::set_permissions(&fake, std::fs::Permissions::from_mode(0o755)).unwrap();
     let json = dir.join("bench.json");
-    let args = ["bench", "--reps", "1", "--updates", "1", "--slots", "2", "--python", fake.to_str().unwrap()];
-    let (ok, out, err) = xtask(&[&args[..], &["--json", json.to_str().unwrap()]].concat());
+    let args = ["bench", "--reps", "1", "--updates", "1", "--slots", "2", "--precision", "f32"];
+    let (ok, out, err) =
+        xtask(&[&args[..], &["--python", fake.to_str().unwrap(), "--json", json.to_str().unwrap()]].concat());
     assert!(ok, "{err}");
     assert!(out.contains("PyTorch fake on 2 threads"), "{out}");
     let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-    let ours = v["ppo_step_s"].as_f64().unwrap();
-    assert_eq!(v["torch"]["ppo_step_s"], 7.0);
-    assert!(ours > 0.0 && v["case_a_agent_steps_per_s"].as_f64().unwrap() > 0.0);
+    let f32_run = &v["ours"][0];
+    assert_eq!(f32_run["precision"], "f32");
+    let ours = f32_run["ppo_step_s"].as_f64().unwrap();
+    assert_eq!(v["torch"]["runs"]["f32"]["ppo_step_s"], 7.0);
+    assert!(ours > 0.0 && f32_run["case_a_agent_steps_per_s"].as_f64().unwrap() > 0.0);
     // The speed-up printed is PyTorch's time over ours.
-    let ppo = out.lines().find(|l| l.starts_with("PPO step")).unwrap();
+    let ppo = out.lines().find(|l| l.starts_with("f32 PPO step")).unwrap();
     assert!(ppo.ends_with(&format!("{:.2}x", 7.0 / ours)), "{ppo}");
     std::fs::remove_dir_all(dir).ok();
 }
@@ -429,6 +432,13 @@ fn hostile_command_lines_are_clear_errors() {
     }
     let (ok, _, err) = xtask(&["train", "--scenario", "a", "--episodes", "0", "--out", o]);
     assert!(!ok && err.contains("--episodes must be at least 1"), "{err}");
+    let (ok, _, err) = train(&["--precision", "fp8"]);
+    assert!(!ok && err.contains("`fp8` is not a precision: f32, bf16 or auto"), "{err}");
+    if !learning::Precision::Bf16.supported() {
+        // Asked for where it cannot run, bf16 is refused with why (never a SIGILL).
+        let (ok, _, err) = train(&["--precision", "bf16"]);
+        assert!(!ok && err.contains("needs Intel AMX") && !err.contains("panicked"), "{err}");
+    }
     let replay = dir.join("r.html");
     let (ok, _, err) =
         xtask(&["replay", "--scenario", "a", "--models", "6", "--out", replay.to_str().unwrap()]);

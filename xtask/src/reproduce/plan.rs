@@ -3,7 +3,7 @@
 
 use airspace::LosDetection;
 use clap::ValueEnum;
-use learning::{Framework, Preset};
+use learning::{Framework, Precision, Preset};
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize, Deserialize)]
@@ -33,6 +33,8 @@ pub struct Budget {
     pub sweeps: bool,
     /// PPO settings where the paper is silent.
     pub preset: Preset,
+    /// Arithmetic of the network's matrix products (training and tests).
+    pub precision: Precision,
 }
 
 impl Budget {
@@ -46,6 +48,7 @@ impl Budget {
             cases,
             sweeps,
             preset,
+            precision: Precision::F32,
         };
         match p {
             Profile::Smoke => Budget { aircraft: Some(6), ..budget(2, 2, all, true, Preset::Ours) },

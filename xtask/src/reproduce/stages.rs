@@ -172,6 +172,7 @@ impl Stages<'_> {
             let mut config =
                 TrainConfig::preset(self.budget.preset, f, self.budget.train_episodes, TRAIN_SEED);
             config.env.models = RewardParams::first(c.models);
+            config.ppo.precision = self.budget.precision;
             if let Some(w) = self.workers {
                 anyhow::ensure!((1..=1024).contains(&w), "--workers must be 1 to 1024, got {w}");
                 config.workers = w;
@@ -210,7 +211,7 @@ impl Stages<'_> {
                 }
                 other => (other.key().to_owned(), None),
             };
-            let make = crate::policies::factory(&name, &scenario, c.models, false)?;
+            let make = crate::policies::factory(&name, &scenario, c.models, (false, self.budget.precision))?;
             let e = evaluate(&scenario, &config, &*make, self.budget.test_episodes, TEST_SEED_BASE);
             Ok(TestResult::of(&e, weights))
         })

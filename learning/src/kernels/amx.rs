@@ -1,0 +1,324 @@
+//! The bf16 path of the matrix products: Intel AMX tiles, f32 accumulation.
+//!
+//! `dst (m×n) [+]= a (m×k) · b (k×n)` with every element of `a` and `b`
+//! rounded to bf16 (to nearest, ties to even: [`round`]) and every product
+//! summed in f32 by `TDPBF16PS`. A product of two bf16 values is exact in
+//! f32, so the only error against the f32 path is the rounding of the
+//! inputs (relative 2⁻⁹ each) and the order of the f32 sums.
+//!
+//! Layout (what the tile loads want):
+//! - `a` is packed row-major, `mp` rows of `kp` bf16 values, `mp` and `kp`
+//!   the rows and depth rounded up to 32 and padded with zeros, at a row
+//!   stride of `kp + 32` (a stride that is a multiple of 4 KiB would put
+//!   every row in the same L1 set);
+//! - `b` is packed into panels of 16 columns in the "VNNI" order: panel
+//!   `p` holds, for each pair of depths `(2r, 2r + 1)`, 16 columns × 2
+//!   values, so one 64-byte tile row is `b[2r][j], b[2r+1][j]` for 16 `j`.
+//!
+//! Each 32 × 32 block of `dst` lives in four tile registers (tmm0–3) while
+//! its two `a` tiles (tmm4–5) and two `b` tiles (tmm6–7) stream over the
+//! depth, 32 at a time: four loads for four tile products. Blocks of rows
+//! run in parallel when the product is large; every block is computed the
+//! same way whichever thread runs it, so results do not depend on the
+//! thread count.
+//!
+//! Tiles need the CPU (`amx-tile`, `amx-bf16`) and, on Linux, the
+//! process's permission to use their register state, asked for once with
+//! `arch_prctl(ARCH_REQ_XCOMP_PERM, XFEATURE_XTILEDATA)`: [`available`].
+#![allow(unsafe_code)]
+
+use rayon::prelude::*;
+use std::arch::asm;
+use std::cell::Cell;
+use std::sync::OnceLock;
+
+/// Rows and columns of a block of `dst` (two tiles each way).
+const BLOCK: usize = 32;
+/// bf16 values of depth per tile product.
+const DEPTH: usize = 32;
+/// Columns per `b` panel (one tile).
+const PANEL: usize = 16;
+
+/// Whether this CPU has AMX-BF16 tiles and the OS lets this process use them.
+pub(crate) fn available() -> bool {
+    static OK: OnceLock<bool> = OnceLock::new();
+    *OK.get_or_init(|| cpu_has_amx_bf16() && os_grants_tile_data())
+}
+
+fn cpu_has_amx_bf16() -> bool {
+    // CPUID leaf 7, sub-leaf 0: EDX bit 22 is AMX-BF16, bit 24 AMX-TILE.
+    let edx = std::arch::x86_64::__cpuid_count(7, 0).edx;
+    edx & (1 << 22) != 0 && edx & (1 << 24) != 0
+}
+
+fn os_grants_tile_data() -> bool {
+    const ARCH_REQ_XCOMP_PERM: libc::c_long = 0x1023;
+    const XFEATURE_XTILEDATA: libc::c_long = 18;
+    // SAFETY: this request only asks the kernel for a permission; it reads
+    // and writes no memory of ours. It fails (non-zero) on kernels without AMX support.
+    unsafe { libc::syscall(libc::SYS_arch_prctl, ARCH_REQ_XCOMP_PERM, XFEATURE_XTILEDATA) == 0 }
+}
+
+/// `x` rounded to bf16 (to nearest, ties to even), as its bits; a NaN stays a NaN.
+#[inline(always)]
+pub(crate) fn round(x: f32) -> u16 {
+    let b = x.to_bits();
+    if x.is_nan() {
+        // Keep the sign and set the quiet bit: truncation alone could clear every payload bit.
+        return ((b >> 16) | 0x40) as u16;
+    }
+    (b.wrapping_add(0x7fff + ((b >> 16) & 1)) >> 16) as u16
+}
+
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl", "x86_64+avx2+fma"))]
+fn round_slice(src: &[f32], dst: &mut [u16]) {
+    dst.iter_mut().zip(src).for_each(|(d, s)| *d = round(*s));
+}
+
+/// The 64-byte tile configuration (palette 1), as `LDTILECFG` reads it:
+/// every tile 16 rows of 64 bytes.
+#[repr(C, align(64))]
+struct TileConfig {
+    palette: u8,
+    start_row: u8,
+    reserved: [u8; 14],
+    colsb: [u16; 16],
+    rows: [u8; 16],
+}
+
+const CONFIG: TileConfig = {
+    let mut c = TileConfig { palette: 1, start_row: 0, reserved: [0; 14], colsb: [0; 16], rows: [0; 16] };
+    let mut t = 0;
+    while t < 8 {
+        c.colsb[t] = 64;
+        c.rows[t] = 16;
+        t += 1;
+    }
+    c
+};
+
+/// The tile state of this thread, configured for the kernel while it lives.
+struct Tiles;
+
+impl Tiles {
+    /// # Safety
+    /// [`available`] must have returned true.
+    unsafe fn configure() -> Self {
+        // SAFETY: AMX is available (the caller's contract); CONFIG is a valid palette-1 configuration.
+        unsafe { asm!("ldtilecfg [{}]", in(reg) &CONFIG, options(nostack, readonly)) };
+        Tiles
+    }
+}
+
+impl Drop for Tiles {
+    fn drop(&mut self) {
+        // Back to the initial state: the OS then need not save tile data on a switch.
+        // SAFETY: tiles were configured by `configure`.
+        unsafe { asm!("tilerelease", options(nostack, nomem)) };
+    }
+}
+
+/// One 32 × 32 block: `out (row-major, 32 wide) = a_rows · b_panels` over depth `kp`.
+///
+/// # Safety
+/// Tiles configured ([`Tiles`]); `a` points to 32 rows of `kp` bf16 values
+/// (row stride `lda`), `b0` and `b1` each to a panel of `kp · 16` values,
+/// `out` to 32 × 32 f32 values; `kp` a multiple of 32.
+#[inline]
+unsafe fn block(a: *const u16, (kp, lda): (usize, usize), b0: *const u16, b1: *const u16, out: *mut f32) {
+    // SAFETY: every load reads 16 rows of 64 bytes inside the ranges the
+    // caller vouches for; the stores write 4 × 16 rows of 64 bytes of `out`.
+    unsafe {
+        asm!("tilezero tmm0", "tilezero tmm1", "tilezero tmm2", "tilezero tmm3", options(nostack, nomem));
+        let a1 = a.add(PANEL * lda);
+        for d in (0..kp).step_by(DEPTH) {
+            asm!(
+                "tileloadd tmm4, [{a0} + {sa} * 1]",
+                "tileloadd tmm5, [{a1} + {sa} * 1]",
+                "tileloadd tmm6, [{b0} + {sb} * 1]",
+                "tileloadd tmm7, [{b1} + {sb} * 1]",
+                "tdpbf16ps tmm0, tmm4, tmm6",
+                "tdpbf16ps tmm1, tmm4, tmm7",
+                "tdpbf16ps tmm2, tmm5, tmm6",
+                "tdpbf16ps tmm3, tmm5, tmm7",
+                a0 = in(reg) a.add(d),
+                a1 = in(reg) a1.add(d),
+                // A tile of a panel covers 16 depth pairs of 16 × 2 values.
+                b0 = in(reg) b0.add(d * PANEL),
+                b1 = in(reg) b1.add(d * PANEL),
+                sa = in(reg) lda * 2,
+                sb = in(reg) 64usize,
+                options(nostack, readonly),
+            );
+        }
+        asm!(
+            "tilestored [{o0} + {s} * 1], tmm0",
+            "tilestored [{o1} + {s} * 1], tmm1",
+            "tilestored [{o2} + {s} * 1], tmm2",
+            "tilestored [{o3} + {s} * 1], tmm3",
+            o0 = in(reg) out,
+            o1 = in(reg) out.add(PANEL),
+            o2 = in(reg) out.add(PANEL * BLOCK),
+            o3 = in(reg) out.add(PANEL * BLOCK + PANEL),
+            s = in(reg) BLOCK * 4,
+            options(nostack),
+        );
+    }
+}
+
+/// A strided operand: element (i, j) is `data[i·rs + j·cs]`.
+#[derive(Clone, Copy)]
+pub(crate) struct Strided<'a> {
+    pub(crate) data: &'a [f32],
+    pub(crate) rs: usize,
+    pub(crate) cs: usize,
+}
+
+/// `buf[..len]`, grown if needed; what was there is left for the packer to
+/// overwrite (every packer writes every element, padding included: no memset).
+fn fit(buf: &mut Vec<u16>, len: usize) -> &mut [u16] {
+    if buf.len() < len {
+        buf.resize(len, 0);
+    }
+    &mut buf[..len]
+}
+
+/// `a` (m × k) packed row-major into `out` (`mp` rows at stride `lda`, zero padded).
+fn pack_rows(a: Strided<'_>, (m, k): (usize, usize), (mp, lda): (usize, usize), out: &mut Vec<u16>) {
+    let out = fit(out, mp * lda);
+    out[m * lda..].fill(0);
+    let rows = out[..m * lda].chunks_exact_mut(lda);
+    if a.cs == 1 {
+        for (i, row) in rows.enumerate() {
+            round_slice(&a.data[i * a.rs..i * a.rs + k], &mut row[..k]);
+            row[k..].fill(0);
+        }
+        return;
+    }
+    rows.for_each(|row| row[k..].fill(0));
+    for j0 in (0..k).step_by(PANEL) {
+        // A transposed operand (a weight gradient's `dzᵀ`): 16 of its columns
+        // at a time, whose rows of `out` stay in L1 while they fill.
+        for j in j0..(j0 + PANEL).min(k) {
+            if a.rs == 1 {
+                let column = &a.data[j * a.cs..j * a.cs + m];
+                column.iter().enumerate().for_each(|(i, x)| out[i * lda + j] = round(*x));
+            } else {
+                (0..m).for_each(|i| out[i * lda + j] = round(a.data[i * a.rs + j * a.cs]));
+            }
+        }
+    }
+}
+
+/// `b` (k × n) packed into VNNI panels of 16 columns (`np / 16` panels of
+/// `kp · 16`): in panel `p`, the 32 values at `r · 32` are
+/// `b[2r][16p + t], b[2r + 1][16p + t]` for `t` in 0..16.
+fn pack_panels(b: Strided<'_>, (k, n): (usize, usize), (kp, np): (usize, usize), out: &mut Vec<u16>) {
+    let out = fit(out, kp * np);
+    let pairs = k.div_ceil(2);
+    for (p, panel) in out.chunks_exact_mut(kp * PANEL).enumerate() {
+        let (j0, width) = (p * PANEL, PANEL.min(n.saturating_sub(p * PANEL)));
+        panel[pairs * 2 * PANEL..].fill(0);
+        for (r, pair) in panel.chunks_exact_mut(2 * PANEL).enumerate().take(pairs) {
+            let (d0, d1) = (2 * r, 2 * r + 1);
+            pair[2 * width..].fill(0);
+            if width == 0 {
+                continue;
+            }
+            if b.cs == 1 {
+                // Rows of b contiguous (an activation): interleave two rows.
+                let row0 = &b.data[d0 * b.rs + j0..d0 * b.rs + j0 + width];
+                interleave(row0, (d1 < k).then(|| &b.data[d1 * b.rs + j0..d1 * b.rs + j0 + width]), pair);
+            } else {
+                let at = |d: usize, j: usize| b.data[d * b.rs + j * b.cs];
+                for t in 0..width {
+                    pair[2 * t] = round(at(d0, j0 + t));
+                    pair[2 * t + 1] = if d1 < k { round(at(d1, j0 + t)) } else { 0 };
+                }
+            }
+        }
+    }
+}
+
+/// `pair[2t] = round(row0[t])`, `pair[2t + 1] = round(row1[t])` (0 without `row1`).
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl", "x86_64+avx2+fma"))]
+fn interleave(row0: &[f32], row1: Option<&[f32]>, pair: &mut [u16]) {
+    let pair = &mut pair[..2 * row0.len()];
+    match row1 {
+        Some(row1) => pair.chunks_exact_mut(2).zip(row0.iter().zip(row1)).for_each(|(p, (x, y))| {
+            p[0] = round(*x);
+            p[1] = round(*y);
+        }),
+        None => pair.chunks_exact_mut(2).zip(row0).for_each(|(p, x)| {
+            p[0] = round(*x);
+            p[1] = 0;
+        }),
+    }
+}
+
+thread_local! {
+    /// The packed operands of this thread's last product (reused: no allocation once grown).
+    static PACKED: Cell<(Vec<u16>, Vec<u16>)> = const { Cell::new((Vec::new(), Vec::new())) };
+}
+
+/// Multiply-adds (of the padded product) from which blocks of rows run in parallel.
+const PARALLEL_MACS: usize = 1 << 22;
+
+/// `dst (m×n, row-major) [+]= a·b` in bf16 tiles with f32 accumulation.
+///
+/// The caller has checked that `a` and `b` fit `m × k` and `k × n`, that
+/// `dst` holds `m · n` values, and that [`available`] is true.
+pub(crate) fn matmul(
+    dst: &mut [f32],
+    (m, n, k): (usize, usize, usize),
+    a: Strided<'_>,
+    b: Strided<'_>,
+    accumulate: bool,
+) {
+    assert!(available(), "bf16 products need AMX tiles (check Precision::Bf16.supported() first)");
+    let dst = &mut dst[..m * n];
+    if m == 0 || n == 0 {
+        return;
+    }
+    let (mp, np, kp) =
+        (m.next_multiple_of(BLOCK), n.next_multiple_of(BLOCK), k.max(1).next_multiple_of(DEPTH));
+    // Taken out, not borrowed: a thread waiting on its bands may run another
+    // product (rayon steals work), which then packs into fresh buffers.
+    let (mut ap, mut bp) = PACKED.take();
+    let lda = kp + DEPTH;
+    pack_rows(a, (m, k), (mp, lda), &mut ap);
+    pack_panels(b, (k, n), (kp, np), &mut bp);
+    {
+        let (ap, bp) = (&ap[..], &bp[..]);
+        // One band: BLOCK rows of dst, all its column blocks.
+        let band = |(band, rows): (usize, &mut [f32])| {
+            let mut out = [0.0f32; BLOCK * BLOCK];
+            // SAFETY: `available()` was asserted above.
+            let _tiles = unsafe { Tiles::configure() };
+            let a_rows = &ap[band * BLOCK * lda..(band + 1) * BLOCK * lda];
+            let height = rows.len() / n;
+            for jb in (0..np).step_by(BLOCK) {
+                let (p0, p1) = (&bp[jb * kp..(jb + PANEL) * kp], &bp[(jb + PANEL) * kp..(jb + BLOCK) * kp]);
+                // SAFETY: a_rows holds 32 rows of lda ≥ kp values, p0 and p1 one
+                // panel of kp·16 values each (the slices are bounds-checked),
+                // out 32 × 32 values; kp is a multiple of 32.
+                unsafe { block(a_rows.as_ptr(), (kp, lda), p0.as_ptr(), p1.as_ptr(), out.as_mut_ptr()) };
+                let width = BLOCK.min(n - jb);
+                for (r, row) in rows.chunks_exact_mut(n).enumerate().take(height) {
+                    let (d, v) = (&mut row[jb..jb + width], &out[r * BLOCK..r * BLOCK + width]);
+                    if accumulate {
+                        d.iter_mut().zip(v).for_each(|(d, v)| *d += v);
+                    } else {
+                        d.copy_from_slice(v);
+                    }
+                }
+            }
+        };
+        if mp * np * kp >= PARALLEL_MACS && mp > BLOCK {
+            dst.par_chunks_mut(BLOCK * n).enumerate().for_each(band);
+        } else {
+            dst.chunks_mut(BLOCK * n).enumerate().for_each(band);
+        }
+    }
+    PACKED.set((ap, bp));
+}

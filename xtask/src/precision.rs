@@ -1,0 +1,15 @@
+//! The `--precision` flag of `train`, `eval`, `bench` and `reproduce`.
+
+use learning::Precision;
+
+/// Parses `f32`, `bf16` or `auto` (bf16 where this machine runs it, else
+/// f32); bf16 on a machine without AMX is refused here, with why.
+pub fn parse(s: &str) -> Result<Precision, String> {
+    match s {
+        "auto" => Ok(Precision::auto()),
+        _ => Precision::from_name(s)
+            .ok_or_else(|| format!("`{s}` is not a precision: f32, bf16 or auto"))?
+            .check()
+            .map_err(|e| e.to_string()),
+    }
+}
