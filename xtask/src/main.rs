@@ -11,6 +11,7 @@ mod progress;
 mod replay;
 mod reproduce;
 mod scenario;
+mod stress;
 mod study;
 mod train;
 mod write;
@@ -42,6 +43,8 @@ enum Command {
     Train(train::TrainArgs),
     /// Test episodes of a policy (a baseline or a trained run folder) on a scenario.
     Eval(eval::EvalArgs),
+    /// Raises traffic density until each policy fails: score and losses against density.
+    Stress(stress::StressArgs),
     /// Writes an episode as a self-contained HTML replay (and a still SVG).
     Replay(replay::ReplayArgs),
     /// Runs the paper's experiments end to end.
@@ -74,6 +77,7 @@ fn run(command: Command) -> Result<()> {
         Command::Scenario(c) => scenario::run(c),
         Command::Train(args) => train::run(args),
         Command::Eval(args) => eval::run(args),
+        Command::Stress(args) => stress::run(args),
         Command::Replay(args) => replay::run(args),
         Command::Reproduce(args) => reproduce::run(args),
         Command::Bench(args) => bench::run(args),

@@ -396,6 +396,25 @@ fn bench_reports_ours_beside_a_torch_run() {
 }
 
 #[test]
+fn stress_tables_every_policy_at_every_density() {
+    let dir = std::env::temp_dir().join(format!("xtask-stress-{}", std::process::id()));
+    let args = ["stress", "--scenario", "a", "--policy", "hold,mvp", "--shield", "mvp", "--episodes", "1"];
+    let (ok, out, err) =
+        xtask(&[&args[..], &["--levels", "3-6x6,1-2x12", "--out", dir.to_str().unwrap()]].concat());
+    assert!(ok, "{out}{err}");
+    let csv = std::fs::read_to_string(dir.join("stress-a.csv")).unwrap();
+    // A header, then 4 policies (2 and 2 shielded) × 2 levels.
+    assert_eq!(csv.lines().count(), 1 + 8, "{csv}");
+    assert!(csv.lines().any(|l| l.starts_with("hold + shield(mvp),1.0,2.0,12,1,")), "{csv}");
+    for f in ["stress-a.md", "stress-a-reached.png", "stress-a-lost.svg"] {
+        assert!(dir.join(f).exists(), "{f}");
+    }
+    let (ok, _, err) = xtask(&["stress", "--levels", "2-1x50", "--out", dir.to_str().unwrap()]);
+    assert!(!ok && err.contains("needs 0 < MIN <= MAX"), "{err}");
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
 fn fuzzed_sector_files_and_checkpoints_never_panic() {
     let dir = std::env::temp_dir().join(format!("xtask-fuzz-{}", std::process::id()));
     let (ok, out, err) = xtask(&["fuzz", "--cases", "2000", "--seed", "7", "--out", dir.to_str().unwrap()]);
