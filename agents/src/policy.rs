@@ -29,6 +29,13 @@ pub trait Policy: Send {
         false
     }
 
+    /// After [`Policy::act`]: for a shielded policy ([`crate::Shield`]),
+    /// whether each agent's advisory was the fallback's in place of the one
+    /// proposed. Returns whether it wrote `out` (one flag per agent).
+    fn overridden(&self, _out: &mut Vec<bool>) -> bool {
+        false
+    }
+
     /// For a shielded policy ([`crate::Shield`]): the decisions it took and
     /// the advisories its shield overrode since the last call.
     fn take_shield_counts(&mut self) -> Option<(u64, u64)> {

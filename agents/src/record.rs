@@ -40,6 +40,9 @@ pub struct AircraftState {
     pub reward: f32,
     /// How this step ended for it.
     pub outcome: Outcome,
+    /// Whether a shield flew its fallback's advisory in place of the policy's.
+    #[serde(default)]
+    pub overridden: bool,
 }
 
 /// One decision step: the aircraft as they were at its start, with the
@@ -122,6 +125,9 @@ pub struct StepView<'a> {
     /// Per model group, the policy's predicted intent per intruder row (empty
     /// for a policy without an intent model).
     pub intents: &'a [Vec<[f32; 3]>],
+    /// Per model group, which agents' advisories a shield substituted
+    /// (empty for an unshielded policy).
+    pub overridden: &'a [Vec<bool>],
     /// What the step did.
     pub transition: &'a Transition,
     /// The environment after the step.
@@ -149,6 +155,7 @@ pub fn play_episode(
     env.reset(seed);
     let mut decisions = Decisions::default();
     let mut intents: Vec<Vec<[f32; 3]>> = vec![Vec::new(); policies.len()];
+    let mut overridden: Vec<Vec<bool>> = vec![Vec::new(); policies.len()];
     let mut probs: Vec<[f32; 3]> = Vec::new();
     while !env.is_done() {
         let obs = env.observation();
@@ -164,6 +171,9 @@ pub fn play_episode(
             if !policies[g].predicted_intent(batch, &mut intents[g]) {
                 intents[g].clear();
             }
+            if !policies[g].overridden(&mut overridden[g]) {
+                overridden[g].clear();
+            }
         }
         observer.before_step(env);
         env.step(&decisions).expect("decisions fit the observation");
@@ -174,6 +184,7 @@ pub fn play_episode(
             observation: env.previous_observation(),
             decisions: &decisions,
             intents: &intents,
+            overridden: &overridden,
             transition: env.transition(),
             env,
         });
@@ -231,6 +242,7 @@ impl EpisodeObserver for EpisodeRecorder {
                 advisory: SpeedAdvisory::Hold,
                 reward: 0.0,
                 outcome: Outcome::Flying,
+                overridden: false,
             });
         }
     }
@@ -243,6 +255,7 @@ impl EpisodeObserver for EpisodeRecorder {
                 a.advisory = step.decisions.actions[g][k];
                 a.reward = step.transition.rewards[g][k];
                 a.outcome = step.transition.outcomes[g][k];
+                a.overridden = step.overridden[g].get(k).copied().unwrap_or(false);
             }
         }
         let events = step.env.sim().events();

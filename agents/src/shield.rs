@@ -49,20 +49,26 @@ pub struct Shield {
     overrides: Vec<Override>,
     counted: (u64, u64),
     scratch: Vec<SpeedAdvisory>,
+    /// Which agents of the last call were overridden.
+    last: Vec<bool>,
 }
 
 impl Shield {
-    /// `inner` shielded by `fallback`, with a 120 s lookahead (ten decisions) and a 1.05 margin.
+    /// `inner` shielded by `fallback`, with a 300 s lookahead and a 1.05
+    /// margin: MVP's own (BlueSky's defaults). With 120 s the shield stepped
+    /// in after speed changes alone could no longer open the gap (Hold +
+    /// shield lost 34–310 aircraft in 5,000 on B–D, against 0 at 300 s).
     pub fn new(inner: Box<dyn Policy>, fallback: Box<dyn Policy>) -> Self {
         Self {
             inner,
             fallback,
-            lookahead: 120.0,
+            lookahead: 300.0,
             margin: 1.05,
             decisions: 0,
             overrides: Vec::new(),
             counted: (0, 0),
             scratch: Vec::new(),
+            last: Vec::new(),
         }
     }
 
@@ -146,6 +152,8 @@ impl Policy for Shield {
         self.scratch.clear();
         self.scratch.resize(actions.len(), SpeedAdvisory::Hold);
         self.fallback.act(batch, norm, rng, &mut self.scratch, None);
+        self.last.clear();
+        self.last.resize(actions.len(), false);
         for (k, a) in actions.iter_mut().enumerate() {
             let decision = self.decisions;
             self.decisions += 1;
@@ -158,6 +166,7 @@ impl Policy for Shield {
                     substituted: safe,
                 });
                 *a = safe;
+                self.last[k] = true;
             }
         }
         // The distributions are the inner policy's: they describe what it proposed.
@@ -166,6 +175,11 @@ impl Policy for Shield {
 
     fn predicted_intent(&self, batch: &ModelBatch, out: &mut Vec<[f32; 3]>) -> bool {
         self.inner.predicted_intent(batch, out)
+    }
+
+    fn overridden(&self, out: &mut Vec<bool>) -> bool {
+        out.clone_from(&self.last);
+        true
     }
 
     fn take_shield_counts(&mut self) -> Option<(u64, u64)> {

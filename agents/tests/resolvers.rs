@@ -111,17 +111,17 @@ fn shielded_hold(b: &ModelBatch, n: &Normalisation) -> (SpeedAdvisory, u64) {
 fn the_shield_overrides_exactly_when_a_loss_is_predicted_within_its_lookahead() {
     let n = norm();
     let v = n.performance.speed_initial;
-    // A collision course under Hold: 500 m apart at the crossing, reached in 85 s (inside 120 s).
+    // A collision course under Hold: 500 m apart at the crossing, reached in 85 s (inside the 300 s lookahead).
     let near = encounter(
         row(&n, DVec2::new(0.0, -20_000.0), 0.0, v),
         row(&n, DVec2::new(-19_000.0, 0.0), FRAC_PI_2, v),
         &n,
     );
     assert_eq!(shielded_hold(&near, &n), (SpeedAdvisory::Decelerate, 1));
-    // The same geometry 60 km out: the crossing is 255 s away, beyond the lookahead.
+    // The same geometry 80 km out: the crossing is 340 s away, beyond the lookahead.
     let far = encounter(
-        row(&n, DVec2::new(0.0, -60_000.0), 0.0, v),
-        row(&n, DVec2::new(-59_000.0, 0.0), FRAC_PI_2, v),
+        row(&n, DVec2::new(0.0, -80_000.0), 0.0, v),
+        row(&n, DVec2::new(-79_000.0, 0.0), FRAC_PI_2, v),
         &n,
     );
     assert_eq!(shielded_hold(&far, &n), (SpeedAdvisory::Hold, 0));
@@ -132,4 +132,19 @@ fn the_shield_overrides_exactly_when_a_loss_is_predicted_within_its_lookahead() 
         &n,
     );
     assert_eq!(shielded_hold(&clear, &n), (SpeedAdvisory::Hold, 0));
+}
+
+#[test]
+fn an_episode_record_marks_every_override() {
+    let scenario = scenarios::Scenario::builtin("c").unwrap();
+    let v = scenario.performance.speed_initial;
+    let config = agents::EnvConfig { models: agents::RewardParams::first(1), ..Default::default() };
+    let mut env = agents::Env::new(scenario, config).unwrap();
+    let mut policies: Vec<Box<dyn Policy>> =
+        vec![Box::new(Shield::new(Box::new(HoldPolicy), Box::new(MvpPolicy::new(v))))];
+    let record = agents::run_episode(&mut env, &mut policies, 11);
+    let marked = record.steps.iter().flat_map(|s| &s.aircraft).filter(|a| a.overridden).count() as u64;
+    let (_, overrides) = policies[0].take_shield_counts().unwrap();
+    assert!(overrides > 0, "Hold on C needs the shield");
+    assert_eq!(marked, overrides);
 }

@@ -6,6 +6,7 @@ const NS = "http://www.w3.org/2000/svg";
 const COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf", "#8c564b", "#e377c2"];
 const GLYPH = ["\u25BC", "\u25CF", "\u25B2"]; // decelerate, hold, accelerate
 const LOS_SHOW = 60; // seconds a loss of separation stays drawn
+const OVERRIDE = "#f0a000"; // ring of an aircraft whose advisory a shield substituted
 const map = document.getElementById("map");
 const f = D.frame;
 const pad = 0.04 * Math.max(f.maxx - f.minx, f.maxy - f.miny);
@@ -48,15 +49,19 @@ function render() {
   let airborne = 0;
   if (step) {
     for (const a of step.aircraft) {
-      const [id, x0, y0, hdg, v, model, advisory, ended] = a;
+      const [id, x0, y0, hdg, v, model, advisory, ended, overridden] = a;
       if (ended !== null && ended < t) continue;
       const dt = Math.max(0, Math.min(t, ended === null ? t : ended) - step.t);
       const x = x0 + Math.sin(hdg) * v * dt, y = y0 + Math.cos(hdg) * v * dt;
       const g = el("g", { class: "aircraft", "data-id": id }, layer);
       el("circle", { class: "protection", cx: x, cy: -y, r: D.separation / 2, fill: "none", stroke: "#bbb", "stroke-width": unit, "stroke-dasharray": `${4 * unit} ${4 * unit}` }, g);
+      if (overridden) {
+        // The shield flew the fallback's advisory for this aircraft at this step.
+        el("circle", { class: "override", cx: x, cy: -y, r: 8 * unit, fill: "none", stroke: OVERRIDE, "stroke-width": 2 * unit }, g);
+      }
       el("circle", { cx: x, cy: -y, r: 4.5 * unit, fill: COLOURS[model % COLOURS.length] }, g);
       const label = el("text", { x: x + 7 * unit, y: -y + 4 * unit, "font-size": 11 * unit, fill: COLOURS[model % COLOURS.length] }, g);
-      label.textContent = `${id} ${GLYPH[advisory]}`;
+      label.textContent = `${id} ${GLYPH[advisory]}${overridden ? "!" : ""}`;
       airborne++;
     }
   }

@@ -5,8 +5,10 @@
 //! The page embeds one JSON object: `scenario`, `dt` (s), `separation` (m),
 //! `frame` (`minx, miny, maxx, maxy`, m), `routes` (`id`, `points` [[x, y]]),
 //! `intersections` (`kind, x, y`), `steps` (`t` and `aircraft` rows
-//! `[id, x, y, heading, speed, model, advisory, end]`, `end` the time the
-//! aircraft ended inside that step or null), `losses` (`t, a, b` and both
+//! `[id, x, y, heading, speed, model, advisory, end, overridden]`, `end` the
+//! time the aircraft ended inside that step or null, `overridden` 1 where a
+//! shield flew its fallback's advisory, drawn as an orange ring and a `!`
+//! after the glyph), `losses` (`t, a, b` and both
 //! positions at the loss) and `goals` (`t, id`). An aircraft is drawn at time
 //! `t` when it is in the step containing `t` and did not end before `t`; a
 //! loss of separation is drawn as two red protection circles (radius half the
@@ -21,6 +23,8 @@ const SCRIPT: &str = include_str!("../assets/replay.js");
 /// Model colours, as the page's.
 const COLOURS: [&str; 8] =
     ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf", "#8c564b", "#e377c2"];
+/// The ring of an aircraft whose advisory a shield substituted, as the page's.
+const OVERRIDE: &str = "#f0a000";
 /// Seconds a loss of separation stays drawn, as the page's.
 const LOS_SHOW: f64 = 60.0;
 
@@ -60,8 +64,8 @@ struct Point {
     y: f64,
 }
 
-/// One aircraft row of a step: `[id, x, y, heading, speed, model, advisory, end]`.
-type AircraftRow = (u32, f64, f64, f64, f64, usize, usize, Option<f64>);
+/// One aircraft row of a step: `[id, x, y, heading, speed, model, advisory, end, overridden]`.
+type AircraftRow = (u32, f64, f64, f64, f64, usize, usize, Option<f64>, u8);
 
 #[derive(Serialize)]
 struct StepData {
@@ -141,6 +145,7 @@ fn page<'a>(scenario: &Scenario, record: &'a EpisodeRecord) -> Page<'a> {
                             a.model,
                             a.advisory.index(),
                             end_in_step(s, a.id),
+                            a.overridden as u8,
                         )
                     })
                     .collect(),
@@ -227,7 +232,7 @@ pub fn still_svg(scenario: &Scenario, record: &EpisodeRecord, t: f64) -> String 
         let mut out = String::from("<g id=\"traffic\">");
         let k = ((t / p.dt).floor().max(0.0) as usize).min(p.steps.len().saturating_sub(1));
         if let Some(step) = p.steps.get(k) {
-            for &(id, x0, y0, hdg, v, model, advisory, ended) in &step.aircraft {
+            for &(id, x0, y0, hdg, v, model, advisory, ended, overridden) in &step.aircraft {
                 if ended.is_some_and(|e| e < t) {
                     continue;
                 }
@@ -235,8 +240,13 @@ pub fn still_svg(scenario: &Scenario, record: &EpisodeRecord, t: f64) -> String 
                 let (x, y) = px(DVec2::new(x0 + hdg.sin() * v * dt, y0 + hdg.cos() * v * dt));
                 let glyph = ["▼", "●", "▲"][advisory];
                 let c = COLOURS[model % COLOURS.len()];
+                let (ring, mark) = if overridden == 1 {
+                    (format!("<circle class=\"override\" cx=\"{x:.1}\" cy=\"{y:.1}\" r=\"7\" fill=\"none\" stroke=\"{OVERRIDE}\" stroke-width=\"2\"/>"), "!")
+                } else {
+                    (String::new(), "")
+                };
                 out.push_str(&format!(
-                    "<g class=\"aircraft\"><circle cx=\"{x:.1}\" cy=\"{y:.1}\" r=\"4\" fill=\"{c}\"/><text x=\"{:.1}\" y=\"{:.1}\" font-size=\"10\" fill=\"{c}\">{id} {glyph}</text></g>",
+                    "<g class=\"aircraft\">{ring}<circle cx=\"{x:.1}\" cy=\"{y:.1}\" r=\"4\" fill=\"{c}\"/><text x=\"{:.1}\" y=\"{:.1}\" font-size=\"10\" fill=\"{c}\">{id} {glyph}{mark}</text></g>",
                     x + 6.0,
                     y + 4.0
                 ));

@@ -19,6 +19,9 @@ pub struct ReplayArgs {
     /// random, hold, rule, mvp, or a run folder of `cargo xtask train`.
     #[arg(long, default_value = "rule")]
     policy: String,
+    /// Fly the policy under this shield (mvp or rule); its overrides are drawn.
+    #[arg(long)]
+    shield: Option<String>,
     /// Number of reward functions.
     #[arg(long, default_value_t = 3)]
     models: usize,
@@ -52,6 +55,10 @@ pub fn run(args: ReplayArgs) -> Result<()> {
         None => {
             let make =
                 crate::policies::factory(&args.policy, &scenario, args.models, (false, args.precision))?;
+            let make = match &args.shield {
+                None => make,
+                Some(name) => crate::policies::shielded(make, name, &scenario)?,
+            };
             let config =
                 EnvConfig { models: crate::policies::reward_functions(args.models)?, ..EnvConfig::default() };
             let mut env = Env::new(scenario.clone(), config)?;
