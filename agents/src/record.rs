@@ -255,7 +255,7 @@ impl EpisodeObserver for EpisodeRecorder {
                 a.advisory = step.decisions.actions[g][k];
                 a.reward = step.transition.rewards[g][k];
                 a.outcome = step.transition.outcomes[g][k];
-                a.overridden = step.overridden[g].get(k).copied().unwrap_or(false);
+                a.overridden = step.overridden.get(g).and_then(|o| o.get(k)).copied().unwrap_or(false);
             }
         }
         let events = step.env.sim().events();

@@ -260,6 +260,7 @@ impl Lane {
                 observation: env.previous_observation(),
                 decisions: &self.decisions,
                 intents: &[],
+                overridden: &[],
                 transition: env.transition(),
                 env,
             });
