@@ -1,0 +1,79 @@
+//! The PPO loss (the paper's eq. 4–9) against the same formulas written out
+//! by hand in f64, on a batch of four samples whose ratios are set so that
+//! the clip binds on some: what `ppo::update` reports for its one minibatch
+//! is the loss at the weights before its step.
+
+use dfdx::prelude::*;
+use learning::infer::{Frozen, Workspace};
+use learning::{Framework, Network, PpoConfig};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+#[test]
+fn the_reported_loss_terms_are_the_formulas_by_hand() {
+    let dev = Cpu::seed_from_u64(21);
+    let mut net = Network::<f32, Cpu>::new(&dev);
+    let mut s = learning::rollout::Samples::synthetic(4, 2, 22);
+    let frozen = Frozen::new(&net, Framework::Maasa);
+    let mut ws = Workspace::default();
+    let out = frozen.infer(&s.rows(), &mut ws);
+    let (probs, values): (Vec<[f32; 3]>, Vec<f32>) = (out.probs.to_vec(), out.values.to_vec());
+    let intent: Vec<[f32; 3]> = out.intent.unwrap().to_vec();
+
+    // ln π_new − ln π_old per sample: ratios 1, e^0.1, e^−0.3, e^0.5.
+    let shift = [0.0f64, 0.1, -0.3, 0.5];
+    s.actions = vec![0, 1, 2, 1];
+    s.logp = (0..4).map(|i| ((probs[i][s.actions[i] as usize] as f64).ln() - shift[i]) as f32).collect();
+    s.advantages = vec![1.0, -2.0, 0.5, 3.0];
+    s.returns = vec![0.5, -1.0, 2.0, 0.0];
+    let eps = 0.2;
+    let cfg = PpoConfig {
+        update_epochs: 1,
+        minibatch_size: 4,
+        clip_coef: eps as f32,
+        clip_vloss: false,
+        norm_adv: true,
+        ..PpoConfig::default()
+    };
+    let mut opt = learning::params::Adam::new(Default::default(), cfg.max_grad_norm);
+    let mut rng = ChaCha8Rng::seed_from_u64(23);
+    let stats =
+        learning::ppo::update(&mut net, &mut opt, &mut None, Framework::Maasa, &s, &cfg, &mut rng).unwrap();
+    assert_eq!(stats.minibatches, 1);
+
+    // Advantages normalised with the unbiased standard deviation.
+    let a: Vec<f64> = s.advantages.iter().map(|&a| a as f64).collect();
+    let mean = a.iter().sum::<f64>() / 4.0;
+    let std = (a.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / 3.0).sqrt();
+    let adv: Vec<f64> = a.iter().map(|x| (x - mean) / (std + 1e-8)).collect();
+    let ratio: Vec<f64> = shift.iter().map(|d| d.exp()).collect();
+    let surrogate = |i: usize| (ratio[i] * adv[i]).min(ratio[i].clamp(1.0 - eps, 1.0 + eps) * adv[i]);
+    let policy_loss = -(0..4).map(surrogate).sum::<f64>() / 4.0;
+    let value_loss = (0..4).map(|i| (values[i] as f64 - s.returns[i] as f64).powi(2)).sum::<f64>() / 4.0;
+    let entropy =
+        probs.iter().map(|p| -p.iter().map(|&q| q as f64 * (q as f64).ln()).sum::<f64>()).sum::<f64>() / 4.0;
+    let labels: Vec<usize> = (0..4).flat_map(|i| s.intruder_labels(i).to_vec()).map(|l| l as usize).collect();
+    let intent_ce =
+        labels.iter().zip(&intent).map(|(&l, q)| -(q[l] as f64).ln()).sum::<f64>() / labels.len() as f64;
+    let approx_kl = ratio.iter().map(|r| (r - 1.0) - r.ln()).sum::<f64>() / 4.0;
+    let clip_frac = ratio.iter().filter(|r| (*r - 1.0).abs() > eps).count() as f64 / 4.0;
+
+    // The clip binds on samples 2 and 3 (ratios 0.74 and 1.65, one with a
+    // negative advantage after normalisation): the hand loss differs from the
+    // unclipped one, so this checks the clipping, not just the mean.
+    let unclipped = -(0..4).map(|i| ratio[i] * adv[i]).sum::<f64>() / 4.0;
+    assert!((policy_loss - unclipped).abs() > 0.05, "{policy_loss} vs {unclipped}");
+    for (what, got, want) in [
+        ("policy loss", stats.policy_loss, policy_loss),
+        ("value loss", stats.value_loss, value_loss),
+        ("entropy", stats.entropy, entropy),
+        ("intent cross entropy", stats.intent_ce, intent_ce),
+        ("approximate KL", stats.approx_kl, approx_kl),
+        ("clip fraction", stats.clip_frac, clip_frac),
+    ] {
+        assert!(
+            (got as f64 - want).abs() <= 1e-4 * (1.0 + want.abs()),
+            "{what}: update reports {got}, by hand {want}"
+        );
+    }
+}
