@@ -21,7 +21,8 @@
 //! ```
 
 use crate::kernels::{
-    self, AttentionState, AttentionWeights, DenseInput, Precision, PrecisionUnavailable, Segments,
+    self, AttentionState, AttentionWeights, DenseInput, PackedWeight, Precision, PrecisionUnavailable,
+    Segments,
 };
 use crate::net::{Framework, Network, HIDDEN, LEAKY_SLOPE, TRUNK};
 use crate::ops::read;
@@ -88,25 +89,27 @@ pub(crate) fn append_ragged(
     offsets_dst.extend(offsets.iter().skip(1).map(|r| r - first + base));
 }
 
-/// One layer's weights: `w` (outputs × inputs, row-major) and the bias (empty: none).
+/// One layer's weights: `w` (outputs × inputs, row-major) and the bias
+/// (empty: none), and `wᵀ` packed for bf16 tiles when run in bf16.
 #[derive(Debug, Clone)]
 struct Layer {
     w: Vec<f32>,
     b: Vec<f32>,
     cols: usize,
+    packed: Option<PackedWeight>,
 }
 
 impl Layer {
     fn of<const I: usize, const O: usize>(l: &Linear<I, O, f32, Cpu>) -> Self {
-        Self { w: read(&l.weight), b: read(&l.bias), cols: I }
+        Self { w: read(&l.weight), b: read(&l.bias), cols: I, packed: None }
     }
 
     fn unbiased<const I: usize, const O: usize>(l: &UnbiasedLinear<I, O, f32, Cpu>) -> Self {
-        Self { w: read(&l.weight), b: Vec::new(), cols: I }
+        Self { w: read(&l.weight), b: Vec::new(), cols: I, packed: None }
     }
 
     fn on<'a>(&'a self, x: &'a [f32]) -> DenseInput<'a> {
-        DenseInput { x, w: &self.w, cols: self.cols }
+        DenseInput { x, w: &self.w, cols: self.cols, packed: self.packed.as_ref() }
     }
 }
 
@@ -195,8 +198,12 @@ impl Frozen {
     }
 
     /// The same weights, run in `precision` (f32 by default).
-    pub fn with_precision(self, precision: Precision) -> Result<Self, PrecisionUnavailable> {
-        Ok(Self { precision: precision.check()?, ..self })
+    pub fn with_precision(mut self, precision: Precision) -> Result<Self, PrecisionUnavailable> {
+        precision.check()?;
+        for l in &mut self.layers {
+            l.packed = (precision == Precision::Bf16).then(|| kernels::pack_weight(&l.w, l.cols));
+        }
+        Ok(Self { precision, ..self })
     }
 
     /// The arithmetic of its products.

@@ -505,12 +505,23 @@ pub(crate) fn fit(buf: &mut Vec<f32>, n: usize) -> &mut [f32] {
 }
 
 /// One input of a dense layer: `x` (rows × `cols`, row-major) and the
-/// weight `w` (outputs × `cols`, row-major) that maps it.
+/// weight `w` (outputs × `cols`, row-major) that maps it, with `wᵀ` packed
+/// for the bf16 tiles when the caller keeps it ([`PackedWeight`]).
 #[derive(Clone, Copy)]
 pub(crate) struct DenseInput<'a> {
     pub(crate) x: &'a [f32],
     pub(crate) w: &'a [f32],
     pub(crate) cols: usize,
+    pub(crate) packed: Option<&'a PackedWeight>,
+}
+
+/// A weight's transpose packed once for the bf16 tiles (frozen weights
+/// reused by every inference: packing them is most of a small product).
+pub(crate) type PackedWeight = amx::Panels;
+
+/// `wᵀ` of a row-major weight `w` (outputs × `cols`), packed.
+pub(crate) fn pack_weight(w: &[f32], cols: usize) -> PackedWeight {
+    amx::Panels::of(amx::Strided { data: w, rs: 1, cs: cols }, (cols, w.len() / cols.max(1)))
 }
 
 /// `y = act(Σ x·wᵀ + bias)` over `rows` rows, `bias.len()` outputs each
@@ -529,12 +540,19 @@ pub(crate) fn dense(
         (Mat::rows(i.x, i.cols), Mat::transposed(i.w, i.cols))
     }
     let (first, rest) = inputs.split_first().expect("a dense layer has an input");
+    let bf16 = precision() == Precision::Bf16;
     let (x, w) = view(first);
-    matmul_into(y, (rows, out, first.cols), x, w);
+    match first.packed.filter(|_| bf16) {
+        Some(p) => amx::matmul_panels(fit(y, rows * out), rows, x.strided(), p, false),
+        None => matmul_into(y, (rows, out, first.cols), x, w),
+    }
     let y = &mut y[..rows * out];
     for i in rest {
         let (x, w) = view(i);
-        matmul(y, (rows, out, i.cols), x, w, true);
+        match i.packed.filter(|_| bf16) {
+            Some(p) => amx::matmul_panels(y, rows, x.strided(), p, true),
+            None => matmul(y, (rows, out, i.cols), x, w, true),
+        }
     }
     bias_activation(y, bias, slope, positive);
 }
@@ -574,7 +592,7 @@ pub(crate) fn attention(
 ) {
     let (b, d) = (seg.offsets.len() - 1, seg.d);
     let n = seg.offsets[b] as usize;
-    dense(&mut st.q, b, &[DenseInput { x: own, w: p.wq, cols: d }], p.bq, None, None);
+    dense(&mut st.q, b, &[DenseInput { x: own, w: p.wq, cols: d, packed: None }], p.bq, None, None);
     matmul_into(&mut st.qk, (b, d, d), Mat::rows(&st.q, d), Mat::rows(p.wk, d));
     let (w, mean_h) = (fit(&mut st.w, n), fit(&mut st.mean_h, b * d));
     attend(seg, &st.qk[..b * d], &h[..n * d], w, mean_h);

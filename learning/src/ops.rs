@@ -159,11 +159,11 @@ fn dense<const O: usize, const O0: usize, T: Tape<f32, Cpu>>(
         let mut y = Vec::new();
         if l == 0 {
             let inputs: Vec<DenseInput<'_>> =
-                parts.iter().map(|p| DenseInput { x: &p.x, w: &p.w, cols: p.cols }).collect();
+                parts.iter().map(|p| DenseInput { x: &p.x, w: &p.w, cols: p.cols, packed: None }).collect();
             kernels::dense(&mut y, rows, &inputs, &b0, act.slope(), record);
         } else {
             let t = &rest[l - 1];
-            let input = [DenseInput { x: &outputs[l - 1], w: &t.w, cols: t.cols }];
+            let input = [DenseInput { x: &outputs[l - 1], w: &t.w, cols: t.cols, packed: None }];
             kernels::dense(&mut y, rows, &input, &t.b, act.slope(), record);
         }
         outputs.push(y);

@@ -264,6 +264,27 @@ thread_local! {
 /// Multiply-adds (of the padded product) from which blocks of rows run in parallel.
 const PARALLEL_MACS: usize = 1 << 22;
 
+/// A `b` operand packed once (a weight that many products share).
+#[derive(Debug, Clone)]
+pub(crate) struct Panels {
+    data: Vec<u16>,
+    k: usize,
+    n: usize,
+}
+
+impl Panels {
+    /// `b` (k × n) in VNNI panels.
+    pub(crate) fn of(b: Strided<'_>, (k, n): (usize, usize)) -> Self {
+        let mut data = Vec::new();
+        pack_panels(b, (k, n), (depth(k), n.next_multiple_of(BLOCK)), &mut data);
+        Self { data, k, n }
+    }
+}
+
+fn depth(k: usize) -> usize {
+    k.max(1).next_multiple_of(DEPTH)
+}
+
 /// `dst (m×n, row-major) [+]= a·b` in bf16 tiles with f32 accumulation.
 ///
 /// The caller has checked that `a` and `b` fit `m × k` and `k × n`, that
@@ -275,21 +296,43 @@ pub(crate) fn matmul(
     b: Strided<'_>,
     accumulate: bool,
 ) {
+    // Taken out, not borrowed: a thread waiting on its bands may run another
+    // product (rayon steals work), which then packs into fresh buffers.
+    let (ap, mut bp) = PACKED.take();
+    let len = depth(k) * n.next_multiple_of(BLOCK);
+    pack_panels(b, (k, n), (depth(k), n.next_multiple_of(BLOCK)), &mut bp);
+    let ap = matmul_packed(dst, m, a, (&bp[..len], k, n), accumulate, ap);
+    PACKED.set((ap, bp));
+}
+
+/// `dst (m×n) [+]= a·b` with `b` packed beforehand.
+pub(crate) fn matmul_panels(dst: &mut [f32], m: usize, a: Strided<'_>, b: &Panels, accumulate: bool) {
+    let (ap, bp) = PACKED.take();
+    let ap = matmul_packed(dst, m, a, (&b.data, b.k, b.n), accumulate, ap);
+    PACKED.set((ap, bp));
+}
+
+/// The product on packed panels `bp` of a `k × n` operand; `ap` is the
+/// buffer `a` is packed into, handed back for reuse.
+fn matmul_packed(
+    dst: &mut [f32],
+    m: usize,
+    a: Strided<'_>,
+    (bp, k, n): (&[u16], usize, usize),
+    accumulate: bool,
+    mut ap: Vec<u16>,
+) -> Vec<u16> {
     assert!(available(), "bf16 products need AMX tiles (check Precision::Bf16.supported() first)");
     let dst = &mut dst[..m * n];
     if m == 0 || n == 0 {
-        return;
+        return ap;
     }
-    let (mp, np, kp) =
-        (m.next_multiple_of(BLOCK), n.next_multiple_of(BLOCK), k.max(1).next_multiple_of(DEPTH));
-    // Taken out, not borrowed: a thread waiting on its bands may run another
-    // product (rayon steals work), which then packs into fresh buffers.
-    let (mut ap, mut bp) = PACKED.take();
+    let (mp, np, kp) = (m.next_multiple_of(BLOCK), n.next_multiple_of(BLOCK), depth(k));
+    assert_eq!(bp.len(), kp * np, "packed panels of another shape");
     let lda = kp + DEPTH;
     pack_rows(a, (m, k), (mp, lda), &mut ap);
-    pack_panels(b, (k, n), (kp, np), &mut bp);
     {
-        let (ap, bp) = (&ap[..], &bp[..]);
+        let ap = &ap[..];
         // One band: BLOCK rows of dst, all its column blocks.
         let band = |(band, rows): (usize, &mut [f32])| {
             let mut out = [0.0f32; BLOCK * BLOCK];
@@ -320,5 +363,5 @@ pub(crate) fn matmul(
             dst.chunks_mut(BLOCK * n).enumerate().for_each(band);
         }
     }
-    PACKED.set((ap, bp));
+    ap
 }
