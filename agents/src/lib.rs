@@ -29,7 +29,10 @@ pub use env::{
     LOS_REWARD_OURS, LOS_REWARD_PAPER,
 };
 pub use mvp::MvpPolicy;
-pub use obs::{IntruderRule, ModelBatch, Normalisation, Observation, INTRUDER_FEATURES, OWNSHIP_FEATURES};
+pub use obs::{
+    feature, IntruderRule, Kinematics, ModelBatch, Normalisation, Observation, INTRUDER_FEATURES,
+    OWNSHIP_FEATURES,
+};
 pub use policy::{HoldPolicy, Policy, RandomPolicy, RulePolicy};
 pub use record::{
     play_episode, run_episode, AircraftState, EpisodeObserver, EpisodeRecord, EpisodeRecorder, Flight,

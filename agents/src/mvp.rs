@@ -57,18 +57,15 @@ impl MvpPolicy {
     /// The along-track speed change MVP asks of agent `k` (m/s; 0 with no conflict)
     /// and whether any conflict was found.
     pub fn speed_change(&self, batch: &ModelBatch, norm: &Normalisation, k: usize) -> Option<f64> {
-        let own = batch.ownship_row(k);
-        let (p_o, heading) = (norm.position(own[0], own[1]), norm.heading(own[5]));
-        let along = DVec2::new(heading.sin(), heading.cos());
-        let v_o = along * norm.speed(own[3]);
+        let own = norm.kinematics_of(batch.ownship_row(k));
+        let (p_o, along, v_o) = (own.position, own.direction(), own.velocity());
         let radius = self.margin * norm.separation;
         let mut dv = DVec2::ZERO;
         let mut conflict = false;
         for r in batch.intruder_range(k) {
-            let row = batch.intruder_row(r);
-            let h = norm.heading(row[5]);
-            let d = norm.position(row[0], row[1]) - p_o;
-            let u = DVec2::new(h.sin(), h.cos()) * norm.speed(row[3]) - v_o;
+            let intruder = norm.kinematics_of(batch.intruder_row(r));
+            let d = intruder.position - p_o;
+            let u = intruder.velocity() - v_o;
             let uu = u.length_squared();
             if uu < 1e-9 {
                 continue;
@@ -90,7 +87,9 @@ impl MvpPolicy {
             Some(dv) if dv < -self.deadband => SpeedAdvisory::Decelerate,
             Some(dv) if dv > self.deadband => SpeedAdvisory::Accelerate,
             Some(_) => SpeedAdvisory::Hold,
-            None => towards(norm.speed(batch.ownship_row(k)[3]), self.nominal_speed, self.tolerance),
+            None => {
+                towards(norm.kinematics_of(batch.ownship_row(k)).speed, self.nominal_speed, self.tolerance)
+            }
         }
     }
 }

@@ -58,6 +58,62 @@ pub const SAME_PATH: f32 = -1.0;
 /// Meeting-point distance of two aircraft whose routes never meet.
 pub const NEVER_MEET: f32 = 1.0;
 
+/// Indices of the features in a row (the tables above): the kinematic ones
+/// (0–5) are the same in ownship and intruder rows.
+pub mod feature {
+    /// Easting.
+    pub const X: usize = 0;
+    /// Northing.
+    pub const Y: usize = 1;
+    /// Distance to the exit along the route.
+    pub const TO_EXIT: usize = 2;
+    /// True airspeed.
+    pub const SPEED: usize = 3;
+    /// Acceleration (−1, 0 or 1).
+    pub const ACCELERATION: usize = 4;
+    /// Heading.
+    pub const HEADING: usize = 5;
+    /// Ownship row: the loss-of-separation distance.
+    pub const LOS_DISTANCE: usize = 6;
+    /// Ownship row: its model id.
+    pub const MODEL: usize = 7;
+    /// Intruder row: the intruder's model id.
+    pub const INTRUDER_MODEL: usize = 6;
+    /// Intruder row: the ownship–intruder distance.
+    pub const DISTANCE: usize = 7;
+    /// Intruder row: the ownship's distance to the pair's meeting point.
+    pub const OWN_TO_MEETING: usize = 8;
+    /// Intruder row: the intruder's distance to that point.
+    pub const INTRUDER_TO_MEETING: usize = 9;
+}
+
+/// The kinematic features (0–5) of a row, decoded to SI units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Kinematics {
+    /// Planar position, m.
+    pub position: DVec2,
+    /// Distance to the exit along the route, m.
+    pub to_exit: f64,
+    /// True airspeed, m/s.
+    pub speed: f64,
+    /// Sign of the acceleration: −1, 0 or 1.
+    pub acceleration: f32,
+    /// Grid heading, radians clockwise from north.
+    pub heading: f64,
+}
+
+impl Kinematics {
+    /// The unit vector along the heading.
+    pub fn direction(&self) -> DVec2 {
+        DVec2::new(self.heading.sin(), self.heading.cos())
+    }
+
+    /// The velocity, m/s.
+    pub fn velocity(&self) -> DVec2 {
+        self.direction() * self.speed
+    }
+}
+
 /// Which aircraft an ownship observes as intruders (see the module docs).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -154,6 +210,18 @@ impl Normalisation {
     /// Decodes an encoded heading feature back to radians.
     pub fn heading(&self, feature: f32) -> f64 {
         feature as f64 * TAU
+    }
+
+    /// The kinematic features of an ownship or intruder row, decoded.
+    pub fn kinematics_of(&self, row: &[f32]) -> Kinematics {
+        use feature::*;
+        Kinematics {
+            position: self.position(row[X], row[Y]),
+            to_exit: self.route_distance(row[TO_EXIT]),
+            speed: self.speed(row[SPEED]),
+            acceleration: row[ACCELERATION].signum() * (row[ACCELERATION] != 0.0) as u8 as f32,
+            heading: self.heading(row[HEADING]),
+        }
     }
 
     /// Decodes an encoded ownship–intruder distance back to metres.

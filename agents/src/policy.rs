@@ -1,7 +1,7 @@
 //! The `Policy` trait that learned and classical controllers share, and the
 //! baselines: Random, Hold and a rule-based controller.
 
-use crate::obs::{ModelBatch, Normalisation, NEVER_MEET, OWNSHIP_FEATURES, SAME_PATH};
+use crate::obs::{feature, ModelBatch, Normalisation, NEVER_MEET, OWNSHIP_FEATURES, SAME_PATH};
 use airspace::SpeedAdvisory;
 use rand::{Rng, RngCore};
 
@@ -135,15 +135,17 @@ impl RulePolicy {
     }
 
     fn decide(&self, batch: &ModelBatch, norm: &Normalisation, k: usize) -> SpeedAdvisory {
-        let own = batch.ownship_row(k);
-        let (own_goal, own_v, own_hdg) = (own[2], norm.speed(own[3]), norm.heading(own[5]));
+        let own = norm.kinematics_of(batch.ownship_row(k));
+        let (own_goal, own_v, own_hdg) = (own.to_exit, own.speed, own.heading);
         let d = norm.separation * self.margin;
         for r in batch.intruder_range(k) {
             let row = batch.intruder_row(r);
-            let (int_goal, int_v, int_hdg) = (row[2], norm.speed(row[3]), norm.heading(row[5]));
-            if row[8] == SAME_PATH {
+            let intruder = norm.kinematics_of(row);
+            let (int_goal, int_v, int_hdg) = (intruder.to_exit, intruder.speed, intruder.heading);
+            let (own_meet, int_meet) = (row[feature::OWN_TO_MEETING], row[feature::INTRUDER_TO_MEETING]);
+            if own_meet == SAME_PATH {
                 let ahead = int_goal < own_goal;
-                let gap = norm.intruder_distance(row[7]);
+                let gap = norm.intruder_distance(row[feature::DISTANCE]);
                 let closing = own_v - int_v;
                 if ahead && closing > 0.0 && gap - closing * self.lookahead < d {
                     return SpeedAdvisory::Decelerate;
@@ -151,11 +153,11 @@ impl RulePolicy {
                 continue;
             }
             // Past the meeting point (or routes that never meet): no crossing conflict.
-            if row[8] < 0.0 || row[9] < 0.0 || (row[8] == NEVER_MEET && row[9] == NEVER_MEET) {
+            if own_meet < 0.0 || int_meet < 0.0 || (own_meet == NEVER_MEET && int_meet == NEVER_MEET) {
                 continue;
             }
-            let t_own = norm.route_distance(row[8]) / own_v;
-            let t_int = norm.route_distance(row[9]) / int_v;
+            let t_own = norm.route_distance(own_meet) / own_v;
+            let t_int = norm.route_distance(int_meet) / int_v;
             let later = t_own > t_int || (t_own == t_int && own_goal > int_goal);
             if !later {
                 continue;

@@ -17,7 +17,7 @@
 //! Every override is recorded (aircraft, decision, proposed, substituted);
 //! [`Policy::take_shield_counts`] gives the decisions and overrides so far.
 
-use crate::obs::{ModelBatch, Normalisation};
+use crate::obs::{Kinematics, ModelBatch, Normalisation};
 use crate::policy::Policy;
 use airspace::separation::{encounter, Motion};
 use airspace::{AircraftId, SpeedAdvisory};
@@ -86,31 +86,29 @@ impl Shield {
         k: usize,
         advisory: SpeedAdvisory,
     ) -> bool {
-        let own = batch.ownship_row(k);
-        let v = norm.speed(own[3]);
-        let (own_motion, n) = motion(norm, own, norm.performance.target(advisory, v), self.lookahead);
+        let own = norm.kinematics_of(batch.ownship_row(k));
+        let (own_motion, n) =
+            motion(norm, &own, norm.performance.target(advisory, own.speed), self.lookahead);
         batch.intruder_range(k).any(|r| {
-            let row = batch.intruder_row(r);
-            let v = norm.speed(row[3]);
-            let target = match row[4] {
+            let intruder = norm.kinematics_of(batch.intruder_row(r));
+            let target = match intruder.acceleration {
                 a if a > 0.0 => norm.performance.speed_max,
                 a if a < 0.0 => norm.performance.speed_min,
-                _ => v,
+                _ => intruder.speed,
             };
-            let (theirs, m) = motion(norm, row, target, self.lookahead);
+            let (theirs, m) = motion(norm, &intruder, target, self.lookahead);
             encounter(&own_motion[..n], &theirs[..m], self.margin * norm.separation)
                 .is_some_and(|e| e.loss.is_some())
         })
     }
 }
 
-/// Straight-line motion from kinematic features `f` (position, speed,
-/// heading), accelerating at the envelope's rate to `target` and then
-/// holding it, over `[0, horizon]`: one or two pieces, in a fixed array (no
-/// allocation per pair), with how many are used.
-fn motion(norm: &Normalisation, f: &[f32], target: f64, horizon: f64) -> ([Motion; 2], usize) {
-    let (p, v, h) = (norm.position(f[0], f[1]), norm.speed(f[3]), norm.heading(f[5]));
-    let along = DVec2::new(h.sin(), h.cos());
+/// Straight-line motion from decoded kinematics `k`, accelerating at the
+/// envelope's rate to `target` and then holding it, over `[0, horizon]`: one
+/// or two pieces, in a fixed array (no allocation per pair), with how many
+/// are used.
+fn motion(norm: &Normalisation, k: &Kinematics, target: f64, horizon: f64) -> ([Motion; 2], usize) {
+    let (p, v, along) = (k.position, k.speed, k.direction());
     let rate = norm.performance.acceleration;
     let change = (target - v).clamp(-rate * horizon, rate * horizon);
     let ramp = change.abs() / rate;
