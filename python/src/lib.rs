@@ -19,6 +19,12 @@
 //! | `truncated` | `(E, N)` bool | the episode was cut by `max_steps` in that step |
 //! | `intent` | `(E, N, K)` i8 | the action each intruder of the observation it acted on took (0–2; −1 padding) |
 //! | `done`, `seed`, `score`, `los_pairs`, `steps` | `(E,)` | per environment: over, its episode seed, goals and LOS pairs so far, decision steps |
+//! | `overrides` | `(E,)` u64 | with `shield=`: the advisories the shield substituted so far this episode |
+//!
+//! With `shield="mvp"` (or `"rule"`) the actions given are flown under
+//! [`agents::Shield`]: where the shield predicts a loss of separation under
+//! an action, it flies its fallback's instead (the replay draws each
+//! override).
 //!
 //! Observations of aircraft that ended in the step are zero (they are no
 //! longer encoded); a truncated aircraft is still flying and keeps its real
@@ -36,7 +42,10 @@
 use agents::{
     episode_seed as seed_of, Decisions, Env, EnvConfig, EpisodeObserver, EpisodeRecord, EpisodeRecorder,
 };
-use agents::{IntruderRule, Outcome, RewardParams, StepView, INTRUDER_FEATURES, OWNSHIP_FEATURES};
+use agents::{
+    IntruderRule, ModelBatch, MvpPolicy, Normalisation, Outcome, Policy, RewardParams, RulePolicy, Shield,
+    StepView, INTRUDER_FEATURES, OWNSHIP_FEATURES,
+};
 use airspace::{LosDetection, SpeedAdvisory};
 use ndarray::{Array1, Array2, Array3, Array4};
 use numpy::{IntoPyArray, PyReadonlyArray2};
@@ -195,6 +204,32 @@ struct Lane {
     los_pairs: u64,
     recorder: Option<EpisodeRecorder>,
     last_record: Option<EpisodeRecord>,
+    /// One shield per model group (none without `shield=`), and what they
+    /// did. In a mutex only to make the lane shareable (the arrays are read
+    /// from lanes in parallel); stepping has it exclusively, without locking.
+    shields: std::sync::Mutex<Vec<Shield>>,
+    overridden: Vec<Vec<bool>>,
+    overrides: u64,
+}
+
+/// The actions Python gave, left as they are: the policy a shield watches.
+struct Given;
+
+impl Policy for Given {
+    fn name(&self) -> String {
+        "python".into()
+    }
+
+    fn act(
+        &mut self,
+        _: &ModelBatch,
+        _: &Normalisation,
+        _: &mut dyn rand::RngCore,
+        _: &mut [SpeedAdvisory],
+        _: Option<&mut [[f32; 3]]>,
+    ) -> bool {
+        false
+    }
 }
 
 impl Lane {
@@ -203,6 +238,7 @@ impl Lane {
         self.seed = seed;
         self.score = 0;
         self.los_pairs = 0;
+        self.overrides = 0;
         self.recorder = record.then(EpisodeRecorder::default);
         self.env.reset(seed);
         self.model.fill(-1);
@@ -245,6 +281,19 @@ impl Lane {
                 self.decisions.actions[g][k] = SpeedAdvisory::ALL[actions[id.0 as usize] as usize];
             }
         }
+        let shields = self.shields.get_mut().unwrap_or_else(|e| e.into_inner());
+        if !shields.is_empty() {
+            let norm = *self.env.normalisation();
+            // The fallbacks (MVP, the rule) draw no random numbers.
+            let mut rng = rand::rngs::mock::StepRng::new(0, 0);
+            self.overridden.resize(obs.groups.len(), Vec::new());
+            for (g, batch) in obs.groups.iter().enumerate() {
+                let shield = &mut shields[g];
+                shield.act(batch, &norm, &mut rng, &mut self.decisions.actions[g], None);
+                shield.overridden(&mut self.overridden[g]);
+                self.overrides += shield.take_shield_counts().map_or(0, |c| c.1);
+            }
+        }
         if let Some(r) = &mut self.recorder {
             r.before_step(&self.env);
         }
@@ -260,7 +309,7 @@ impl Lane {
                 observation: env.previous_observation(),
                 decisions: &self.decisions,
                 intents: &[],
-                overridden: &[],
+                overridden: &self.overridden,
                 transition: env.transition(),
                 env,
             });
@@ -293,7 +342,7 @@ fn value_error(e: impl std::fmt::Display) -> PyErr {
 impl VecEnv {
     /// `num_envs` environments over `scenario` (a built-in name or a sector file).
     #[new]
-    #[pyo3(signature = (scenario, num_envs=1, models=3, max_intruders=None, seed=0, intruders="reachable", los_detection=None, los_reward=None, max_steps=None, autoreset=false, record=false))]
+    #[pyo3(signature = (scenario, num_envs=1, models=3, max_intruders=None, seed=0, intruders="reachable", los_detection=None, los_reward=None, max_steps=None, autoreset=false, record=false, shield=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         scenario: &str,
@@ -307,6 +356,7 @@ impl VecEnv {
         max_steps: Option<u64>,
         autoreset: bool,
         record: bool,
+        shield: Option<&str>,
     ) -> PyResult<Self> {
         let mut scenario = Scenario::load(scenario).map_err(value_error)?;
         if let Some(d) = los_detection {
@@ -342,6 +392,20 @@ impl VecEnv {
             return Err(value_error(format!("los_reward must be finite, got {}", config.los_reward)));
         }
         let (n, k) = (scenario.traffic.aircraft, config.max_intruders);
+        let nominal = scenario.performance.speed_initial;
+        let fallback: Option<fn(f64) -> Box<dyn Policy>> = match shield {
+            None => None,
+            Some("mvp") => Some(|v| Box::new(MvpPolicy::new(v))),
+            Some("rule") => Some(|v| Box::new(RulePolicy::new(v))),
+            Some(other) => {
+                return Err(value_error(format!("unknown shield `{other}`: expected mvp or rule")))
+            }
+        };
+        let shields = |models: usize| -> Vec<Shield> {
+            fallback.map_or(Vec::new(), |f| {
+                (0..models).map(|_| Shield::new(Box::new(Given), f(nominal))).collect()
+            })
+        };
         let lanes = (0..num_envs)
             .map(|_| {
                 Ok(Lane {
@@ -355,6 +419,9 @@ impl VecEnv {
                     los_pairs: 0,
                     recorder: None,
                     last_record: None,
+                    shields: std::sync::Mutex::new(shields(config.models.len())),
+                    overridden: Vec::new(),
+                    overrides: 0,
                 })
             })
             .collect::<PyResult<Vec<_>>>()?;
@@ -497,6 +564,7 @@ impl VecEnv {
         d.set_item("score", per(|l| l.score))?;
         d.set_item("los_pairs", per(|l| l.los_pairs))?;
         d.set_item("steps", per(|l| l.env.simulator().steps()))?;
+        d.set_item("overrides", per(|l| l.overrides))?;
         Ok(d)
     }
 }
