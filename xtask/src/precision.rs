@@ -1,6 +1,16 @@
 //! The `--precision` flag of `train`, `eval`, `bench` and `reproduce`.
 
+use clap::Args;
 use learning::Precision;
+
+/// The flag itself, flattened into each command's arguments.
+#[derive(Args, Clone, Copy)]
+pub struct Flag {
+    /// Arithmetic of the network's matrix products: f32, bf16 (Intel AMX
+    /// tiles, f32 accumulation) or auto (bf16 where this machine runs it).
+    #[arg(long = "precision", value_name = "PRECISION", default_value = "f32", value_parser = parse)]
+    pub value: Precision,
+}
 
 /// Parses `f32`, `bf16` or `auto` (bf16 where this machine runs it, else
 /// f32); bf16 on a machine without AMX is refused here, with why.

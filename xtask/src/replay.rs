@@ -9,10 +9,8 @@ use std::path::PathBuf;
 
 #[derive(Args)]
 pub struct ReplayArgs {
-    /// Arithmetic of the network's matrix products: f32, bf16 (Intel AMX
-    /// tiles, f32 accumulation) or auto (bf16 where this machine runs it).
-    #[arg(long, default_value = "f32", value_parser = crate::precision::parse)]
-    pub precision: learning::Precision,
+    #[command(flatten)]
+    pub precision: crate::precision::Flag,
     /// A built-in name (a, b, c, d) or a sector file.
     #[arg(long)]
     scenario: String,
@@ -53,8 +51,12 @@ pub fn run(args: ReplayArgs) -> Result<()> {
                 .with_context(|| format!("{} is not an episode record", path.display()))?
         }
         None => {
-            let make =
-                crate::policies::factory(&args.policy, &scenario, args.models, (false, args.precision))?;
+            let make = crate::policies::factory(
+                &args.policy,
+                &scenario,
+                args.models,
+                (false, args.precision.value),
+            )?;
             let make = match &args.shield {
                 None => make,
                 Some(name) => crate::policies::shielded(make, name, &scenario)?,

@@ -46,9 +46,8 @@ pub struct StressArgs {
     /// Output folder.
     #[arg(long, default_value = "out/stress")]
     out: PathBuf,
-    /// Arithmetic of a learned policy's matrix products (f32, bf16, auto).
-    #[arg(long, default_value = "f32", value_parser = crate::precision::parse)]
-    precision: learning::Precision,
+    #[command(flatten)]
+    precision: crate::precision::Flag,
 }
 
 /// One density.
@@ -118,7 +117,7 @@ pub fn run(args: StressArgs) -> Result<()> {
         scenario.traffic.aircraft = level.aircraft;
         scenario.traffic.validate().with_context(|| format!("--levels {}", level.label()))?;
         for (name, shield) in &names {
-            let make = crate::policies::factory(name, &scenario, args.models, (false, args.precision))?;
+            let make = crate::policies::factory(name, &scenario, args.models, (false, args.precision.value))?;
             let make = match shield {
                 Some(s) => crate::policies::shielded(make, s, &scenario)?,
                 None => make,

@@ -39,10 +39,8 @@ pub struct BestInfo {
 
 #[derive(Args, Clone)]
 pub struct TrainArgs {
-    /// Arithmetic of the network's matrix products: f32, bf16 (Intel AMX
-    /// tiles, f32 accumulation) or auto (bf16 where this machine runs it).
-    #[arg(long, default_value = "f32", value_parser = crate::precision::parse)]
-    pub precision: learning::Precision,
+    #[command(flatten)]
+    pub precision: crate::precision::Flag,
     /// A built-in name (a, b, c, d) or a sector file.
     #[arg(long)]
     pub scenario: String,
@@ -149,7 +147,7 @@ pub fn config(args: &TrainArgs) -> Result<TrainConfig> {
     let mut c = TrainConfig::preset(preset, framework(&args.framework)?, args.episodes, args.seed);
     c.env.models = crate::policies::reward_functions(args.models)?;
     c.env.intruders = intruder_rule(&args.intruders)?;
-    c.ppo.precision = args.precision;
+    c.ppo.precision = args.precision.value;
     if let Some(r) = args.los_reward {
         if !(r.is_finite() && r <= 0.0) {
             bail!("--los-reward must be a number <= 0, got {r}");

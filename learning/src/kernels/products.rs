@@ -60,12 +60,11 @@ pub(crate) fn matmul(
     b: Mat<'_>,
     accumulate: bool,
 ) {
+    assert!(dst.len() >= m * n && a.fits(m, k) && b.fits(k, n), "matmul: operand too small");
     if precision() == Precision::Bf16 {
-        assert!(dst.len() >= m * n && a.fits(m, k) && b.fits(k, n), "matmul: operand too small");
         return amx::matmul(dst, (m, n, k), a.strided(), b.strided(), accumulate);
     }
     if k >= 2 * K_SLICE && k >= 8 * m.max(n) {
-        assert!(dst.len() >= m * n && a.fits(m, k) && b.fits(k, n), "matmul: operand too small");
         let partials: Vec<Vec<f32>> = (0..k.div_ceil(K_SLICE))
             .into_par_iter()
             .map(|s| {

@@ -57,10 +57,8 @@ pub struct ReproduceArgs {
     /// Build the report from the finished stages only; fail naming the missing ones.
     #[arg(long, conflicts_with = "list_stages")]
     collect: bool,
-    /// Arithmetic of the network's matrix products: f32, bf16 (Intel AMX
-    /// tiles, f32 accumulation) or auto (bf16 where this machine runs it).
-    #[arg(long, default_value = "f32", value_parser = crate::precision::parse)]
-    precision: learning::Precision,
+    #[command(flatten)]
+    precision: crate::precision::Flag,
 }
 
 #[derive(Serialize)]
@@ -85,7 +83,7 @@ struct Summary<'a> {
 
 pub fn run(args: ReproduceArgs) -> Result<()> {
     let started = Instant::now();
-    let budget = Budget { precision: args.precision, ..Budget::of(args.profile) };
+    let budget = Budget { precision: args.precision.value, ..Budget::of(args.profile) };
     let conditions = plan::conditions(&budget);
     let all = plan::stages(&budget);
     if args.list_stages {
