@@ -9,6 +9,7 @@
 //! damaged file is refused, naming it.
 
 use crate::net::Framework;
+use crate::ops::Attention;
 use crate::params::{export, import, Adam, CpuNet, NamedValues};
 use agents::RewardParams;
 use rand_chacha::ChaCha8Rng;
@@ -66,6 +67,10 @@ pub struct Meta {
     pub format: u32,
     /// MAASA or D2MAV-A.
     pub framework: Framework,
+    /// The networks' attention; left out when the default, so that files
+    /// written before it existed keep their checksum and load as before.
+    #[serde(default, skip_serializing_if = "Attention::is_default")]
+    pub attention: Attention,
     /// One reward function per model.
     pub models: Vec<RewardParams>,
     /// Scenario name it was trained on.

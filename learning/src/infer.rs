@@ -21,11 +21,10 @@
 //! ```
 
 use crate::kernels::{
-    self, AttentionState, AttentionWeights, DenseInput, PackedWeight, Precision, PrecisionUnavailable,
-    Segments,
+    self, AttentionState, DenseInput, PackedWeight, Precision, PrecisionUnavailable, Segments,
 };
 use crate::net::{Framework, Network, HIDDEN, LEAKY_SLOPE, TRUNK};
-use crate::ops::read;
+use crate::ops::{read, Attention};
 use agents::{ModelBatch, INTRUDER_FEATURES, OWNSHIP_FEATURES};
 use dfdx::nn::modules::{Linear, UnbiasedLinear};
 use dfdx::prelude::*;
@@ -117,6 +116,7 @@ impl Layer {
 #[derive(Debug, Clone)]
 pub struct Frozen {
     framework: Framework,
+    attention: Attention,
     layers: Vec<Layer>,
     precision: Precision,
 }
@@ -194,7 +194,7 @@ impl Frozen {
             Layer::of(&net.policy),
             Layer::of(&net.value_head),
         ];
-        Self { framework, layers, precision: Precision::F32 }
+        Self { framework, attention: net.attention(), layers, precision: Precision::F32 }
     }
 
     /// The same weights, run in `precision` (f32 by default).
@@ -286,14 +286,9 @@ impl Frozen {
             dense(h3, n, &[l[MERGE_H].on(&h2[..n * HIDDEN]), l[MERGE_P].on(p)], &l[MERGE_H].b, leaky);
             keys = &h3[..n * HIDDEN];
         }
-        let seg = Segments { offsets, d: HIDDEN, scale: 1.0 / (HIDDEN as f32).sqrt() };
-        let weights = AttentionWeights {
-            wq: &l[QUERY].w,
-            bq: &l[QUERY].b,
-            wk: &l[KEY].w,
-            wv: &l[VALUE].w,
-            bv: &l[VALUE].b,
-        };
+        let seg = Segments { offsets, d: HIDDEN, scale: self.attention.scale(HIDDEN) };
+        let (q, k, v) = (&l[QUERY], &l[KEY], &l[VALUE]);
+        let weights = self.attention.weights((&q.w, &q.b), &k.w, (&v.w, &v.b));
         kernels::attention(&o2[..b * HIDDEN], keys, seg, weights, attention, pooled);
         let pooled = &pooled[..b * HIDDEN];
         let [t1, t2] = trunk;

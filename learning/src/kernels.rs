@@ -386,17 +386,18 @@ pub(crate) fn dense(
 /// The weights of an attention pooling (row-major, `d × d` and `d`).
 #[derive(Clone, Copy)]
 pub(crate) struct AttentionWeights<'a> {
-    pub(crate) wq: &'a [f32],
-    pub(crate) bq: &'a [f32],
+    /// The query projection `(W_q, b_q)`; `None`: the ownship row is the query.
+    pub(crate) query: Option<(&'a [f32], &'a [f32])>,
     pub(crate) wk: &'a [f32],
     pub(crate) wv: &'a [f32],
-    pub(crate) bv: &'a [f32],
+    /// The value bias; `None`: no bias, and a tanh on the pooled output.
+    pub(crate) bv: Option<&'a [f32]>,
 }
 
 /// The intermediate values of an attention pooling, kept for its backward pass.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct AttentionState {
-    /// The queries, `own·W_qᵀ + b_q` (b × d).
+    /// The queries, `own·W_qᵀ + b_q` (b × d); empty when the ownship row is the query.
     pub(crate) q: Vec<f32>,
     /// The queries in intruder space, `q·W_k` (b × d).
     pub(crate) qk: Vec<f32>,
@@ -407,7 +408,8 @@ pub(crate) struct AttentionState {
 }
 
 /// Attention pooling (see [`crate::ops::attention_pool`]): `pooled_i =
-/// W_v (Σ_j w_ij h_j) + b_v` over ownship `i`'s rows of `h`, 0 with none.
+/// W_v (Σ_j w_ij h_j) + b_v` over ownship `i`'s rows of `h`, or `tanh(W_v
+/// Σ_j w_ij h_j)` without a value bias; 0 with no rows.
 pub(crate) fn attention(
     own: &[f32],
     h: &[f32],
@@ -418,16 +420,28 @@ pub(crate) fn attention(
 ) {
     let (b, d) = (seg.offsets.len() - 1, seg.d);
     let n = seg.offsets[b] as usize;
-    dense(&mut st.q, b, &[DenseInput { x: own, w: p.wq, cols: d, packed: None }], p.bq, None, None);
-    matmul_into(&mut st.qk, (b, d, d), Mat::rows(&st.q, d), Mat::rows(p.wk, d));
+    let q = match p.query {
+        Some((wq, bq)) => {
+            dense(&mut st.q, b, &[DenseInput { x: own, w: wq, cols: d, packed: None }], bq, None, None);
+            &st.q[..b * d]
+        }
+        None => &own[..b * d],
+    };
+    matmul_into(&mut st.qk, (b, d, d), Mat::rows(q, d), Mat::rows(p.wk, d));
     let (w, mean_h) = (fit(&mut st.w, n), fit(&mut st.mean_h, b * d));
     attend(seg, &st.qk[..b * d], &h[..n * d], w, mean_h);
     matmul_into(pooled, (b, d, d), Mat::rows(mean_h, d), Mat::transposed(p.wv, d));
     let pooled = &mut pooled[..b * d];
-    for (row, o) in pooled.chunks_exact_mut(d).zip(seg.offsets.windows(2)) {
-        if o[1] > o[0] {
-            row.iter_mut().zip(p.bv).for_each(|(y, b)| *y += b);
+    match p.bv {
+        Some(bv) => {
+            for (row, o) in pooled.chunks_exact_mut(d).zip(seg.offsets.windows(2)) {
+                if o[1] > o[0] {
+                    row.iter_mut().zip(bv).for_each(|(y, b)| *y += b);
+                }
+            }
         }
+        // tanh(0) = 0: an ownship with no rows still pools to 0.
+        None => pooled.iter_mut().for_each(|y| *y = y.tanh()),
     }
 }
 

@@ -36,6 +36,7 @@ mod train;
 pub use checkpoint::CheckpointError;
 pub use kernels::{with_precision, Precision, PrecisionUnavailable};
 pub use net::{Framework, Network};
+pub use ops::Attention;
 pub use policy::LearnedPolicy;
 pub use ppo::{Init, PpoConfig, UpdateStats};
 pub use train::{EpisodeSummary, Preset, TrainConfig, TrainError, Trainer, UpdateReport};

@@ -20,7 +20,7 @@
 //! [`crate::ops`] on dfdx's tape; the weights are dfdx `Linear` modules, so
 //! dfdx's visitors, optimiser kernel and safetensors apply unchanged.
 
-use crate::ops::{attention_pool, linear, linear_pair, stack, stack_on_data, Activation, Then};
+use crate::ops::{attention_pool, linear, linear_pair, stack, stack_on_data, Activation, Attention, Then};
 use agents::{INTRUDER_FEATURES, OWNSHIP_FEATURES};
 use dfdx::nn::modules::{Linear, ModuleVisitor, TensorCollection, UnbiasedLinear};
 use dfdx::prelude::*;
@@ -60,8 +60,10 @@ impl Framework {
     }
 }
 
-/// The weights of one model (one reward function). D2MAV-A leaves the intent
-/// and merge layers unused.
+/// The weights of one model (one reward function), and the form of its
+/// attention ([`Attention`], not a weight: saved in a checkpoint's
+/// metadata). D2MAV-A leaves the intent and merge layers unused; the
+/// authors' attention the query layer and the value bias.
 #[derive(Debug, Clone)]
 pub struct Network<E: Dtype, D: Device<E>> {
     pub(crate) own1: Linear<OWNSHIP_FEATURES, HIDDEN, E, D>,
@@ -82,6 +84,7 @@ pub struct Network<E: Dtype, D: Device<E>> {
     pub(crate) fc2: Linear<TRUNK, TRUNK, E, D>,
     pub(crate) policy: Linear<TRUNK, ACTIONS, E, D>,
     pub(crate) value_head: Linear<TRUNK, 1, E, D>,
+    pub(crate) attention: Attention,
 }
 
 impl<E, D: Device<E>> TensorCollection<E, D> for Network<E, D>
@@ -143,6 +146,8 @@ where
                 fc2,
                 policy,
                 value_head,
+                // Not a tensor: dfdx builds the default, `Network::new` sets it.
+                attention: Attention::default(),
             },
         )
     }
@@ -183,9 +188,20 @@ pub struct NetOutput<T: Tape<f32, Cpu>> {
 }
 
 impl<D: Device<f32>> Network<f32, D> {
-    /// A freshly initialised network (dfdx's default uniform initialisation).
+    /// A freshly initialised network (dfdx's default uniform initialisation)
+    /// with the default attention.
     pub fn new(dev: &D) -> Self {
         Self::build(dev)
+    }
+
+    /// The same weights with attention `form`.
+    pub fn with_attention(self, form: Attention) -> Self {
+        Self { attention: form, ..self }
+    }
+
+    /// The form of its attention.
+    pub fn attention(&self) -> Attention {
+        self.attention
     }
 }
 
@@ -219,7 +235,8 @@ impl Network<f32, Cpu> {
         } else {
             (h, None)
         };
-        let pooled = attention_pool(own.retaped::<T>(), h, &x.offsets, (&self.query, &self.key, &self.value));
+        let layers = (&self.query, &self.key, &self.value);
+        let pooled = attention_pool(own.retaped::<T>(), h, &x.offsets, layers, self.attention);
         let trunk = linear_pair((&self.fc1_own, own), (&self.fc1_ctx, pooled), leaky);
         let trunk = linear(&self.fc2, trunk, leaky);
         let b = x.batch();

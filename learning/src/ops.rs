@@ -9,7 +9,7 @@
 //!   intermediate activations stay inside it;
 //! - [`attention_pool`]: the query, key and value projections and masked
 //!   scaled dot-product attention with one query per ownship over its own
-//!   (ragged) intruder rows.
+//!   (ragged) intruder rows, or the authors' form of it ([`Attention`]).
 //!
 //! Plain dfdx runs the same maps as 3–10 separate single-threaded kernels,
 //! each with its own pass over memory. `tests/ops.rs` checks every op
@@ -32,6 +32,7 @@ use crate::kernels::{
 };
 use dfdx::nn::modules::{Linear, UnbiasedLinear};
 use dfdx::prelude::*;
+use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
 type Grads = Gradients<f32, Cpu>;
@@ -263,15 +264,90 @@ pub fn linear_pair<const IA: usize, const IB: usize, const O: usize, T: Tape<f32
     dense(a.device(), rows, (parts, &la.bias, act), Vec::new(), ta.merge(tb))
 }
 
-/// Attention pooling: ownship `i` (row `i` of `own`) queries the rows
-/// `offsets[i]..offsets[i + 1]` of `h` through the `query`, `key` and
-/// `value` projections; the result is the value-weighted mean of its
-/// intruders, 0 for an ownship with none. Scores are scaled by `1/√D`.
+/// The form of the attention pooling. With `s` the ownship's row, `h_j`
+/// its intruders' rows and `w = softmax_j(score_j)` over its own rows only:
+///
+/// | form | `score_j` | pooled |
+/// |---|---|---|
+/// | [`Attention::Scaled`] | `(W_q s + b_q)·(W_k h_j + b_k) / √D` | `W_v Σ_j w_j h_j + b_v` |
+/// | [`Attention::Authors`] | `(W_k h_j)·s` | `tanh(W_v Σ_j w_j h_j)` |
+///
+/// `Authors` is the attention of the authors' D2MAV-A code (Keras: a
+/// bias-free Dense on the intruders dotted with the ownship encoding, a
+/// softmax, the weighted sum, a bias-free tanh Dense), with one difference:
+/// their softmax also runs over the zero-padded slots of a fixed-size
+/// intruder array, ours over the real intruders only (padding would make
+/// an aircraft's attention depend on the array's size). It leaves the
+/// query layer and the value bias unused.
+///
+/// ```
+/// use learning::ops::Attention;
+/// assert_eq!(Attention::default(), Attention::Scaled);
+/// assert_eq!(Attention::Authors.scale(128), 1.0);
+/// assert_eq!(Attention::Scaled.scale(16), 0.25);
+/// ```
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Attention {
+    /// Masked scaled dot-product attention with a query projection.
+    #[default]
+    Scaled,
+    /// The authors' code: the ownship row as the query, unscaled, tanh output.
+    Authors,
+}
+
+impl Attention {
+    /// The factor on the scores for rows `d` wide.
+    pub fn scale(self, d: usize) -> f32 {
+        match self {
+            Attention::Scaled => 1.0 / (d as f32).sqrt(),
+            Attention::Authors => 1.0,
+        }
+    }
+
+    /// The command-line name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Attention::Scaled => "scaled",
+            Attention::Authors => "authors",
+        }
+    }
+
+    /// Parses [`Attention::name`].
+    pub fn from_name(name: &str) -> Option<Self> {
+        [Attention::Scaled, Attention::Authors].into_iter().find(|a| a.name() == name)
+    }
+
+    /// Whether this is the default form (the one of checkpoints and run
+    /// files written before the option existed, which leave it out).
+    pub fn is_default(&self) -> bool {
+        *self == Attention::default()
+    }
+
+    /// The kernel's view of the weights of this form.
+    pub(crate) fn weights<'a>(
+        self,
+        (wq, bq): (&'a [f32], &'a [f32]),
+        wk: &'a [f32],
+        (wv, bv): (&'a [f32], &'a [f32]),
+    ) -> AttentionWeights<'a> {
+        match self {
+            Attention::Scaled => AttentionWeights { query: Some((wq, bq)), wk, wv, bv: Some(bv) },
+            Attention::Authors => AttentionWeights { query: None, wk, wv, bv: None },
+        }
+    }
+}
+
+/// Attention pooling: ownship `i` (row `i` of `own`) attends over the rows
+/// `offsets[i]..offsets[i + 1]` of `h` in the given [`Attention`] form,
+/// with the `query`, `key` and `value` layers; an ownship with no rows
+/// pools to 0.
 pub fn attention_pool<const D: usize, T: Tape<f32, Cpu> + Merge<T>>(
     own: Tensor<(usize, Const<D>), f32, Cpu, T>,
     h: Tensor<(usize, Const<D>), f32, Cpu, T>,
     offsets: &[u32],
     (query, key, value): (&Square<D>, &Square<D>, &Square<D>),
+    form: Attention,
 ) -> Tensor<(usize, Const<D>), f32, Cpu, T> {
     let (b, n) = (own.shape().0, h.shape().0);
     assert_eq!(offsets.len(), b + 1, "attention_pool: one offset per ownship, plus one");
@@ -279,12 +355,13 @@ pub fn attention_pool<const D: usize, T: Tape<f32, Cpu> + Merge<T>>(
     let (x_own, x_h) = (read(&own), read(&h));
     let (wq, bq, wk) = (read(&query.weight), read(&query.bias), read(&key.weight));
     let (wv, bv) = (read(&value.weight), read(&value.bias));
-    let seg = Segments { offsets, d: D, scale: 1.0 / (D as f32).sqrt() };
+    let seg = Segments { offsets, d: D, scale: form.scale(D) };
     let mut st = AttentionState::default();
     let mut y = Vec::new();
-    let weights = AttentionWeights { wq: &wq, bq: &bq, wk: &wk, wv: &wv, bv: &bv };
-    kernels::attention(&x_own, &x_h, seg, weights, &mut st, &mut y);
+    kernels::attention(&x_own, &x_h, seg, form.weights((&wq, &bq), &wk, (&wv, &bv)), &mut st, &mut y);
     let has: Vec<bool> = offsets.windows(2).map(|o| o[1] > o[0]).collect();
+    // The tanh's backward reads its output.
+    let kept_y = if form == Attention::Authors && T::OWNS_TAPE { y.clone() } else { Vec::new() };
 
     let (own, t_own) = own.split_tape();
     let (h, t_h) = h.split_tape();
@@ -300,22 +377,35 @@ pub fn attention_pool<const D: usize, T: Tape<f32, Cpu> + Merge<T>>(
             let [wq_t, wk_t, wv_t] = &params;
             let [bq_t, bv_t] = &biases;
             let AttentionState { q, qk, w, mean_h } = &st;
-            let g = take_output_grad(grads, &out_id)?;
-            // pooled = mean_h·W_vᵀ + b_v (ownships with intruders).
+            let mut g = take_output_grad(grads, &out_id)?;
+            match form {
+                // pooled = mean_h·W_vᵀ + b_v (ownships with intruders).
+                Attention::Scaled => add_column_sums(bv_t.slot(grads)?, &g, Some(&has)),
+                // pooled = tanh(mean_h·W_vᵀ): through the tanh, g (1 − y²).
+                Attention::Authors => g.iter_mut().zip(&kept_y).for_each(|(g, y)| *g *= 1.0 - y * y),
+            }
             add_weight_grad(wv_t.slot(grads)?, &g, mean_h, (b, D, D));
-            add_column_sums(bv_t.slot(grads)?, &g, Some(&has));
             let mut g_mean = Vec::new();
             kernels::matmul_into(&mut g_mean, (b, D, D), Mat::rows(&g, D), Mat::rows(&wv, D));
+            let q = if q.is_empty() { &x_own } else { q };
             let mut g_qk = vec![0.0; b * D];
             attend_backward(seg, (qk, &x_h, w), &g_mean, &mut g_qk, h.slot(grads)?);
             // qk = q·W_k.
             matmul(wk_t.slot(grads)?, (D, D, b), Mat::transposed(q, D), Mat::rows(&g_qk, D), true);
             let mut g_q = Vec::new();
             kernels::matmul_into(&mut g_q, (b, D, D), Mat::rows(&g_qk, D), Mat::transposed(&wk, D));
-            // q = own·W_qᵀ + b_q.
-            add_weight_grad(wq_t.slot(grads)?, &g_q, &x_own, (b, D, D));
-            add_column_sums(bq_t.slot(grads)?, &g_q, None);
-            matmul(own.slot(grads)?, (b, D, D), Mat::rows(&g_q, D), Mat::rows(&wq, D), true);
+            match form {
+                // q = own·W_qᵀ + b_q.
+                Attention::Scaled => {
+                    add_weight_grad(wq_t.slot(grads)?, &g_q, &x_own, (b, D, D));
+                    add_column_sums(bq_t.slot(grads)?, &g_q, None);
+                    matmul(own.slot(grads)?, (b, D, D), Mat::rows(&g_q, D), Mat::rows(&wq, D), true);
+                }
+                // q = own.
+                Attention::Authors => {
+                    own.slot(grads)?.iter_mut().zip(&g_q).for_each(|(d, g)| *d += g);
+                }
+            }
             Ok(())
         });
     }

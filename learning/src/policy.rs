@@ -55,7 +55,7 @@ impl LearnedPolicy {
         let dev = Cpu::default();
         (0..ckpt.meta.models.len())
             .map(|m| {
-                let mut net = Network::new(&dev);
+                let mut net = Network::new(&dev).with_attention(ckpt.meta.attention);
                 ckpt.restore_net(m, &mut net, path)?;
                 Ok(LearnedPolicy::from_net(&net, ckpt.meta.framework, m))
             })

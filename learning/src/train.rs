@@ -9,6 +9,7 @@ use crate::checkpoint::{self, CheckpointError, Meta};
 use crate::infer::Frozen;
 use crate::kernels::PrecisionUnavailable;
 use crate::net::{Framework, Network};
+use crate::ops::Attention;
 use crate::params::{glorot_init, orthogonal_init, Adam, CpuGrads, CpuNet};
 use crate::ppo::{update, Init, NonFiniteLoss, PpoConfig, UpdateStats};
 use crate::rollout::{play, EpisodeRollout, Gae, Samples};
@@ -31,6 +32,9 @@ const ACTION_STREAM: u64 = 3;
 pub struct TrainConfig {
     /// MAASA or D2MAV-A.
     pub framework: Framework,
+    /// The form of the networks' attention (left out of files when the default).
+    #[serde(default, skip_serializing_if = "Attention::is_default")]
+    pub attention: Attention,
     /// Environment (its `models` are the reward functions, one network each).
     pub env: EnvConfig,
     /// PPO hyperparameters.
@@ -61,6 +65,7 @@ impl TrainConfig {
         let (ppo, episodes_per_update) = preset.ppo();
         Self {
             framework,
+            attention: preset.attention(),
             env: EnvConfig { los_reward: preset.los_reward(), ..EnvConfig::default() },
             ppo,
             episodes,
@@ -88,7 +93,8 @@ pub enum Preset {
     Ours,
     /// The paper's authors' code: one episode from each of 75 workers per
     /// update, 8 epochs of minibatch 512, no gradient clipping, Glorot
-    /// initialisation, Table I's learning rate 1e-4.
+    /// initialisation, Table I's learning rate 1e-4, their attention
+    /// ([`Attention::Authors`]) and the paper's LOS reward −1.
     Paper,
 }
 
@@ -104,6 +110,14 @@ impl Preset {
     /// Parses [`Preset::name`].
     pub fn from_name(name: &str) -> Option<Self> {
         [Preset::Ours, Preset::Paper].into_iter().find(|p| p.name() == name)
+    }
+
+    /// The form of the networks' attention.
+    pub fn attention(self) -> Attention {
+        match self {
+            Preset::Ours => Attention::Scaled,
+            Preset::Paper => Attention::Authors,
+        }
     }
 
     /// The state reward of the step that ends in a loss of separation, in training.
@@ -204,7 +218,8 @@ impl Trainer {
         let dev = Cpu::seed_from_u64(config.seed);
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
         let models = config.env.models.len();
-        let mut nets: Vec<CpuNet> = (0..models).map(|_| Network::new(&dev)).collect();
+        let mut nets: Vec<CpuNet> =
+            (0..models).map(|_| Network::new(&dev).with_attention(config.attention)).collect();
         match config.ppo.init {
             Init::Orthogonal => nets.iter_mut().for_each(|n| orthogonal_init(n, &mut rng)),
             Init::Glorot => nets.iter_mut().for_each(|n| glorot_init(n, &mut rng)),
@@ -239,6 +254,14 @@ impl Trainer {
                 "framework",
                 config.framework.name().into(),
                 ckpt.meta.framework.name().into(),
+            )
+            .into());
+        }
+        if ckpt.meta.attention != config.attention {
+            return Err(mismatch(
+                "attention",
+                config.attention.name().into(),
+                ckpt.meta.attention.name().into(),
             )
             .into());
         }
@@ -284,6 +307,7 @@ impl Trainer {
         let meta = Meta {
             format: checkpoint::FORMAT_VERSION,
             framework: self.config.framework,
+            attention: self.config.attention,
             models: self.config.env.models.clone(),
             scenario: self.scenario.name.clone(),
             episode: self.episode,

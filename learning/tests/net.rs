@@ -6,7 +6,8 @@ use learning::batch::gather;
 use learning::checkpoint;
 use learning::infer::{Frozen, Rows, Workspace};
 use learning::{
-    CheckpointError, Framework, LearnedPolicy, Network, PpoConfig, TrainConfig, TrainError, Trainer,
+    Attention, CheckpointError, Framework, LearnedPolicy, Network, PpoConfig, TrainConfig, TrainError,
+    Trainer,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -44,8 +45,11 @@ fn batch(own: &[&[f32]], intr: &[&[f32]]) -> Rows {
 fn frozen_inference_matches_the_taped_forward_pass() {
     let dev = Cpu::seed_from_u64(3);
     let mut rng = ChaCha8Rng::seed_from_u64(4);
-    for framework in [Framework::Maasa, Framework::D2mavA] {
-        let net = Network::<f32, Cpu>::new(&dev);
+    let cases = [Framework::Maasa, Framework::D2mavA]
+        .into_iter()
+        .flat_map(|f| [Attention::Scaled, Attention::Authors].map(|a| (f, a)));
+    for (framework, attention) in cases {
+        let net = Network::<f32, Cpu>::new(&dev).with_attention(attention);
         let counts = [3usize, 0, 7, 1];
         let own: Vec<Vec<f32>> = counts.iter().map(|_| rows(&mut rng, OWNSHIP_FEATURES)).collect();
         let intr: Vec<Vec<f32>> = counts.iter().map(|&c| rows(&mut rng, c * INTRUDER_FEATURES)).collect();
@@ -57,10 +61,10 @@ fn frozen_inference_matches_the_taped_forward_pass() {
         let taped = net.forward(&gather(&dev, 4, |i| &own[i], |i| &intr[i]), framework, NoneTape);
         let probs = taped.logits.softmax::<Axis<1>>().as_vec();
         for (a, b) in frozen.probs.iter().flatten().zip(&probs) {
-            assert!((a - b).abs() < 1e-6, "{framework:?}: probs {a} vs {b}");
+            assert!((a - b).abs() < 1e-6, "{framework:?} {attention:?}: probs {a} vs {b}");
         }
         for (a, b) in frozen.values.iter().zip(taped.value.as_vec()) {
-            assert!((a - b).abs() < 1e-5, "{framework:?}: values {a} vs {b}");
+            assert!((a - b).abs() < 1e-5, "{framework:?} {attention:?}: values {a} vs {b}");
         }
         assert_eq!(frozen.intent.is_some(), taped.intent.is_some());
         if let (Some(a), Some(b)) = (frozen.intent, taped.intent) {
@@ -195,6 +199,32 @@ fn checkpoints_round_trip_bit_for_bit_and_resume_exactly() {
         Err(e) => panic!("wrong error {e}"),
         Ok(_) => panic!("accepted a mismatched checkpoint"),
     }
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn the_attention_form_is_saved_and_a_resume_with_another_is_refused() {
+    let dir = std::env::temp_dir().join(format!("ckpt-attention-{}", std::process::id()));
+    let path = dir.join("checkpoint.safetensors");
+    let authors = TrainConfig { attention: Attention::Authors, ..tiny_config(1) };
+    let mut a = Trainer::new(scenario(), authors.clone()).unwrap();
+    a.step().unwrap();
+    a.save(&path).unwrap();
+    let meta = checkpoint::load(&path).unwrap().meta;
+    assert_eq!(meta.attention, Attention::Authors);
+    let b = Trainer::resume(scenario(), authors, &path).unwrap();
+    assert_eq!(probe(&a), probe(&b));
+    match Trainer::resume(scenario(), tiny_config(1), &path) {
+        Err(TrainError::Checkpoint(CheckpointError::Mismatch { field, .. })) => {
+            assert_eq!(field, "attention")
+        }
+        Err(e) => panic!("wrong error {e}"),
+        Ok(_) => panic!("accepted a checkpoint of another attention"),
+    }
+    // The default is left out of the metadata: files written before the
+    // option existed re-serialise to the bytes their checksum covers.
+    let default = serde_json::to_value(checkpoint::Meta { attention: Attention::Scaled, ..meta }).unwrap();
+    assert!(default.get("attention").is_none() && default.get("framework").is_some());
     std::fs::remove_dir_all(dir).ok();
 }
 

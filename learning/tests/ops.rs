@@ -12,7 +12,7 @@ use approx::relative_eq;
 use dfdx::nn::builders;
 use dfdx::nn::modules::{Linear, Module, UnbiasedLinear};
 use dfdx::prelude::*;
-use learning::ops::{attention_pool, linear, linear_pair, stack, Activation, Then};
+use learning::ops::{attention_pool, linear, linear_pair, stack, Activation, Attention, Then};
 use learning::{with_precision, Precision};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -266,22 +266,39 @@ fn stack_matches_dfdx_and_finite_differences() {
 }
 
 /// The attention of the unfused network: keys and values for every padded
-/// intruder slot, a −10⁹ score on padding and weights multiplied by the mask.
+/// intruder slot, a −10⁹ score on padding and weights multiplied by the
+/// mask; in the authors' form, the ownship row as the query, no scaling,
+/// and `tanh` of the value layer without its bias on the weighted sum.
 fn plain_attention<T: Tape<f32, Cpu> + Merge<T>>(
     own: Tensor<(usize, Const<D>), f32, Cpu, T>,
     h_padded: Tensor<(usize, Const<D>), f32, Cpu, T>,
     mask: Tensor<(usize, usize), f32, Cpu>,
     (q, k, v): (&Square, &Square, &Square),
+    form: Attention,
 ) -> Tensor<(usize, Const<D>), f32, Cpu, T> {
     let (b, slots) = *mask.shape();
     let shape3 = (b, slots, Const::<D>);
     let keys = k.forward(h_padded.retaped::<T>()).reshape_like(&shape3);
-    let values = v.forward(h_padded).reshape_like(&shape3);
-    let query = q.forward(own).broadcast_like::<_, Axis<1>>(&shape3);
-    let scores = (query * keys).sum::<(usize, usize), Axis<2>>() * (1.0 / (D as f32).sqrt());
+    let query = match form {
+        Attention::Scaled => q.forward(own),
+        Attention::Authors => own,
+    };
+    let query = query.broadcast_like::<_, Axis<1>>(&shape3);
+    let scores = (query * keys).sum::<(usize, usize), Axis<2>>() * form.scale(D);
     let penalty = (mask.clone() - 1.0) * 1e9;
     let weights = (scores + penalty).softmax::<Axis<1>>() * mask;
-    (weights.broadcast_like::<_, Axis<2>>(&shape3) * values).sum::<(usize, Const<D>), Axis<1>>()
+    let weights = weights.broadcast_like::<_, Axis<2>>(&shape3);
+    match form {
+        Attention::Scaled => {
+            let values = v.forward(h_padded).reshape_like(&shape3);
+            (weights * values).sum::<(usize, Const<D>), Axis<1>>()
+        }
+        Attention::Authors => {
+            let mean = (weights * h_padded.reshape_like(&shape3)).sum::<(usize, Const<D>), Axis<1>>();
+            let bias = v.bias.clone().broadcast_like(&(b, Const::<D>));
+            (v.forward(mean) - bias).tanh()
+        }
+    }
 }
 
 #[test]
@@ -289,7 +306,9 @@ fn attention_pool_matches_dfdx_and_finite_differences() {
     both(|p| {
         let dev = Cpu::seed_from_u64(4);
         let mut rng = ChaCha8Rng::seed_from_u64(5);
-        for b in [4usize, 300] {
+        for (b, form) in
+            [4usize, 300].into_iter().flat_map(|b| [(b, Attention::Scaled), (b, Attention::Authors)])
+        {
             let layers: Vec<Linear<D, D, f32, Cpu>> = (0..3).map(|_| layer(&dev)).collect();
             let qkv = (&layers[0], &layers[1], &layers[2]);
             // Ragged counts, with ownships alone (0) among them.
@@ -315,10 +334,10 @@ fn attention_pool_matches_dfdx_and_finite_differences() {
             let hp = dev.tensor_from_vec(padded, (b * slots, Const::<D>));
             let mask = dev.tensor_from_vec(mask, (b, slots));
 
-            let fused = attention_pool(own.leaky_trace(), h.retaped::<Owned>(), &offsets, qkv);
+            let fused = attention_pool(own.leaky_trace(), h.retaped::<Owned>(), &offsets, qkv, form);
             let fused_y = fused.as_vec();
             let gf = weighted_sum(fused, &r).backward();
-            let plain = plain_attention(own.leaky_trace(), hp.retaped::<Owned>(), mask, qkv);
+            let plain = plain_attention(own.leaky_trace(), hp.retaped::<Owned>(), mask, qkv, form);
             let plain_y = plain.as_vec();
             let gp = weighted_sum(plain, &r).backward();
             close(p, &fused_y, &plain_y, "pooled");
@@ -329,14 +348,24 @@ fn attention_pool_matches_dfdx_and_finite_differences() {
                 close(p, &dh[a * D..(a + c) * D], &dhp[i * slots * D..(i * slots + c) * D], "dh");
                 assert!(dhp[(i * slots + c) * D..(i + 1) * slots * D].iter().all(|g| *g == 0.0), "padding");
             }
-            for (l, name) in layers.iter().zip(["query", "key", "value"]) {
-                close(p, &gf.get(&l.weight).as_vec(), &gp.get(&l.weight).as_vec(), name);
-                if name != "key" {
-                    close(p, &gf.get(&l.bias).as_vec(), &gp.get(&l.bias).as_vec(), name);
+            // What the form leaves out has a true gradient of 0 (the key bias
+            // shifts every score of an ownship alike); the fused op gives it none.
+            let unused: &[&str] = match form {
+                Attention::Scaled => &["key.bias"],
+                Attention::Authors => &["key.bias", "value.bias"],
+            };
+            let check = |what: String, fused: &dyn Fn() -> Vec<f32>, plain: Vec<f32>| {
+                if unused.contains(&what.as_str()) {
+                    assert!(plain.iter().all(|g| g.abs() < 1e-4), "{form:?} {what}");
                 } else {
-                    // The key bias shifts every score of an ownship alike: its gradient is 0.
-                    assert!(gp.get(&l.bias).as_vec().iter().all(|g| g.abs() < 1e-4));
+                    close(p, &fused(), &plain, &format!("{form:?} {what}"));
                 }
+            };
+            // The authors' form has no query layer: neither op puts it on the tape.
+            let used = if form == Attention::Scaled { 0 } else { 1 };
+            for (l, name) in layers.iter().zip(["query", "key", "value"]).skip(used) {
+                check(format!("{name}.weight"), &|| gf.get(&l.weight).as_vec(), gp.get(&l.weight).as_vec());
+                check(format!("{name}.bias"), &|| gf.get(&l.bias).as_vec(), gp.get(&l.bias).as_vec());
             }
             for (i, &c) in counts.iter().enumerate() {
                 if c == 0 {
@@ -349,12 +378,12 @@ fn attention_pool_matches_dfdx_and_finite_differences() {
 
             let loss_h = |v: &[f32]| {
                 let h = dev.tensor_from_vec(v.to_vec(), (n, Const::<D>));
-                loss_f64(attention_pool(own.clone(), h, &offsets, qkv), &r)
+                loss_f64(attention_pool(own.clone(), h, &offsets, qkv, form), &r)
             };
             finite_difference(p, &dh, &hv, &mut rng, loss_h, "dh");
             let loss_own = |v: &[f32]| {
                 let own = dev.tensor_from_vec(v.to_vec(), (b, Const::<D>));
-                loss_f64(attention_pool(own, h.clone(), &offsets, qkv), &r)
+                loss_f64(attention_pool(own, h.clone(), &offsets, qkv, form), &r)
             };
             finite_difference(p, &gf.get(&own).as_vec(), &ov, &mut rng, loss_own, "d_own");
         }

@@ -8,7 +8,7 @@ use agents::IntruderRule;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use eval::curves::{RollingBest, ROLLING_WINDOW};
-use learning::{Framework, Preset, TrainConfig, Trainer, UpdateReport};
+use learning::{Attention, Framework, Preset, TrainConfig, Trainer, UpdateReport};
 use scenarios::Scenario;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -100,6 +100,11 @@ pub struct TrainArgs {
     /// would have stayed lost, at γ = 0.99).
     #[arg(long, allow_hyphen_values = true)]
     pub los_reward: Option<f64>,
+    /// Attention form, instead of the preset's: scaled (ours: masked scaled
+    /// dot-product) or authors (the authors' code: unscaled, no query
+    /// projection, tanh output).
+    #[arg(long)]
+    pub attention: Option<String>,
     /// Intruders an agent sees: reachable (ours) or paper.
     #[arg(long, default_value = "reachable")]
     pub intruders: String,
@@ -148,6 +153,10 @@ pub fn config(args: &TrainArgs) -> Result<TrainConfig> {
     c.env.models = crate::policies::reward_functions(args.models)?;
     c.env.intruders = intruder_rule(&args.intruders)?;
     c.ppo.precision = args.precision.value;
+    if let Some(name) = &args.attention {
+        c.attention = Attention::from_name(name)
+            .with_context(|| format!("unknown --attention `{name}`: expected scaled or authors"))?;
+    }
     if let Some(r) = args.los_reward {
         if !(r.is_finite() && r <= 0.0) {
             bail!("--los-reward must be a number <= 0, got {r}");
@@ -212,7 +221,7 @@ fn check_same_run(path: &Path, now: &RunFile) -> Result<()> {
     // Through text, as the saved file was, so floats compare as written.
     let now: serde_json::Value = serde_json::from_str(&serde_json::to_string(now)?)?;
     let mut fields = vec![("scenario", &saved["scenario"], &now["scenario"])];
-    for f in ["framework", "seed", "env", "ppo", "episodes_per_update", "lockstep"] {
+    for f in ["framework", "attention", "seed", "env", "ppo", "episodes_per_update", "lockstep"] {
         fields.push((f, &saved["config"][f], &now["config"][f]));
     }
     for (field, a, b) in fields {
@@ -255,12 +264,13 @@ impl TrainArgs {
 }
 
 /// Trains `config` on `scenario` into `run.out`; calls `progress` after
-/// every update with the episodes done.
+/// every update with the episodes done and the rolling mean of the score
+/// (over the whole log, so a resumed run shows it at once).
 pub fn train(
     scenario: Scenario,
     config: TrainConfig,
     run: &RunOptions,
-    mut progress: impl FnMut(&UpdateReport, u64),
+    mut progress: impl FnMut(&UpdateReport, u64, Option<f64>),
 ) -> Result<()> {
     let episodes = config.episodes;
     let ckpt = run.out.join(CHECKPOINT);
@@ -364,7 +374,7 @@ pub fn train(
             }
         }
         csv.flush()?;
-        progress(&report, trainer.episode());
+        progress(&report, trainer.episode(), best.current());
         // The best window can only end at an update's last episode's weights:
         // weights change between updates, so the window ending mid-update was
         // played by the weights saved now.
@@ -450,21 +460,19 @@ fn keep_log_rows_before(log: &Path, episode: u64) -> Result<Vec<f64>> {
 
 pub fn run(args: TrainArgs) -> Result<()> {
     let progress = crate::progress::Progress::new(args.episodes, "episodes", args.quiet);
-    let mut best = RollingBest::new(ROLLING_WINDOW);
     let mut los = 0usize;
     let started = std::time::Instant::now();
     let mut steps = 0usize;
-    train(scenario(&args)?, config(&args)?, &args.run_options(), |report, done| {
+    train(scenario(&args)?, config(&args)?, &args.run_options(), |report, done, rolling| {
         for (_, e) in &report.episodes {
-            best.push(e.score as f64);
             los += e.los_events;
             steps += e.agent_steps;
         }
         let rate = steps as f64 / started.elapsed().as_secs_f64();
-        let mean = best.current().map_or("-".into(), |m| format!("{m:.2}"));
+        let mean = rolling.map_or("-".into(), |m| format!("{m:.2}"));
         progress.update(
             done,
-            &format!("score({ROLLING_WINDOW}) {mean}, LOS pairs so far {los}, {rate:.0} agent-steps/s"),
+            &format!("score({ROLLING_WINDOW}) {mean}, LOS pairs this session {los}, {rate:.0} agent-steps/s"),
         );
     })?;
     progress.finish();

@@ -179,7 +179,7 @@ impl Stages<'_> {
             }
             let run =
                 RunOptions { out: dir.clone(), resume: true, checkpoint_every: 20, until_converged: true };
-            train::train(self.scenario(c)?, config, &run, |_, done| {
+            train::train(self.scenario(c)?, config, &run, |_, done, _| {
                 self.progress.message(&format!("train {} {}: episode {done}", c.key(), f.name()))
             })?;
             Ok(true)
