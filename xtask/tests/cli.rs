@@ -215,9 +215,12 @@ fn reproduce_smoke_every_table_and_one_report_apart_or_killed() {
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["budget"]["profile"], "Smoke");
     // 8 conditions × 2 trainings, + tests under 2 detections: 4 main
-    // conditions × 6 policies and 4 sweeps × 2 frameworks.
-    assert_eq!(std::fs::read_dir(dir.join("stages")).unwrap().count(), 16 + 2 * (4 * 6 + 4 * 2));
+    // conditions × (6 policies alone + 5 shielded) and 4 sweeps × 2 frameworks.
+    assert_eq!(std::fs::read_dir(dir.join("stages")).unwrap().count(), 16 + 2 * (4 * 11 + 4 * 2));
     assert!(report.contains("What the paper's check misses") && report.contains("## Conventions"));
+    let shield = report.split("## Runtime assurance").nth(1).and_then(|s| s.split("\n## ").next());
+    let shield = shield.expect("report has the runtime-assurance table");
+    assert!(shield.contains("| A | maasa |") && shield.contains(" % |"), "{shield}");
     // A second run finds every stage done: no training log changes.
     let log = dir.join("runs").join("a-m3-i6-maasa").join("episodes.csv");
     let before = std::fs::read(&log).unwrap();
@@ -232,9 +235,9 @@ fn reproduce_smoke_every_table_and_one_report_apart_or_killed() {
     let (ok, list, err) = xtask(&["reproduce", "--profile", "smoke", "--list-stages", "--json"]);
     assert!(ok, "{err}");
     let list: Vec<serde_json::Value> = serde_json::from_str(&list).unwrap();
-    assert_eq!(list.len(), 80);
+    assert_eq!(list.len(), 120);
     let (ok, _, err) = xtask(&["reproduce", "--profile", "smoke", "--out", out, "--collect", "--quiet"]);
-    assert!(!ok && err.contains("80 of 80 stages are not finished"), "{err}");
+    assert!(!ok && err.contains("120 of 120 stages are not finished"), "{err}");
     for wave in 0..=1 {
         let mut indices: Vec<String> =
             list.iter().filter(|s| s["wave"] == wave).map(|s| s["index"].to_string()).collect();

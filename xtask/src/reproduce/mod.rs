@@ -20,7 +20,7 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use eval::{Stats, TEST_SEED_BASE};
 use learning::{Framework, LearnedPolicy};
-use plan::{Budget, Case, Condition, Profile, Stage};
+use plan::{Budget, Case, Condition, Guard, Profile, Stage};
 use report::{Cell, Curve, Results};
 use serde::Serialize;
 use stages::Stages;
@@ -76,8 +76,8 @@ struct Summary<'a> {
     seconds: Option<f64>,
     /// (condition, framework, first convergence episode, training episodes played).
     convergence: Vec<(String, &'static str, Option<usize>, usize)>,
-    /// (condition, policy, detection, result).
-    tests: Vec<(String, &'static str, &'static str, &'a stages::TestResult)>,
+    /// (condition, policy, detection, shielded, result).
+    tests: Vec<(String, &'static str, &'static str, bool, &'a stages::TestResult)>,
     realtime_ms_per_step: Option<(usize, f64, f64)>,
 }
 
@@ -118,8 +118,8 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
             (Ok(stages::Output::Scores(scores)), Stage::Train(condition, framework)) => {
                 curves.push(Curve { condition, framework, scores })
             }
-            (Ok(stages::Output::Test(result)), Stage::Test(condition, tested, detection)) => {
-                cells.push(Cell { condition, tested, detection, result })
+            (Ok(stages::Output::Test(result)), Stage::Test(condition, tested, detection, guard)) => {
+                cells.push(Cell { condition, tested, detection, guard, result })
             }
             (Err(e), _) if e.is::<stages::Missing>() => missing.push(stage.name()),
             (Err(e), _) => return Err(e),
@@ -192,7 +192,9 @@ fn write_data(out: &std::path::Path, r: &Results<'_>) -> Result<()> {
         tests: r
             .cells
             .iter()
-            .map(|c| (c.condition.key(), c.tested.key(), c.detection.name(), &c.result))
+            .map(|c| {
+                (c.condition.key(), c.tested.key(), c.detection.name(), c.guard == Guard::Shielded, &c.result)
+            })
             .collect(),
         realtime_ms_per_step: r.realtime,
     };
@@ -202,6 +204,7 @@ fn write_data(out: &std::path::Path, r: &Results<'_>) -> Result<()> {
         "condition",
         "policy",
         "los_detection",
+        "shield",
         "mean",
         "std",
         "median",
@@ -209,6 +212,8 @@ fn write_data(out: &std::path::Path, r: &Results<'_>) -> Result<()> {
         "los_pairs",
         "episodes",
         "intent_accuracy",
+        "delay_s",
+        "override_rate",
         "weights",
     ])?;
     for c in &r.cells {
@@ -217,6 +222,7 @@ fn write_data(out: &std::path::Path, r: &Results<'_>) -> Result<()> {
             c.condition.key(),
             c.tested.key().to_owned(),
             c.detection.name().to_owned(),
+            if c.guard == Guard::Shielded { "mvp" } else { "" }.to_owned(),
             t.mean.to_string(),
             t.std.to_string(),
             t.median.to_string(),
@@ -224,6 +230,8 @@ fn write_data(out: &std::path::Path, r: &Results<'_>) -> Result<()> {
             t.los_pairs.to_string(),
             t.episodes.to_string(),
             t.intent_accuracy.map_or(String::new(), |a| a.to_string()),
+            t.delay_s.map_or(String::new(), |a| a.to_string()),
+            t.override_rate.map_or(String::new(), |a| a.to_string()),
             t.weights.clone().unwrap_or_default(),
         ])?;
     }

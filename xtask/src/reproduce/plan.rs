@@ -145,6 +145,25 @@ impl Tested {
 }
 
 pub const FRAMEWORKS: [Framework; 2] = [Framework::Maasa, Framework::D2mavA];
+
+/// Whether a test cell flies its policy alone or under the runtime-assurance
+/// shield (`agents::Shield`, fallback MVP, as `eval --shield mvp`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Guard {
+    Bare,
+    Shielded,
+}
+
+impl Guard {
+    /// The suffix of a test stage's name (none when bare, so bare stage
+    /// files keep the names they had before shields).
+    fn suffix(self) -> &'static str {
+        match self {
+            Guard::Bare => "",
+            Guard::Shielded => "-shield-mvp",
+        }
+    }
+}
 /// Every test runs under both detections: ours for the tables, the paper's
 /// beside it.
 pub const DETECTIONS: [LosDetection; 2] = [LosDetection::Exact, LosDetection::IntrudersAtSteps];
@@ -163,11 +182,16 @@ pub fn conditions(budget: &Budget) -> Vec<Condition> {
     out
 }
 
-/// The policies tested under a condition.
-pub fn tested(c: &Condition) -> Vec<Tested> {
-    let mut out: Vec<Tested> = FRAMEWORKS.iter().map(|&f| Tested::Learned(f)).collect();
+/// The test cells of a condition: every policy alone, and on a main
+/// setting every policy but MVP (the shield's own fallback) also shielded.
+pub fn tested(c: &Condition) -> Vec<(Tested, Guard)> {
+    let mut bare: Vec<Tested> = FRAMEWORKS.iter().map(|&f| Tested::Learned(f)).collect();
     if c.is_main() {
-        out.extend(Tested::BASELINES);
+        bare.extend(Tested::BASELINES);
+    }
+    let mut out: Vec<(Tested, Guard)> = bare.iter().map(|&t| (t, Guard::Bare)).collect();
+    if c.is_main() {
+        out.extend(bare.iter().filter(|&&t| t != Tested::Mvp).map(|&t| (t, Guard::Shielded)));
     }
     out
 }
@@ -177,7 +201,7 @@ pub fn tested(c: &Condition) -> Vec<Tested> {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Stage {
     Train(Condition, Framework),
-    Test(Condition, Tested, LosDetection),
+    Test(Condition, Tested, LosDetection, Guard),
 }
 
 impl Stage {
@@ -185,14 +209,14 @@ impl Stage {
     pub fn name(&self) -> String {
         match self {
             Stage::Train(c, f) => format!("train-{}-{}", c.key(), f.name()),
-            Stage::Test(c, t, d) => format!("test-{}-{}-{}", c.key(), t.key(), d.name()),
+            Stage::Test(c, t, d, g) => format!("test-{}-{}-{}{}", c.key(), t.key(), d.name(), g.suffix()),
         }
     }
 
     /// The stage whose result this one reads: a learned policy's test needs its training.
     pub fn needs(&self) -> Option<Stage> {
         match *self {
-            Stage::Test(c, Tested::Learned(f), _) => Some(Stage::Train(c, f)),
+            Stage::Test(c, Tested::Learned(f), _, _) => Some(Stage::Train(c, f)),
             _ => None,
         }
     }
@@ -210,8 +234,8 @@ pub fn stages(budget: &Budget) -> Vec<Stage> {
     let mut out = Vec::new();
     for c in conditions(budget) {
         out.extend(FRAMEWORKS.iter().map(|&f| Stage::Train(c, f)));
-        for t in tested(&c) {
-            out.extend(DETECTIONS.iter().map(|&d| Stage::Test(c, t, d)));
+        for (t, g) in tested(&c) {
+            out.extend(DETECTIONS.iter().map(|&d| Stage::Test(c, t, d, g)));
         }
     }
     out.sort_by_key(Stage::wave);

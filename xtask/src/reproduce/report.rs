@@ -3,7 +3,7 @@
 //! could give (LOS under the paper's check and under exact detection).
 
 use super::paper;
-use super::plan::{Budget, Case, Condition, Tested, FRAMEWORKS};
+use super::plan::{Budget, Case, Condition, Guard, Tested, FRAMEWORKS};
 use super::stages::{TestResult, TRAIN_SEED};
 use airspace::LosDetection;
 use eval::curves::{first_convergence, rolling_mean, PERFECT_SCORE, ROLLING_WINDOW};
@@ -23,6 +23,7 @@ pub struct Cell {
     pub condition: Condition,
     pub tested: Tested,
     pub detection: LosDetection,
+    pub guard: Guard,
     pub result: TestResult,
 }
 
@@ -38,10 +39,21 @@ pub struct Results<'a> {
 }
 
 impl Results<'_> {
+    /// A bare cell's result.
     pub fn find(&self, c: &Condition, tested: Tested, detection: LosDetection) -> Option<&TestResult> {
+        self.find_guarded(c, tested, detection, Guard::Bare)
+    }
+
+    pub fn find_guarded(
+        &self,
+        c: &Condition,
+        tested: Tested,
+        detection: LosDetection,
+        guard: Guard,
+    ) -> Option<&TestResult> {
         self.cells
             .iter()
-            .find(|x| x.condition == *c && x.tested == tested && x.detection == detection)
+            .find(|x| x.condition == *c && x.tested == tested && x.detection == detection && x.guard == guard)
             .map(|x| &x.result)
     }
 
@@ -108,6 +120,12 @@ pub fn markdown(r: &Results<'_>) -> String {
     let _ = writeln!(md, "| intruders an agent sees | `reachable`: the paper's, plus any aircraft that could lose separation before the next decision | same path or meeting ahead |");
     let _ = writeln!(md, "| W1 of intent (Table IX) | both: `ordered-support` (ours) and `values-as-samples` (the paper's) | values as samples |");
     let _ = writeln!(md, "| PPO where the paper is silent | preset `{}` | preset `paper` (75 episodes an update, 8 epochs, minibatch 512, no clipping, Glorot) |", b.preset.name());
+    let _ = writeln!(
+        md,
+        "| attention | `{}` (preset `{}`) | `authors`: unscaled, no query projection, tanh output |",
+        b.preset.attention().name(),
+        b.preset.name()
+    );
     let _ = writeln!(
         md,
         "| LOS reward in training | {} (preset `{}`) | −1 |\n",
@@ -202,6 +220,8 @@ pub fn markdown(r: &Results<'_>) -> String {
         }
     }
 
+    shield_table(&mut md, r);
+
     let _ =
         writeln!(md, "\n## Table VI — case C, number of models (score; aircraft lost, exact detection)\n");
     let _ = writeln!(md, "| models | MAASA | D2MAV-A | paper MAASA | paper D2MAV-A |\n|---|---|---|---|---|");
@@ -257,4 +277,39 @@ pub fn markdown(r: &Results<'_>) -> String {
         }
     }
     md
+}
+
+/// Beyond the paper: each policy alone and under the runtime-assurance
+/// shield (fallback MVP), on the same test episodes.
+fn shield_table(md: &mut String, r: &Results<'_>) {
+    let _ = writeln!(md, "\n## Runtime assurance — each policy alone and under the shield (fallback MVP)\n");
+    let _ = writeln!(md, "The shield (`agents::Shield`, `eval --shield mvp`) predicts each aircraft's closest approach over 300 s under the proposed advisories and substitutes MVP's advisory where a LOS is predicted that the proposal does not resolve. \
+                         Same test episodes as above; aircraft lost under exact detection (pairs) and under the paper's check; delay is the mean per episode.\n");
+    let _ = writeln!(md, "| case | policy | alone: score | alone: lost, exact (pairs) | shielded: score | shielded: lost, exact (pairs) | shielded: lost, paper's check | decisions overridden | delay alone / shielded, s |\n|---|---|---|---|---|---|---|---|---|");
+    for &case in &r.budget.cases {
+        let c = Condition::main(case);
+        for t in FRAMEWORKS.iter().map(|&f| Tested::Learned(f)).chain(Tested::BASELINES) {
+            let alone = r.find(&c, t, LosDetection::Exact);
+            let shielded = r.find_guarded(&c, t, LosDetection::Exact, Guard::Shielded);
+            let paper = r.find_guarded(&c, t, LosDetection::IntrudersAtSteps, Guard::Shielded);
+            let (Some(a), Some(s)) = (alone, shielded) else { continue };
+            let delay = |t: &TestResult| t.delay_s.map_or("-".to_owned(), |d| format!("{d:.0}"));
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {} ({}) | {} | {} ({}) | {} | {} | {} / {} |",
+                case.label(),
+                t.key(),
+                a.cell(),
+                a.aircraft_lost,
+                a.los_pairs,
+                s.cell(),
+                s.aircraft_lost,
+                s.los_pairs,
+                paper.map_or("-".to_owned(), |p| p.aircraft_lost.to_string()),
+                s.override_rate.map_or("-".to_owned(), |o| format!("{:.2} %", 100.0 * o)),
+                delay(a),
+                delay(s)
+            );
+        }
+    }
 }

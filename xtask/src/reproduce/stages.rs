@@ -3,7 +3,7 @@
 //! what is missing. Training runs call `learning` through the training
 //! command's run loop; test cells call `eval` directly.
 
-use super::plan::{Budget, Condition, Stage, Tested};
+use super::plan::{Budget, Condition, Guard, Stage, Tested};
 use crate::progress::Progress;
 use crate::train::{self, RunOptions, LOG};
 use crate::write;
@@ -38,6 +38,12 @@ pub struct TestResult {
     /// Closest approach over the test, nmi.
     pub min_separation_nmi: f64,
     pub mean_advisories: f64,
+    /// Mean delay per episode, s (absent from stage files written before it was kept).
+    #[serde(default)]
+    pub delay_s: Option<f64>,
+    /// Under the shield: the share of decisions it overrode.
+    #[serde(default)]
+    pub override_rate: Option<f64>,
     /// Which weights a learned policy was tested with.
     pub weights: Option<String>,
 }
@@ -60,6 +66,8 @@ impl TestResult {
                 .map(|i| (pair(&i.wasserstein_paper), pair(&i.uniform_wasserstein_paper))),
             min_separation_nmi: e.min_separation_nmi,
             mean_advisories: e.advisories.mean,
+            delay_s: Some(e.delay_s.mean),
+            override_rate: e.shield.map(|(decisions, overrides)| overrides as f64 / decisions.max(1) as f64),
             weights,
         }
     }
@@ -119,7 +127,7 @@ impl Stages<'_> {
     pub fn run(&self, stage: &Stage) -> Result<Output> {
         match *stage {
             Stage::Train(c, f) => self.train(&c, f).map(Output::Scores),
-            Stage::Test(c, t, d) => self.test(&c, t, d).map(Output::Test),
+            Stage::Test(c, t, d, g) => self.test(&c, t, d, g).map(Output::Test),
         }
     }
 
@@ -187,9 +195,16 @@ impl Stages<'_> {
         train::read_scores(&dir.join(LOG))
     }
 
-    /// Tests a policy under a condition and a detection convention (once).
-    pub fn test(&self, c: &Condition, tested: Tested, detection: LosDetection) -> Result<TestResult> {
-        let stage = Stage::Test(*c, tested, detection);
+    /// Tests a policy under a condition and a detection convention, alone
+    /// or shielded (once).
+    pub fn test(
+        &self,
+        c: &Condition,
+        tested: Tested,
+        detection: LosDetection,
+        guard: Guard,
+    ) -> Result<TestResult> {
+        let stage = Stage::Test(*c, tested, detection, guard);
         if let Some(needed) = stage.needs().filter(|n| !self.result_file(n).exists()) {
             if !self.collect {
                 bail!(
@@ -211,7 +226,11 @@ impl Stages<'_> {
                 }
                 other => (other.key().to_owned(), None),
             };
-            let make = crate::policies::factory(&name, &scenario, c.models, (false, self.budget.precision))?;
+            let mut make =
+                crate::policies::factory(&name, &scenario, c.models, (false, self.budget.precision))?;
+            if guard == Guard::Shielded {
+                make = crate::policies::shielded(make, "mvp", &scenario)?;
+            }
             let e = evaluate(&scenario, &config, &*make, self.budget.test_episodes, TEST_SEED_BASE);
             Ok(TestResult::of(&e, weights))
         })
