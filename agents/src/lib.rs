@@ -22,6 +22,7 @@ pub mod obs;
 mod policy;
 mod record;
 pub mod reward;
+pub mod rows;
 mod shield;
 
 pub use env::{
@@ -39,4 +40,5 @@ pub use record::{
     StepRecord, StepView,
 };
 pub use reward::RewardParams;
+pub use rows::ObsRows;
 pub use shield::{Override, Shield};

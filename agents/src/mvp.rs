@@ -57,13 +57,13 @@ impl MvpPolicy {
     /// The along-track speed change MVP asks of agent `k` (m/s; 0 with no conflict)
     /// and whether any conflict was found.
     pub fn speed_change(&self, batch: &ModelBatch, norm: &Normalisation, k: usize) -> Option<f64> {
-        let own = norm.kinematics_of(batch.ownship_row(k));
+        let own = norm.kinematics_of(batch.rows.own_row(k));
         let (p_o, along, v_o) = (own.position, own.direction(), own.velocity());
         let radius = self.margin * norm.separation;
         let mut dv = DVec2::ZERO;
         let mut conflict = false;
-        for r in batch.intruder_range(k) {
-            let intruder = norm.kinematics_of(batch.intruder_row(r));
+        for r in batch.rows.intruder_range(k) {
+            let intruder = norm.kinematics_of(batch.rows.intruder_row(r));
             let d = intruder.position - p_o;
             let u = intruder.velocity() - v_o;
             let uu = u.length_squared();
@@ -88,7 +88,7 @@ impl MvpPolicy {
             Some(dv) if dv > self.deadband => SpeedAdvisory::Accelerate,
             Some(_) => SpeedAdvisory::Hold,
             None => {
-                towards(norm.kinematics_of(batch.ownship_row(k)).speed, self.nominal_speed, self.tolerance)
+                towards(norm.kinematics_of(batch.rows.own_row(k)).speed, self.nominal_speed, self.tolerance)
             }
         }
     }
@@ -107,7 +107,7 @@ impl Policy for MvpPolicy {
         actions: &mut [SpeedAdvisory],
         probs: Option<&mut [[f32; 3]]>,
     ) -> bool {
-        debug_assert_eq!(batch.ownship.len(), actions.len() * OWNSHIP_FEATURES);
+        debug_assert_eq!(batch.rows.own.len(), actions.len() * OWNSHIP_FEATURES);
         act_each(actions, probs, |k| self.decide(batch, norm, k))
     }
 }

@@ -42,6 +42,7 @@
 //! last decision: they were farther apart than the separation plus the most
 //! the pair can close in a step.
 
+use crate::rows::ObsRows;
 use airspace::{Aircraft, AircraftId, Performance, Relation, Sector, Simulator};
 use glam::DVec2;
 use serde::{Deserialize, Serialize};
@@ -246,9 +247,8 @@ impl Normalisation {
 
 /// One model's agents at one step, in flat buffers ready for batched inference.
 ///
-/// Intruder rows are ragged: agent `k`'s rows are
-/// `offsets[k]..offsets[k + 1]` of `intruders` (in rows of
-/// [`INTRUDER_FEATURES`]); `offsets` has one more entry than there are agents.
+/// Row `k` of [`ModelBatch::rows`] is agent `agents[k]`; intruder row `r`
+/// describes aircraft `intruder_ids[r]`.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ModelBatch {
     /// Which model (reward function) these agents follow.
@@ -257,12 +257,8 @@ pub struct ModelBatch {
     pub agents: Vec<AircraftId>,
     /// Index of each agent in the simulator's aircraft list at this step.
     pub sim_index: Vec<u32>,
-    /// Ownship rows, `agents.len() × OWNSHIP_FEATURES`.
-    pub ownship: Vec<f32>,
-    /// Intruder rows, `offsets.last() × INTRUDER_FEATURES`.
-    pub intruders: Vec<f32>,
-    /// Row offsets of each agent's intruders.
-    pub offsets: Vec<u32>,
+    /// The agents' observation rows.
+    pub rows: ObsRows,
     /// The aircraft each intruder row describes.
     pub intruder_ids: Vec<AircraftId>,
     /// Simulator index of each intruder row's aircraft.
@@ -280,34 +276,11 @@ impl ModelBatch {
         self.agents.is_empty()
     }
 
-    /// Agent `k`'s ownship row.
-    pub fn ownship_row(&self, k: usize) -> &[f32] {
-        &self.ownship[k * OWNSHIP_FEATURES..(k + 1) * OWNSHIP_FEATURES]
-    }
-
-    /// The range of agent `k`'s intruder rows.
-    pub fn intruder_range(&self, k: usize) -> std::ops::Range<usize> {
-        self.offsets[k] as usize..self.offsets[k + 1] as usize
-    }
-
-    /// Intruder row `r`.
-    pub fn intruder_row(&self, r: usize) -> &[f32] {
-        &self.intruders[r * INTRUDER_FEATURES..(r + 1) * INTRUDER_FEATURES]
-    }
-
-    /// The most intruders any agent has.
-    pub fn max_intruders(&self) -> usize {
-        self.offsets.windows(2).map(|w| (w[1] - w[0]) as usize).max().unwrap_or(0)
-    }
-
     fn clear(&mut self, model: usize) {
         self.model = model;
         self.agents.clear();
         self.sim_index.clear();
-        self.ownship.clear();
-        self.intruders.clear();
-        self.offsets.clear();
-        self.offsets.push(0);
+        self.rows.clear();
         self.intruder_ids.clear();
         self.intruder_sim_index.clear();
     }
@@ -376,9 +349,9 @@ impl Encoder {
             let g = &mut obs.groups[m];
             g.agents.push(own.id);
             g.sim_index.push(i as u32);
-            norm.kinematics(sector, own, &mut g.ownship);
-            g.ownship.push((norm.separation / norm.intruder_radius) as f32);
-            g.ownship.push(norm.model(m));
+            norm.kinematics(sector, own, &mut g.rows.own);
+            g.rows.own.push((norm.separation / norm.intruder_radius) as f32);
+            g.rows.own.push(norm.model(m));
 
             self.candidates.clear();
             let p = self.positions[i];
@@ -412,8 +385,8 @@ impl Encoder {
             obs.closest.push(self.candidates.first().map(|c| c.0));
             for &(d, j, d_own, d_int) in &self.candidates {
                 let other = &aircraft[j as usize];
-                norm.kinematics(sector, other, &mut g.intruders);
-                g.intruders.extend_from_slice(&[
+                norm.kinematics(sector, other, &mut g.rows.intruders);
+                g.rows.intruders.extend_from_slice(&[
                     norm.model(model_of(other.id)),
                     (d / norm.intruder_radius) as f32,
                     d_own,
@@ -422,7 +395,7 @@ impl Encoder {
                 g.intruder_ids.push(other.id);
                 g.intruder_sim_index.push(j);
             }
-            g.offsets.push(g.intruder_ids.len() as u32);
+            g.rows.end_ownship();
         }
     }
 }

@@ -135,11 +135,11 @@ impl RulePolicy {
     }
 
     fn decide(&self, batch: &ModelBatch, norm: &Normalisation, k: usize) -> SpeedAdvisory {
-        let own = norm.kinematics_of(batch.ownship_row(k));
+        let own = norm.kinematics_of(batch.rows.own_row(k));
         let (own_goal, own_v, own_hdg) = (own.to_exit, own.speed, own.heading);
         let d = norm.separation * self.margin;
-        for r in batch.intruder_range(k) {
-            let row = batch.intruder_row(r);
+        for r in batch.rows.intruder_range(k) {
+            let row = batch.rows.intruder_row(r);
             let intruder = norm.kinematics_of(row);
             let (int_goal, int_v, int_hdg) = (intruder.to_exit, intruder.speed, intruder.heading);
             let (own_meet, int_meet) = (row[feature::OWN_TO_MEETING], row[feature::INTRUDER_TO_MEETING]);
@@ -220,7 +220,7 @@ impl Policy for RulePolicy {
         actions: &mut [SpeedAdvisory],
         probs: Option<&mut [[f32; 3]]>,
     ) -> bool {
-        debug_assert_eq!(batch.ownship.len(), actions.len() * OWNSHIP_FEATURES);
+        debug_assert_eq!(batch.rows.own.len(), actions.len() * OWNSHIP_FEATURES);
         act_each(actions, probs, |k| self.decide(batch, norm, k))
     }
 }

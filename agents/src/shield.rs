@@ -86,11 +86,11 @@ impl Shield {
         k: usize,
         advisory: SpeedAdvisory,
     ) -> bool {
-        let own = norm.kinematics_of(batch.ownship_row(k));
+        let own = norm.kinematics_of(batch.rows.own_row(k));
         let (own_motion, n) =
             motion(norm, &own, norm.performance.target(advisory, own.speed), self.lookahead);
-        batch.intruder_range(k).any(|r| {
-            let intruder = norm.kinematics_of(batch.intruder_row(r));
+        batch.rows.intruder_range(k).any(|r| {
+            let intruder = norm.kinematics_of(batch.rows.intruder_row(r));
             let target = match intruder.acceleration {
                 a if a > 0.0 => norm.performance.speed_max,
                 a if a < 0.0 => norm.performance.speed_min,

@@ -48,7 +48,7 @@ fn observation_of_a_placed_pair_by_hand() {
     // Aircraft 0 flies "south" (route 0): down the zone's central meridian, heading exactly π.
     let g = &obs.groups[model(0)];
     let k = g.agents.iter().position(|a| a.0 == 0).unwrap();
-    let own = g.ownship_row(k);
+    let own = g.rows.own_row(k);
     let expect_own = [
         ((s0.x - centre.x) / half) as f32,
         ((s0.y - centre.y) / half) as f32,
@@ -64,9 +64,9 @@ fn observation_of_a_placed_pair_by_hand() {
     }
     // Its one intruder is aircraft 1 on "east", whose chord crosses the meridian at its midpoint
     // (the route is symmetric about it), so the crossing is at northing e0.y.
-    let rows = g.intruder_range(k);
+    let rows = g.rows.intruder_range(k);
     assert_eq!(rows.len(), 1);
-    let row = g.intruder_row(rows.start);
+    let row = g.rows.intruder_row(rows.start);
     let heading_e = ((e1 - e0).x.atan2((e1 - e0).y) / std::f64::consts::TAU) as f32;
     let expect_int = [
         ((e0.x - centre.x) / half) as f32,
@@ -102,7 +102,7 @@ fn in_trail_intruders_carry_the_same_path_mark() {
     assert_eq!(obs.agents(), 2);
     for g in &obs.groups {
         for r in 0..g.intruder_ids.len() {
-            let row = g.intruder_row(r);
+            let row = g.rows.intruder_row(r);
             assert_eq!((row[8], row[9]), (SAME_PATH, SAME_PATH));
         }
     }
@@ -218,9 +218,9 @@ proptest! {
         for _ in 0..120 {
             let obs = env.observation();
             for g in &obs.groups {
-                prop_assert_eq!(g.ownship.len(), g.len() * OWNSHIP_FEATURES);
-                prop_assert_eq!(g.intruders.len(), g.intruder_ids.len() * INTRUDER_FEATURES);
-                for row in g.ownship.chunks(OWNSHIP_FEATURES) {
+                prop_assert_eq!(g.rows.own.len(), g.len() * OWNSHIP_FEATURES);
+                prop_assert_eq!(g.rows.intruders.len(), g.intruder_ids.len() * INTRUDER_FEATURES);
+                for row in g.rows.own.chunks(OWNSHIP_FEATURES) {
                     prop_assert!(row.iter().all(|v| v.is_finite()));
                     prop_assert!((-1.0..=1.0).contains(&row[0]) && (-1.0..=1.0).contains(&row[1]));
                     prop_assert!((0.0..=1.0).contains(&row[2]) && (0.0..=1.0).contains(&row[3]));
@@ -229,7 +229,7 @@ proptest! {
                     prop_assert!(row[6] > 0.0 && row[6] <= 1.0);
                     prop_assert!((0.0..=1.0).contains(&row[7]));
                 }
-                for row in g.intruders.chunks(INTRUDER_FEATURES) {
+                for row in g.rows.intruders.chunks(INTRUDER_FEATURES) {
                     prop_assert!(row.iter().all(|v| v.is_finite()));
                     prop_assert!((-1.0..=1.0).contains(&row[0]) && (-1.0..=1.0).contains(&row[1]));
                     prop_assert!((0.0..=1.0).contains(&row[2]) && (0.0..=1.0).contains(&row[3]));
@@ -270,7 +270,7 @@ fn unseen_losses(case: &str, rule: agents::IntruderRule, episodes: u64) -> (usiz
             let mut seen = std::collections::HashSet::new();
             for g in &env.observation().groups {
                 for (k, own) in g.agents.iter().enumerate() {
-                    for r in g.intruder_range(k) {
+                    for r in g.rows.intruder_range(k) {
                         seen.insert((*own, g.intruder_ids[r]));
                     }
                 }

@@ -35,15 +35,13 @@ fn encounter(own: [f32; 6], intruder: [f32; 6], n: &Normalisation) -> ModelBatch
     let mut b = ModelBatch::default();
     b.agents.push(airspace::AircraftId(0));
     b.sim_index.push(0);
-    b.ownship.extend_from_slice(&own);
-    b.ownship.extend_from_slice(&[0.06, 0.0]);
+    let own_row: Vec<f32> = own.iter().copied().chain([0.06, 0.0]).collect();
     let d = (DVec2::new(intruder[0] as f64, intruder[1] as f64) - DVec2::new(own[0] as f64, own[1] as f64))
         * n.half_size;
     let mut r = intruder.to_vec();
     r.extend_from_slice(&[0.0, (d.length() / n.intruder_radius) as f32, 0.1, 0.1]);
     assert_eq!(r.len(), INTRUDER_FEATURES);
-    b.intruders.extend_from_slice(&r);
-    b.offsets = vec![0, 1];
+    b.rows.push(&own_row, &r);
     b.intruder_ids.push(airspace::AircraftId(1));
     b.intruder_sim_index.push(1);
     b

@@ -25,7 +25,7 @@ fn bench(c: &mut Criterion) {
     let net = Network::<f32, Cpu>::new(&dev);
     let mut g = c.benchmark_group("inference");
     for b in [1usize, 32, 256] {
-        let rows = Samples::synthetic(b, K, 0).rows();
+        let rows = Samples::synthetic(b, K, 0).rows;
         let (frozen, mut ws) = (Frozen::new(&net, Framework::Maasa), Workspace::default());
         g.throughput(Throughput::Elements(b as u64));
         g.bench_function(format!("maasa_b{b}_k{K}"), |bench| {

@@ -7,13 +7,15 @@
 //!
 //! ```
 //! use dfdx::prelude::*;
-//! use learning::infer::{Frozen, Rows, Workspace};
+//! use agents::ObsRows;
+//! use learning::infer::{Frozen, Workspace};
 //! use learning::{Framework, Network};
 //!
 //! let net = Network::<f32, Cpu>::new(&Cpu::default());
 //! let frozen = Frozen::new(&net, Framework::Maasa);
 //! // One ownship with one intruder.
-//! let rows = Rows { own: vec![0.1; 8], intruders: vec![0.2; 10], offsets: vec![0, 1] };
+//! let mut rows = ObsRows::default();
+//! rows.push(&[0.1; 8], &[0.2; 10]);
 //! let mut ws = Workspace::default();
 //! let out = frozen.infer(&rows, &mut ws);
 //! assert!((out.probs[0].iter().sum::<f32>() - 1.0).abs() < 1e-5);
@@ -25,68 +27,9 @@ use crate::kernels::{
 };
 use crate::net::{Framework, Network, HIDDEN, LEAKY_SLOPE, TRUNK};
 use crate::ops::{read, Attention};
-use agents::{ModelBatch, INTRUDER_FEATURES, OWNSHIP_FEATURES};
+use agents::ObsRows;
 use dfdx::nn::modules::{Linear, UnbiasedLinear};
 use dfdx::prelude::*;
-
-/// Ragged observation rows: ownship `i` has intruder rows
-/// `offsets[i]..offsets[i + 1]`.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct Rows {
-    /// Ownship rows, 8 values each.
-    pub own: Vec<f32>,
-    /// Intruder rows, 10 values each, ownship-major.
-    pub intruders: Vec<f32>,
-    /// One more than the ownships, starting at 0.
-    pub offsets: Vec<u32>,
-}
-
-impl Rows {
-    /// Ownships.
-    pub fn len(&self) -> usize {
-        self.own.len() / OWNSHIP_FEATURES
-    }
-
-    /// Whether there are none.
-    pub fn is_empty(&self) -> bool {
-        self.own.is_empty()
-    }
-
-    /// Empties the rows, keeping their memory.
-    pub fn clear(&mut self) {
-        self.own.clear();
-        self.intruders.clear();
-        self.offsets.clear();
-    }
-
-    /// Appends the agents of one batch.
-    pub fn push(&mut self, batch: &ModelBatch) {
-        self.extend(&batch.ownship, &batch.intruders, &batch.offsets);
-    }
-
-    /// Appends ragged rows: ownship rows, intruder rows and their offsets
-    /// (one more than the ownships; `intruders` starts at row `offsets[0]`).
-    pub fn extend(&mut self, own: &[f32], intruders: &[f32], offsets: &[u32]) {
-        append_ragged((&mut self.own, &mut self.intruders, &mut self.offsets), own, intruders, offsets);
-    }
-}
-
-/// Appends ragged rows to flat buffers (see [`Rows::extend`]).
-pub(crate) fn append_ragged(
-    (own_dst, intruders_dst, offsets_dst): (&mut Vec<f32>, &mut Vec<f32>, &mut Vec<u32>),
-    own: &[f32],
-    intruders: &[f32],
-    offsets: &[u32],
-) {
-    if offsets_dst.is_empty() {
-        offsets_dst.push(0);
-    }
-    let base = (intruders_dst.len() / INTRUDER_FEATURES) as u32;
-    let first = offsets.first().copied().unwrap_or(0);
-    own_dst.extend_from_slice(own);
-    intruders_dst.extend_from_slice(intruders);
-    offsets_dst.extend(offsets.iter().skip(1).map(|r| r - first + base));
-}
 
 /// One layer's weights: `w` (outputs × inputs, row-major) and the bias
 /// (empty: none), and `wᵀ` packed for bf16 tiles when run in bf16.
@@ -153,7 +96,7 @@ pub struct Workspace {
     probs: Vec<[f32; 3]>,
     intent: Vec<[f32; 3]>,
     /// The two halves of a large batch, each with its own buffers.
-    halves: Option<Box<[(Rows, Workspace); 2]>>,
+    halves: Option<Box<[(ObsRows, Workspace); 2]>>,
 }
 
 /// Ownships from which a batch is run as two halves on two threads: one
@@ -217,9 +160,9 @@ impl Frozen {
     }
 
     /// Action distributions, values and (MAASA) intent distributions of `rows`.
-    pub fn infer<'w>(&self, rows: &Rows, ws: &'w mut Workspace) -> Inference<'w> {
+    pub fn infer<'w>(&self, rows: &ObsRows, ws: &'w mut Workspace) -> Inference<'w> {
         let b = rows.len();
-        assert_eq!(rows.offsets.len(), b + 1, "Rows: one offset per ownship, plus one");
+        assert_eq!(rows.offsets.len(), b + 1, "ObsRows: one offset per ownship, plus one");
         if b < SPLIT_FROM {
             self.run(rows, ws);
         } else {
@@ -227,13 +170,8 @@ impl Frozen {
             let [(ra, wa), (rb, wb)] = &mut **halves;
             // Always split at the middle ownship, so results do not depend on the thread count.
             for (r, range) in [(&mut *ra, 0..b / 2), (&mut *rb, b / 2..b)] {
-                let (first, last) = (rows.offsets[range.start], rows.offsets[range.end]);
                 r.clear();
-                r.extend(
-                    &rows.own[range.start * OWNSHIP_FEATURES..range.end * OWNSHIP_FEATURES],
-                    &rows.intruders[first as usize * INTRUDER_FEATURES..last as usize * INTRUDER_FEATURES],
-                    &rows.offsets[range.start..=range.end],
-                );
+                r.extend_from(rows, range);
             }
             rayon::join(|| self.run(ra, wa), || self.run(rb, wb));
             ws.probs.clear();
@@ -253,11 +191,11 @@ impl Frozen {
     }
 
     /// The forward pass of `rows`, leaving its outputs in `ws`.
-    fn run(&self, rows: &Rows, ws: &mut Workspace) {
+    fn run(&self, rows: &ObsRows, ws: &mut Workspace) {
         kernels::with_precision(self.precision, || self.run_in_scope(rows, ws));
     }
 
-    fn run_in_scope(&self, rows: &Rows, ws: &mut Workspace) {
+    fn run_in_scope(&self, rows: &ObsRows, ws: &mut Workspace) {
         let l = &self.layers;
         let (b, offsets) = (rows.len(), rows.offsets.as_slice());
         let n = offsets[b] as usize;

@@ -1,7 +1,7 @@
 //! A trained model as an [`agents::Policy`].
 
 use crate::checkpoint::{load, CheckpointError};
-use crate::infer::{Frozen, Rows, Workspace};
+use crate::infer::{Frozen, Workspace};
 use crate::kernels::{Precision, PrecisionUnavailable};
 use crate::net::{Framework, Network};
 use crate::params::CpuNet;
@@ -21,7 +21,6 @@ pub struct LearnedPolicy {
     pub greedy: bool,
     /// The last batch's intent predictions, one per intruder row.
     last_intent: Option<Vec<[f32; 3]>>,
-    rows: Rows,
     ws: Workspace,
 }
 
@@ -35,7 +34,7 @@ impl Clone for LearnedPolicy {
 impl LearnedPolicy {
     /// A policy from frozen weights, acting as model `model`.
     pub fn new(net: Arc<Frozen>, model: usize) -> Self {
-        Self { net, model, greedy: false, last_intent: None, rows: Rows::default(), ws: Workspace::default() }
+        Self { net, model, greedy: false, last_intent: None, ws: Workspace::default() }
     }
 
     /// The same policy, its network run in `precision`.
@@ -80,9 +79,7 @@ impl Policy for LearnedPolicy {
             self.last_intent = None;
             return probs.is_some();
         }
-        self.rows.clear();
-        self.rows.push(batch);
-        let out = self.net.infer(&self.rows, &mut self.ws);
+        let out = self.net.infer(&batch.rows, &mut self.ws);
         match out.intent {
             Some(intent) => {
                 // Reuse the last batch's buffer.

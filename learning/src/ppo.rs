@@ -165,7 +165,7 @@ fn update_in_scope(
         let mut epoch_kl = (0.0f64, 0usize);
         for chunk in order.chunks(cfg.minibatch_size.max(1)) {
             let m = chunk.len();
-            let input = gather(&dev, m, |i| samples.own_row(chunk[i]), |i| samples.intruder_rows(chunk[i]));
+            let input = gather(&dev, &samples.rows, chunk);
             let labels: Vec<usize> =
                 chunk.iter().flat_map(|&s| samples.intruder_labels(s)).map(|&a| a as usize).collect();
             let actions: Vec<usize> = chunk.iter().map(|&i| samples.actions[i] as usize).collect();

@@ -3,21 +3,17 @@
 //! sampled from the policy, and each agent's trajectory turned into
 //! advantages (GAE) and returns.
 
-use crate::infer::{append_ragged, Frozen, Rows, Workspace};
-use agents::{Decisions, Env, Outcome, INTRUDER_FEATURES, OWNSHIP_FEATURES};
+use crate::infer::{Frozen, Workspace};
+use agents::{Decisions, Env, ObsRows, Outcome, INTRUDER_FEATURES, OWNSHIP_FEATURES};
 use airspace::SpeedAdvisory;
 use rand::Rng;
 
 /// Transitions of one model, flat (the PPO learner's input).
 #[derive(Debug, Clone, Default)]
 pub struct Samples {
-    /// Ownship rows.
-    pub own: Vec<f32>,
-    /// Intruder rows, ragged by `offsets`.
-    pub intruders: Vec<f32>,
-    /// Intruder row offsets per sample (one more than samples).
-    pub offsets: Vec<u32>,
-    /// The advisory each intruder actually took (intent labels).
+    /// Each sample's observation (row `i` is sample `i`).
+    pub rows: ObsRows,
+    /// The advisory each intruder row's aircraft actually took (intent labels).
     pub intruder_actions: Vec<u8>,
     /// The advisory taken.
     pub actions: Vec<u8>,
@@ -44,26 +40,9 @@ impl Samples {
         self.actions.is_empty()
     }
 
-    /// Sample `i`'s ownship row.
-    pub fn own_row(&self, i: usize) -> &[f32] {
-        &self.own[i * OWNSHIP_FEATURES..(i + 1) * OWNSHIP_FEATURES]
-    }
-
-    /// Sample `i`'s intruder rows, flat.
-    pub fn intruder_rows(&self, i: usize) -> &[f32] {
-        let (a, b) = (self.offsets[i] as usize, self.offsets[i + 1] as usize);
-        &self.intruders[a * INTRUDER_FEATURES..b * INTRUDER_FEATURES]
-    }
-
     /// Sample `i`'s intruder labels.
     pub fn intruder_labels(&self, i: usize) -> &[u8] {
-        &self.intruder_actions[self.offsets[i] as usize..self.offsets[i + 1] as usize]
-    }
-
-    /// Appends observation rows: ownship rows, intruder rows and their
-    /// offsets (relative to `intruders`, starting at 0).
-    fn extend_rows(&mut self, own: &[f32], intruders: &[f32], offsets: &[u32]) {
-        append_ragged((&mut self.own, &mut self.intruders, &mut self.offsets), own, intruders, offsets);
+        &self.intruder_actions[self.rows.intruder_range(i)]
     }
 
     /// `n` synthetic samples, each with `k` intruders, every feature uniform
@@ -76,9 +55,7 @@ impl Samples {
         let (own, intruders) = (uniform(n * OWNSHIP_FEATURES), uniform(n * k * INTRUDER_FEATURES));
         let (values, rewards, advantages, returns) = (uniform(n), uniform(n), uniform(n), uniform(n));
         Samples {
-            own,
-            intruders,
-            offsets: (0..=n as u32).map(|i| i * k as u32).collect(),
+            rows: ObsRows { own, intruders, offsets: (0..=n as u32).map(|i| i * k as u32).collect() },
             intruder_actions: (0..n * k).map(|i| (i % 3) as u8).collect(),
             actions: (0..n).map(|i| (i % 3) as u8).collect(),
             logp: vec![-(3f32.ln()); n],
@@ -89,14 +66,9 @@ impl Samples {
         }
     }
 
-    /// The samples' observations as inference rows.
-    pub fn rows(&self) -> Rows {
-        Rows { own: self.own.clone(), intruders: self.intruders.clone(), offsets: self.offsets.clone() }
-    }
-
     /// Appends another set of samples.
     pub fn append(&mut self, other: &Samples) {
-        self.extend_rows(&other.own, &other.intruders, &other.offsets);
+        self.rows.append(&other.rows);
         self.intruder_actions.extend_from_slice(&other.intruder_actions);
         self.actions.extend_from_slice(&other.actions);
         self.logp.extend_from_slice(&other.logp);
@@ -166,7 +138,7 @@ pub fn play<R: Rng>(
 ) -> Vec<EpisodeRollout> {
     assert!(envs.len() == seeds.len() && envs.len() == rngs.len(), "one seed and one rng per environment");
     let models = nets.len();
-    let (mut rows, mut ws) = (Rows::default(), Workspace::default());
+    let (mut rows, mut ws) = (ObsRows::default(), Workspace::default());
     let mut eps: Vec<Episode> = envs
         .iter_mut()
         .zip(seeds)
@@ -174,7 +146,7 @@ pub fn play<R: Rng>(
             env.reset(seed);
             Episode {
                 seed,
-                samples: vec![Samples { offsets: vec![0], ..Samples::default() }; models],
+                samples: vec![Samples::default(); models],
                 links: Vec::new(),
                 decisions: Decisions::default(),
                 score: 0,
@@ -191,7 +163,7 @@ pub fn play<R: Rng>(
         for (m, net) in nets.iter().enumerate() {
             let batches = || live.iter().map(|&e| &envs[e].observation().groups[m]);
             rows.clear();
-            batches().for_each(|b| rows.push(b));
+            batches().for_each(|b| rows.append(&b.rows));
             if rows.is_empty() {
                 continue;
             }
@@ -216,7 +188,7 @@ pub fn play<R: Rng>(
                 }
                 ep.decisions.probs[m].clear();
                 ep.decisions.probs[m].extend_from_slice(probs);
-                s.extend_rows(&batch.ownship, &batch.intruders, &batch.offsets);
+                s.rows.append(&batch.rows);
                 row += batch.len();
             }
         }
@@ -245,9 +217,7 @@ pub fn play<R: Rng>(
                 ep.bootstrap.resize(env.sim().aircraft().last().map_or(0, |a| a.id.0 as usize + 1), 0.0);
                 for (m, batch) in obs.groups.iter().enumerate() {
                     if !batch.is_empty() {
-                        rows.clear();
-                        rows.push(batch);
-                        let out = nets[m].infer(&rows, &mut ws);
+                        let out = nets[m].infer(&batch.rows, &mut ws);
                         for (k, id) in batch.agents.iter().enumerate() {
                             ep.bootstrap[id.0 as usize] = out.values[k];
                         }

@@ -393,7 +393,7 @@ impl Trainer {
             .zip(seeds)
             .enumerate()
             .map(|(m, (((net, opt), grads), seed))| {
-                let mut all = Samples { offsets: vec![0], ..Samples::default() };
+                let mut all = Samples::default();
                 for r in &rollouts {
                     all.append(&r.samples[m]);
                 }

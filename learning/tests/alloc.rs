@@ -38,7 +38,7 @@ fn inference_allocates_nothing_of_its_own_once_warm() {
     for framework in [Framework::Maasa, Framework::D2mavA] {
         let frozen = Frozen::new(&net, framework);
         // Below and above the size run as two halves on two threads.
-        let batches = [Samples::synthetic(20, 4, 1).rows(), Samples::synthetic(100, 6, 2).rows()];
+        let batches = [Samples::synthetic(20, 4, 1).rows, Samples::synthetic(100, 6, 2).rows];
         let mut ws = Workspace::default();
         for rows in batches.iter().chain(&batches) {
             frozen.infer(rows, &mut ws);

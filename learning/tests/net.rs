@@ -1,10 +1,10 @@
 //! The networks, their batching invariants, checkpoints and determinism.
 
-use agents::{INTRUDER_FEATURES, OWNSHIP_FEATURES};
+use agents::{ObsRows, INTRUDER_FEATURES, OWNSHIP_FEATURES};
 use dfdx::prelude::*;
 use learning::batch::gather;
 use learning::checkpoint;
-use learning::infer::{Frozen, Rows, Workspace};
+use learning::infer::{Frozen, Workspace};
 use learning::{
     Attention, CheckpointError, Framework, LearnedPolicy, Network, PpoConfig, TrainConfig, TrainError,
     Trainer,
@@ -24,19 +24,17 @@ struct Out {
     intent: Option<Vec<[f32; 3]>>,
 }
 
-fn infer(net: &Network<f32, Cpu>, framework: Framework, rows: &Rows) -> Out {
+fn infer(net: &Network<f32, Cpu>, framework: Framework, rows: &ObsRows) -> Out {
     let mut ws = Workspace::default();
     let o = Frozen::new(net, framework).infer(rows, &mut ws);
     Out { probs: o.probs.to_vec(), values: o.values.to_vec(), intent: o.intent.map(<[_]>::to_vec) }
 }
 
 /// Ownships `own[i]` with intruder rows `intr[i]`.
-fn batch(own: &[&[f32]], intr: &[&[f32]]) -> Rows {
-    let mut r = Rows { offsets: vec![0], ..Rows::default() };
+fn batch(own: &[&[f32]], intr: &[&[f32]]) -> ObsRows {
+    let mut r = ObsRows::default();
     for (o, x) in own.iter().zip(intr) {
-        r.own.extend_from_slice(o);
-        r.intruders.extend_from_slice(x);
-        r.offsets.push((r.intruders.len() / INTRUDER_FEATURES) as u32);
+        r.push(o, x);
     }
     r
 }
@@ -53,12 +51,9 @@ fn frozen_inference_matches_the_taped_forward_pass() {
         let counts = [3usize, 0, 7, 1];
         let own: Vec<Vec<f32>> = counts.iter().map(|_| rows(&mut rng, OWNSHIP_FEATURES)).collect();
         let intr: Vec<Vec<f32>> = counts.iter().map(|&c| rows(&mut rng, c * INTRUDER_FEATURES)).collect();
-        let frozen = infer(
-            &net,
-            framework,
-            &batch(&[&own[0], &own[1], &own[2], &own[3]], &[&intr[0], &intr[1], &intr[2], &intr[3]]),
-        );
-        let taped = net.forward(&gather(&dev, 4, |i| &own[i], |i| &intr[i]), framework, NoneTape);
+        let rows = batch(&[&own[0], &own[1], &own[2], &own[3]], &[&intr[0], &intr[1], &intr[2], &intr[3]]);
+        let frozen = infer(&net, framework, &rows);
+        let taped = net.forward(&gather(&dev, &rows, &[0, 1, 2, 3]), framework, NoneTape);
         let probs = taped.logits.softmax::<Axis<1>>().as_vec();
         for (a, b) in frozen.probs.iter().flatten().zip(&probs) {
             assert!((a - b).abs() < 1e-6, "{framework:?} {attention:?}: probs {a} vs {b}");
@@ -277,9 +272,11 @@ fn a_non_finite_loss_stops_the_update() {
     let mut rng = ChaCha8Rng::seed_from_u64(2);
     let n = 8;
     let s = learning::rollout::Samples {
-        own: rows(&mut rng, n * OWNSHIP_FEATURES),
-        intruders: vec![],
-        offsets: vec![0; n + 1],
+        rows: ObsRows {
+            own: rows(&mut rng, n * OWNSHIP_FEATURES),
+            intruders: vec![],
+            offsets: vec![0; n + 1],
+        },
         intruder_actions: vec![],
         actions: vec![1; n],
         logp: vec![-(3f32.ln()); n],

@@ -407,7 +407,7 @@ fn results_are_the_same_on_one_thread_or_two() {
         let net = learning::Network::<f32, Cpu>::new(&dev);
         let frozen =
             learning::infer::Frozen::new(&net, learning::Framework::Maasa).with_precision(p).unwrap();
-        let batch = learning::rollout::Samples::synthetic(300, 10, 8).rows();
+        let batch = learning::rollout::Samples::synthetic(300, 10, 8).rows;
         let mut ws = learning::infer::Workspace::default();
         let out = frozen.infer(&batch, &mut ws);
         let inferred: Vec<f32> = out.probs.iter().flatten().chain(out.values).copied().collect();
@@ -509,7 +509,7 @@ fn bf16_inference_is_close_to_f32() {
     }
     let dev = Cpu::seed_from_u64(12);
     let net = learning::Network::<f32, Cpu>::new(&dev);
-    let batch = learning::rollout::Samples::synthetic(200, 10, 13).rows();
+    let batch = learning::rollout::Samples::synthetic(200, 10, 13).rows;
     let run = |p: Precision| {
         let frozen =
             learning::infer::Frozen::new(&net, learning::Framework::Maasa).with_precision(p).unwrap();

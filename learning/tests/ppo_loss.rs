@@ -16,7 +16,7 @@ fn the_reported_loss_terms_are_the_formulas_by_hand() {
     let mut s = learning::rollout::Samples::synthetic(4, 2, 22);
     let frozen = Frozen::new(&net, Framework::Maasa);
     let mut ws = Workspace::default();
-    let out = frozen.infer(&s.rows(), &mut ws);
+    let out = frozen.infer(&s.rows, &mut ws);
     let (probs, values): (Vec<[f32; 3]>, Vec<f32>) = (out.probs.to_vec(), out.values.to_vec());
     let intent: Vec<[f32; 3]> = out.intent.unwrap().to_vec();
 

@@ -150,11 +150,11 @@ impl LaneRows<'_> {
                 let slot = id.0 as usize;
                 self.active[slot] = !done;
                 self.own[slot * OWNSHIP_FEATURES..(slot + 1) * OWNSHIP_FEATURES]
-                    .copy_from_slice(g.ownship_row(a));
-                for (j, r) in g.intruder_range(a).enumerate() {
+                    .copy_from_slice(g.rows.own_row(a));
+                for (j, r) in g.rows.intruder_range(a).enumerate() {
                     let row = (slot * k + j) * INTRUDER_FEATURES;
                     self.mask[slot * k + j] = true;
-                    self.intruders[row..row + INTRUDER_FEATURES].copy_from_slice(g.intruder_row(r));
+                    self.intruders[row..row + INTRUDER_FEATURES].copy_from_slice(g.rows.intruder_row(r));
                 }
             }
         }
@@ -171,7 +171,7 @@ impl LaneRows<'_> {
                     Outcome::Truncated => self.truncated[slot] = true,
                     Outcome::Flying => {}
                 }
-                for (j, r) in batch.intruder_range(a).enumerate() {
+                for (j, r) in batch.rows.intruder_range(a).enumerate() {
                     self.intent[slot * k + j] = t.intruder_actions[g][r] as i8;
                 }
             }

@@ -144,7 +144,7 @@ fn ours(args: &BenchArgs, p: Precision) -> Result<Ours> {
     let inference_s: Vec<(usize, f64)> = BATCHES
         .iter()
         .map(|&b| {
-            let rows = Samples::synthetic(b, args.slots, 0).rows();
+            let rows = Samples::synthetic(b, args.slots, 0).rows;
             (b, median(|| _ = std::hint::black_box(frozen.infer(&rows, &mut ws).values[0]), args.reps))
         })
         .collect();
