@@ -4,7 +4,7 @@
 //! observation. Agents are aircraft: they join as they enter and leave at
 //! their goal or at a loss of separation.
 
-use crate::obs::{Encoder, IntruderRule, Normalisation, Observation, INTRUDER_RADIUS};
+use crate::obs::{to_f32, Encoder, IntruderRule, Normalisation, Observation, INTRUDER_RADIUS};
 use crate::reward::RewardParams;
 use airspace::{AircraftId, Simulator, SpeedAdvisory};
 use rand::{Rng, SeedableRng};
@@ -336,7 +336,7 @@ impl Env {
                 let action = self.taken[g.sim_index[k] as usize].0;
                 let lost = events.losses.iter().any(|l| l.pair.contains(&id));
                 if lost {
-                    rewards.push((self.config.los_reward + params.action(action) - params.nu) as f32);
+                    rewards.push(to_f32(self.config.los_reward + params.action(action) - params.nu));
                     outcomes.push(Outcome::Los);
                     continue;
                 }
@@ -349,7 +349,7 @@ impl Env {
                     let outcome = if truncated { Outcome::Truncated } else { Outcome::Flying };
                     (outcome, obs.closest[now])
                 };
-                rewards.push(params.reward(closest, self.sim.config().separation, action) as f32);
+                rewards.push(to_f32(params.reward(closest, self.sim.config().separation, action)));
                 outcomes.push(outcome);
             }
             let (ia, ip) = (&mut t.intruder_actions[model], &mut t.intruder_probs[model]);
@@ -376,7 +376,7 @@ fn assign(model_of: &mut Vec<u8>, rng: &mut ChaCha8Rng, models: usize, entered: 
         if model_of.len() <= i {
             model_of.resize(i + 1, 0);
         }
-        model_of[i] = rng.gen_range(0..models) as u8;
+        model_of[i] = u8::try_from(rng.gen_range(0..models)).expect("at most 5 reward functions");
     }
 }
 

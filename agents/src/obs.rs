@@ -189,7 +189,7 @@ impl Normalisation {
 
     /// Encoded model id.
     pub fn model(&self, m: usize) -> f32 {
-        (m as f64 / (self.models.max(2) - 1) as f64) as f32
+        to_f32(m as f64 / (self.models.max(2) - 1) as f64)
     }
 
     /// Decodes an encoded speed feature back to m/s.
@@ -235,12 +235,12 @@ impl Normalisation {
         let p = route.position_at(a.along);
         let perf = &self.performance;
         out.extend_from_slice(&[
-            ((p.x - self.centre.x) / self.half_size) as f32,
-            ((p.y - self.centre.y) / self.half_size) as f32,
-            (route.remaining(a.along) / self.max_route_length) as f32,
-            ((a.speed - perf.speed_min) / (perf.speed_max - perf.speed_min)) as f32,
-            (a.acceleration() / perf.acceleration) as f32,
-            (route.heading_at(a.along) / TAU) as f32,
+            to_f32((p.x - self.centre.x) / self.half_size),
+            to_f32((p.y - self.centre.y) / self.half_size),
+            to_f32(route.remaining(a.along) / self.max_route_length),
+            to_f32((a.speed - perf.speed_min) / (perf.speed_max - perf.speed_min)),
+            to_f32(a.acceleration() / perf.acceleration),
+            to_f32(route.heading_at(a.along) / TAU),
         ]);
     }
 }
@@ -348,9 +348,9 @@ impl Encoder {
             let m = model_of(own.id);
             let g = &mut obs.groups[m];
             g.agents.push(own.id);
-            g.sim_index.push(i as u32);
+            g.sim_index.push(index(i));
             norm.kinematics(sector, own, &mut g.rows.own);
-            g.rows.own.push((norm.separation / norm.intruder_radius) as f32);
+            g.rows.own.push(to_f32(norm.separation / norm.intruder_radius));
             g.rows.own.push(norm.model(m));
 
             self.candidates.clear();
@@ -365,8 +365,8 @@ impl Encoder {
                 }
                 let scaled = |m: &airspace::Meeting| {
                     (
-                        (m.distance[0] / norm.max_route_length) as f32,
-                        (m.distance[1] / norm.max_route_length) as f32,
+                        to_f32(m.distance[0] / norm.max_route_length),
+                        to_f32(m.distance[1] / norm.max_route_length),
                     )
                 };
                 let (d_own, d_int) = match sector.relation(own.route, own.along, other.route, other.along) {
@@ -378,7 +378,7 @@ impl Encoder {
                         .nearest_meeting(own.route, own.along, other.route, other.along)
                         .map_or((NEVER_MEET, NEVER_MEET), |m| scaled(&m)),
                 };
-                self.candidates.push((d2.sqrt(), j as u32, d_own, d_int));
+                self.candidates.push((d2.sqrt(), index(j), d_own, d_int));
             }
             self.candidates.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
             self.candidates.truncate(max_intruders);
@@ -388,7 +388,7 @@ impl Encoder {
                 norm.kinematics(sector, other, &mut g.rows.intruders);
                 g.rows.intruders.extend_from_slice(&[
                     norm.model(model_of(other.id)),
-                    (d / norm.intruder_radius) as f32,
+                    to_f32(d / norm.intruder_radius),
                     d_own,
                     d_int,
                 ]);
@@ -398,4 +398,17 @@ impl Encoder {
             g.rows.end_ownship();
         }
     }
+}
+
+/// A feature or reward value as the networks take it: f64 → f32 rounds to
+/// the nearest f32 (the values are O(1); nothing is truncated).
+#[allow(clippy::cast_possible_truncation)]
+pub(crate) fn to_f32(x: f64) -> f32 {
+    x as f32
+}
+
+/// An aircraft's or a row's index as stored (u32): a sector file holds at
+/// most 10,000 aircraft, with at most 256 intruders each.
+pub(crate) fn index(i: usize) -> u32 {
+    u32::try_from(i).expect("sector limits keep indices far below 2³²")
 }

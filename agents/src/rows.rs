@@ -19,7 +19,7 @@
 //! assert_eq!(rows.offsets, [0, 2, 2]);
 //! ```
 
-use crate::obs::{INTRUDER_FEATURES, OWNSHIP_FEATURES};
+use crate::obs::{index, INTRUDER_FEATURES, OWNSHIP_FEATURES};
 use std::ops::Range;
 
 /// Ownship rows and their ragged intruder rows (see the module docs).
@@ -101,13 +101,13 @@ impl ObsRows {
     /// Closes the ownship whose row and intruder rows were last written
     /// into `own` and `intruders` directly (the encoder's way).
     pub fn end_ownship(&mut self) {
-        self.offsets.push(self.intruder_count() as u32);
+        self.offsets.push(index(self.intruder_count()));
     }
 
     /// Appends ownships `range` of `other`.
     pub fn extend_from(&mut self, other: &ObsRows, range: Range<usize>) {
         let (first, last) = (other.offsets[range.start], other.offsets[range.end]);
-        let base = self.intruder_count() as u32;
+        let base = index(self.intruder_count());
         self.own.extend_from_slice(&other.own[range.start * OWNSHIP_FEATURES..range.end * OWNSHIP_FEATURES]);
         self.intruders.extend_from_slice(
             &other.intruders[first as usize * INTRUDER_FEATURES..last as usize * INTRUDER_FEATURES],

@@ -1,4 +1,6 @@
 //! The environment: observations, rewards, termination, intent labels.
+// Hand-built features and small test sizes: narrowing casts here are exact or intended.
+#![allow(clippy::cast_possible_truncation)]
 
 use agents::obs::SAME_PATH;
 use agents::{

@@ -1,4 +1,6 @@
 //! The speed-only MVP resolver and the shield on hand-built encounters.
+// Hand-built features and small test sizes: narrowing casts here are exact or intended.
+#![allow(clippy::cast_possible_truncation)]
 
 use agents::{HoldPolicy, ModelBatch, MvpPolicy, Normalisation, Policy, Shield, INTRUDER_FEATURES};
 use airspace::{Performance, SpeedAdvisory};

@@ -57,7 +57,7 @@ impl BroadPhase {
     /// step allocates.
     pub fn pairs(self, boxes: &[Aabb], order: &mut Vec<u32>, pairs: &mut Vec<(u32, u32)>) {
         pairs.clear();
-        let n = boxes.len() as u32;
+        let n = u32::try_from(boxes.len()).expect("sector files hold at most 10,000 aircraft");
         match self {
             BroadPhase::AllPairs => {
                 for i in 0..n {
@@ -106,7 +106,7 @@ mod tests {
         for i in 0..boxes.len() {
             for j in i + 1..boxes.len() {
                 if boxes[i].overlaps(&boxes[j]) {
-                    brute.push((i as u32, j as u32));
+                    brute.push((u32::try_from(i).unwrap(), u32::try_from(j).unwrap()));
                 }
             }
         }

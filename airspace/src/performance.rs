@@ -130,6 +130,11 @@ impl SpeedAdvisory {
         self as usize
     }
 
+    /// [`SpeedAdvisory::index`] as a byte (how samples and records store it).
+    pub fn code(self) -> u8 {
+        self as u8
+    }
+
     /// The advisory at an index of [`SpeedAdvisory::ALL`], if any.
     pub fn from_index(i: usize) -> Option<Self> {
         Self::ALL.get(i).copied()

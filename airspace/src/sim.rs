@@ -379,14 +379,14 @@ impl Simulator {
         s.boxes.clear();
         for a in &self.aircraft {
             let route = self.sector.route(a.route);
-            let start = s.motions.len() as u32;
+            let start = u32::try_from(s.motions.len()).expect("a few motions per aircraft");
             let plan = plan_step(route, a, dt, self.config.goal_distance, &mut s.times, &mut s.motions);
             let mut bounds = Aabb::EMPTY;
             for m in &s.motions[start as usize..] {
                 bounds.add(m.position);
                 bounds.add(m.position_at(m.t1));
             }
-            s.spans.push((start, s.motions.len() as u32));
+            s.spans.push((start, u32::try_from(s.motions.len()).expect("a few motions per aircraft")));
             s.plans.push(plan);
             s.boxes.push(bounds.grown(half));
         }

@@ -186,6 +186,8 @@ fn page<'a>(scenario: &Scenario, record: &'a EpisodeRecord) -> Page<'a> {
 /// How many aircraft the replay draws at time `t` (the rule of the module docs).
 pub fn airborne_at(record: &EpisodeRecord, t: f64) -> usize {
     let Some(last) = record.steps.len().checked_sub(1) else { return 0 };
+    // A non-negative whole number of steps; `as` saturates, and `min` bounds it.
+    #[allow(clippy::cast_possible_truncation)]
     let k = ((t / record.decision_step).floor().max(0.0) as usize).min(last);
     let s = &record.steps[k];
     s.aircraft.iter().filter(|a| end_in_step(s, a.id).is_none_or(|e| e >= t)).count()
@@ -230,6 +232,8 @@ pub fn still_svg(scenario: &Scenario, record: &EpisodeRecord, t: f64) -> String 
     let p = page(scenario, record);
     draw_svg_with(scenario, |px| {
         let mut out = String::from("<g id=\"traffic\">");
+        // As in `airborne_at`: saturating, then bounded.
+        #[allow(clippy::cast_possible_truncation)]
         let k = ((t / p.dt).floor().max(0.0) as usize).min(p.steps.len().saturating_sub(1));
         if let Some(step) = p.steps.get(k) {
             for &(id, x0, y0, hdg, v, model, advisory, ended, overridden) in &step.aircraft {

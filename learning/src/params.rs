@@ -125,7 +125,10 @@ fn orthogonal<S: Shape>(t: &mut Tensor<S, f32, Cpu>, name: &str, rng: &mut dyn r
     for i in 0..rows {
         for j in 0..cols {
             let v = if rows >= cols { q[(i, j)] } else { q[(j, i)] };
-            out[i * cols + j] = (gain * v) as f32;
+            // f64 → f32 rounds (weights are f32; the factorisation runs in f64).
+            #[allow(clippy::cast_possible_truncation)]
+            let w = (gain * v) as f32;
+            out[i * cols + j] = w;
         }
     }
     t.copy_from(&out);
@@ -150,6 +153,8 @@ fn glorot<S: Shape>(t: &mut Tensor<S, f32, Cpu>, rng: &mut dyn rand::RngCore) {
         return;
     }
     let limit = (6.0 / (dims[0] + dims[1]) as f64).sqrt();
+    // f64 → f32 rounds: drawn in f64 as the authors' Glorot, stored as f32 weights.
+    #[allow(clippy::cast_possible_truncation)]
     let out: Vec<f32> = (0..dims[0] * dims[1]).map(|_| rng.gen_range(-limit..limit) as f32).collect();
     t.copy_from(&out);
 }
@@ -197,6 +202,8 @@ impl Adam {
     pub fn step(&mut self, net: &mut CpuNet, grads: &mut CpuGrads) -> f32 {
         let mut sum = 0.0;
         walk(net, Op::SquaredNorm(grads, &mut sum));
+        // Summed in f64 for accuracy; the norm is compared with an f32 limit.
+        #[allow(clippy::cast_possible_truncation)]
         let norm = sum.sqrt() as f32;
         if let Some(max) = self.max_grad_norm {
             if norm > max {

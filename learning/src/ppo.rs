@@ -246,6 +246,8 @@ fn update_in_scope(
         }
     }
     let d = stats.minibatches.max(1) as f64;
+    // Averaged in f64; reported as f32 like the losses themselves.
+    #[allow(clippy::cast_possible_truncation)]
     let mean = |i: usize| (sums[i] / d) as f32;
     stats.policy_loss = mean(0);
     stats.value_loss = mean(1);

@@ -55,9 +55,9 @@ impl Samples {
         let (own, intruders) = (uniform(n * OWNSHIP_FEATURES), uniform(n * k * INTRUDER_FEATURES));
         let (values, rewards, advantages, returns) = (uniform(n), uniform(n), uniform(n), uniform(n));
         Samples {
-            rows: ObsRows { own, intruders, offsets: (0..=n as u32).map(|i| i * k as u32).collect() },
-            intruder_actions: (0..n * k).map(|i| (i % 3) as u8).collect(),
-            actions: (0..n).map(|i| (i % 3) as u8).collect(),
+            rows: ObsRows { own, intruders, offsets: (0..=n).map(|i| row_index(i * k)).collect() },
+            intruder_actions: (0..n * k).map(|i| SpeedAdvisory::ALL[i % 3].code()).collect(),
+            actions: (0..n).map(|i| SpeedAdvisory::ALL[i % 3].code()).collect(),
             logp: vec![-(3f32.ln()); n],
             values,
             rewards,
@@ -176,12 +176,12 @@ pub fn play<R: Rng>(
                 for (k, p) in probs.iter().enumerate() {
                     let a = sample(p, rng);
                     ep.decisions.actions[m][k] = SpeedAdvisory::ALL[a];
-                    s.actions.push(a as u8);
+                    s.actions.push(SpeedAdvisory::ALL[a].code());
                     s.logp.push(p[a].max(1e-12).ln());
                     s.values.push(out.values[row + k]);
                     ep.links.push(Link {
-                        model: m as u8,
-                        index: s.len() as u32 - 1,
+                        model: u8::try_from(m).expect("at most 5 reward functions"),
+                        index: row_index(s.len() - 1),
                         agent: batch.agents[k].0,
                         outcome: Outcome::Flying,
                     });
@@ -198,7 +198,7 @@ pub fn play<R: Rng>(
             for (m, rewards) in t.rewards.iter().enumerate() {
                 let s = &mut ep.samples[m];
                 s.rewards.extend_from_slice(rewards);
-                s.intruder_actions.extend(t.intruder_actions[m].iter().map(|a| a.index() as u8));
+                s.intruder_actions.extend(t.intruder_actions[m].iter().map(|a| a.code()));
             }
             // Outcomes, in the order the links were pushed (model by model).
             let mut at = ep.links.len() - t.outcomes.iter().map(Vec::len).sum::<usize>();
@@ -284,6 +284,11 @@ fn advantages(samples: &mut [Samples], links: &[Link], bootstrap: &[f32], gae: G
         s.returns[i] = adv + v;
         next[l.agent as usize] = Some((v, adv));
     }
+}
+
+/// A sample's row index as stored: an update's samples number far below 2³².
+fn row_index(i: usize) -> u32 {
+    u32::try_from(i).expect("fewer than 2³² samples an update")
 }
 
 #[cfg(test)]

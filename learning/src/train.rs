@@ -321,7 +321,7 @@ impl Trainer {
     /// Plays the next batch of episodes and updates every model.
     pub fn step(&mut self) -> Result<UpdateReport, TrainError> {
         let left = self.config.episodes.saturating_sub(self.episode).max(1);
-        let count = (self.config.episodes_per_update as u64).min(left) as usize;
+        let count = self.config.episodes_per_update.min(usize::try_from(left).unwrap_or(usize::MAX));
         let first = self.episode;
         let gae = Gae { gamma: self.config.ppo.gamma, lambda: self.config.ppo.gae_lambda };
         let (framework, base) = (self.config.framework, self.config.seed);

@@ -317,7 +317,7 @@ fn attention_pool_matches_dfdx_and_finite_differences() {
             let slots = *counts.iter().max().unwrap();
             let offsets: Vec<u32> = std::iter::once(0)
                 .chain(counts.iter().scan(0u32, |a, &c| {
-                    *a += c as u32;
+                    *a += u32::try_from(c).unwrap();
                     Some(*a)
                 }))
                 .collect();

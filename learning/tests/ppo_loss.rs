@@ -2,6 +2,8 @@
 //! by hand in f64, on a batch of four samples whose ratios are set so that
 //! the clip binds on some: what `ppo::update` reports for its one minibatch
 //! is the loss at the weights before its step.
+// Hand-built features and small test sizes: narrowing casts here are exact or intended.
+#![allow(clippy::cast_possible_truncation)]
 
 use dfdx::prelude::*;
 use learning::infer::{Frozen, Workspace};

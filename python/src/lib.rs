@@ -278,7 +278,9 @@ impl Lane {
         self.decisions.fit(obs);
         for (g, batch) in obs.groups.iter().enumerate() {
             for (k, id) in batch.agents.iter().enumerate() {
-                self.decisions.actions[g][k] = SpeedAdvisory::ALL[actions[id.0 as usize] as usize];
+                // Checked to be 0, 1 or 2 by the caller.
+                let a = usize::try_from(actions[id.0 as usize]).ok().and_then(SpeedAdvisory::from_index);
+                self.decisions.actions[g][k] = a.expect("actions are checked before a step");
             }
         }
         let shields = self.shields.get_mut().unwrap_or_else(|e| e.into_inner());

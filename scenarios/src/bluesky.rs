@@ -29,6 +29,8 @@ use std::fmt::Write;
 
 /// Formats seconds as BlueSky's `HH:MM:SS.hh`.
 fn timestamp(seconds: f64) -> String {
+    // Times are finite and non-negative (validated); `as` saturates anyway.
+    #[allow(clippy::cast_possible_truncation)]
     let centis = (seconds * 100.0).round() as u64;
     let (h, rest) = (centis / 360_000, centis % 360_000);
     let (m, rest) = (rest / 6_000, rest % 6_000);

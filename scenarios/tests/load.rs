@@ -1,4 +1,6 @@
 //! Loading, validation, drawing and export of sectors.
+// Hand-built features and small test sizes: narrowing casts here are exact or intended.
+#![allow(clippy::cast_possible_truncation)]
 
 use approx::assert_relative_eq;
 use proptest::prelude::*;

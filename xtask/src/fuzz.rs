@@ -159,7 +159,8 @@ fn checkpoint_case(bytes: &[u8], rng: &mut ChaCha8Rng, path: &std::path::Path) -
         }
         2 => {
             // Inside the JSON header (its first 8 bytes are its length).
-            let end = (8 + u64::from_le_bytes(b[..8].try_into()?) as usize).min(b.len());
+            let header = usize::try_from(u64::from_le_bytes(b[..8].try_into()?)).unwrap_or(usize::MAX);
+            let end = header.saturating_add(8).min(b.len());
             let i = rng.gen_range(8.min(end)..end.max(9).min(b.len()));
             b[i] = *b" {}[]\",:0123456789-e".choose(rng).unwrap_or(&b'0');
         }

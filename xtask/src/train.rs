@@ -369,8 +369,11 @@ pub fn train(
             }
             csv.write_record(&row)?;
             if let Some(mean) = best.push(e.score as f64) {
-                new_best =
-                    Some(BestInfo { episode: *episode as usize, rolling_mean: mean, window: ROLLING_WINDOW });
+                new_best = Some(BestInfo {
+                    episode: usize::try_from(*episode)?,
+                    rolling_mean: mean,
+                    window: ROLLING_WINDOW,
+                });
             }
         }
         csv.flush()?;

@@ -186,7 +186,7 @@ fn best_weights_are_those_of_the_best_rolling_window() {
     let expected = 149 + means.iter().position(|&m| m > top - 1e-9).unwrap();
     let info: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(run.join("best.json")).unwrap()).unwrap();
-    assert_eq!(info["episode"].as_u64().unwrap() as usize, expected, "means {means:?}");
+    assert_eq!(usize::try_from(info["episode"].as_u64().unwrap()).unwrap(), expected, "means {means:?}");
     assert!((info["rolling_mean"].as_f64().unwrap() - top).abs() < 1e-9);
     assert_eq!(info["window"], 150);
     assert!(run.join("best.safetensors").exists() && run.join("checkpoint.safetensors").exists());

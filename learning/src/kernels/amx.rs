@@ -61,6 +61,8 @@ fn os_grants_tile_data() -> bool {
 
 /// `x` rounded to bf16 (to nearest, ties to even), as its bits; a NaN stays a NaN.
 #[inline(always)]
+// The casts keep bits 16–31 of a u32: they fit in a u16.
+#[allow(clippy::cast_possible_truncation)]
 pub(crate) fn round(x: f32) -> u16 {
     let b = x.to_bits();
     if x.is_nan() {
