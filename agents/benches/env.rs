@@ -21,7 +21,7 @@ fn episode(
     let mut steps = 0;
     while !env.is_done() {
         let obs = env.observation();
-        decisions.fit(obs);
+        decisions.resize_for(obs);
         let norm = *env.normalisation();
         for (g, batch) in obs.groups.iter().enumerate() {
             policy.act(batch, &norm, rng, &mut decisions.actions[g], None);

@@ -102,7 +102,7 @@ pub struct Decisions {
 
 impl Decisions {
     /// Sizes the buffers to an observation, keeping their allocations.
-    pub fn fit(&mut self, obs: &Observation) {
+    pub fn resize_for(&mut self, obs: &Observation) {
         self.actions.resize_with(obs.groups.len(), Vec::new);
         self.probs.resize_with(obs.groups.len(), Vec::new);
         for (g, batch) in obs.groups.iter().enumerate() {

@@ -6,12 +6,12 @@
 //! records.
 //!
 //! ```
-//! use agents::{run_episode, Env, EnvConfig, HoldPolicy, Policy};
+//! use agents::{record_episode, Env, EnvConfig, HoldPolicy, Policy};
 //! use scenarios::Scenario;
 //!
 //! let mut env = Env::new(Scenario::builtin("a")?, EnvConfig::default())?;
 //! let mut policies: Vec<Box<dyn Policy>> = (0..3).map(|_| Box::new(HoldPolicy) as Box<dyn Policy>).collect();
-//! let record = run_episode(&mut env, &mut policies, 1);
+//! let record = record_episode(&mut env, &mut policies, 1);
 //! assert_eq!(record.score() + record.aircraft_lost(), 50);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
@@ -36,7 +36,7 @@ pub use obs::{
 };
 pub use policy::{HoldPolicy, Policy, RandomPolicy, RulePolicy};
 pub use record::{
-    play_episode, run_episode, AircraftState, EpisodeObserver, EpisodeRecord, EpisodeRecorder, Flight,
+    observe_episode, record_episode, AircraftState, EpisodeObserver, EpisodeRecord, EpisodeRecorder, Flight,
     StepRecord, StepView,
 };
 pub use reward::RewardParams;

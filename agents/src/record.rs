@@ -143,7 +143,7 @@ pub trait EpisodeObserver {
 }
 
 /// Plays one episode with one policy per model, showing every step to `observer`.
-pub fn play_episode(
+pub fn observe_episode(
     env: &mut Env,
     policies: &mut [Box<dyn Policy>],
     seed: u64,
@@ -159,7 +159,7 @@ pub fn play_episode(
     let mut probs: Vec<[f32; 3]> = Vec::new();
     while !env.is_done() {
         let obs = env.observation();
-        decisions.fit(obs);
+        decisions.resize_for(obs);
         let norm = *env.normalisation();
         for (g, batch) in obs.groups.iter().enumerate() {
             probs.clear();
@@ -284,8 +284,8 @@ impl EpisodeRecorder {
 }
 
 /// Plays one episode with one policy per model and records it.
-pub fn run_episode(env: &mut Env, policies: &mut [Box<dyn Policy>], seed: u64) -> EpisodeRecord {
+pub fn record_episode(env: &mut Env, policies: &mut [Box<dyn Policy>], seed: u64) -> EpisodeRecord {
     let mut rec = EpisodeRecorder::default();
-    play_episode(env, policies, seed, &mut rec);
+    observe_episode(env, policies, seed, &mut rec);
     rec.finish(env, policies.iter().map(|p| p.name()).collect(), seed)
 }

@@ -4,7 +4,7 @@
 
 use agents::obs::SAME_PATH;
 use agents::{
-    run_episode, Decisions, Env, EnvConfig, HoldPolicy, Outcome, Policy, RandomPolicy, RewardParams,
+    record_episode, Decisions, Env, EnvConfig, HoldPolicy, Outcome, Policy, RandomPolicy, RewardParams,
     RulePolicy, INTRUDER_FEATURES, OWNSHIP_FEATURES,
 };
 use airspace::{LatLon, Projection, SpeedAdvisory};
@@ -97,7 +97,7 @@ fn in_trail_intruders_carry_the_same_path_mark() {
     let mut d = Decisions::default();
     // 15 steps = 180 s: the second aircraft enters behind the first.
     for _ in 0..15 {
-        d.fit(env.observation());
+        d.resize_for(env.observation());
         env.step(&d).unwrap();
     }
     let obs = env.observation();
@@ -119,7 +119,7 @@ fn intent_labels_are_the_intruders_actual_advisories() {
     let mut checked = 0;
     for _ in 0..150 {
         let obs = env.observation().clone();
-        d.fit(&obs);
+        d.resize_for(&obs);
         for (g, batch) in obs.groups.iter().enumerate() {
             for a in d.actions[g].iter_mut() {
                 *a = SpeedAdvisory::ALL[rng.gen_range(0..3)];
@@ -157,7 +157,7 @@ fn episodes_account_for_every_aircraft() {
             [|_| Box::new(RandomPolicy), |_| Box::new(HoldPolicy), |v| Box::new(RulePolicy::new(v))];
         for make in makers {
             let mut policies: Vec<Box<dyn Policy>> = (0..3).map(|_| make(nominal)).collect();
-            let rec = run_episode(&mut env, &mut policies, 11);
+            let rec = record_episode(&mut env, &mut policies, 11);
             assert_eq!(rec.score() + rec.aircraft_lost(), 50, "{name} {}", rec.policies[0]);
             assert!(env.sim().is_done());
             let last = rec.steps.last().unwrap();
@@ -174,7 +174,7 @@ fn truncation_is_not_termination() {
     let mut d = Decisions::default();
     let mut last = None;
     while !env.is_done() {
-        d.fit(env.observation());
+        d.resize_for(env.observation());
         last = Some(env.step(&d).unwrap().clone());
     }
     let t = last.unwrap();
@@ -199,7 +199,7 @@ fn same_seed_same_episode() {
     let run = |seed| {
         let mut env = Env::new(Scenario::builtin("c").unwrap(), EnvConfig::default()).unwrap();
         let mut p: Vec<Box<dyn Policy>> = (0..3).map(|_| Box::new(RandomPolicy) as Box<dyn Policy>).collect();
-        run_episode(&mut env, &mut p, seed)
+        record_episode(&mut env, &mut p, seed)
     };
     assert_eq!(run(4), run(4));
     assert_ne!(run(4), run(5));
@@ -243,7 +243,7 @@ proptest! {
                     }
                 }
             }
-            d.fit(obs);
+            d.resize_for(obs);
             for a in d.actions.iter_mut().flatten() {
                 *a = SpeedAdvisory::ALL[rng.gen_range(0..3)];
             }
@@ -277,7 +277,7 @@ fn unseen_losses(case: &str, rule: agents::IntruderRule, episodes: u64) -> (usiz
                     }
                 }
             }
-            d.fit(env.observation());
+            d.resize_for(env.observation());
             for a in d.actions.iter_mut().flatten() {
                 *a = SpeedAdvisory::Hold;
             }
@@ -322,7 +322,7 @@ fn for_each_reward(
         env.reset(seed);
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         while !env.is_done() {
-            d.fit(env.observation());
+            d.resize_for(env.observation());
             for a in d.actions.iter_mut().flatten() {
                 *a = SpeedAdvisory::ALL[rng.gen_range(0..3)];
             }

@@ -142,7 +142,7 @@ fn an_episode_record_marks_every_override() {
     let mut env = agents::Env::new(scenario, config).unwrap();
     let mut policies: Vec<Box<dyn Policy>> =
         vec![Box::new(Shield::new(Box::new(HoldPolicy), Box::new(MvpPolicy::new(v))))];
-    let record = agents::run_episode(&mut env, &mut policies, 11);
+    let record = agents::record_episode(&mut env, &mut policies, 11);
     let marked = record.steps.iter().flat_map(|s| &s.aircraft).filter(|a| a.overridden).count() as u64;
     let (_, overrides) = policies[0].take_shield_counts().unwrap();
     assert!(overrides > 0, "Hold on C needs the shield");

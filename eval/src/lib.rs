@@ -26,7 +26,7 @@ pub use episode::{measure, EpisodeMetrics};
 pub use intent::IntentStats;
 pub use stats::Stats;
 
-use agents::{episode_seed, play_episode, Env, EnvConfig, EpisodeRecorder, Policy};
+use agents::{episode_seed, observe_episode, Env, EnvConfig, EpisodeRecorder, Policy};
 use intent::IntentObserver;
 use rayon::prelude::*;
 use scenarios::Scenario;
@@ -87,7 +87,7 @@ pub fn evaluate(
             |(env, policies), i| {
                 let seed = episode_seed(seed, i);
                 let mut observers = (EpisodeRecorder::default(), IntentObserver::default());
-                play_episode(env, policies, seed, &mut observers);
+                observe_episode(env, policies, seed, &mut observers);
                 let record = observers.0.finish(env, policies.iter().map(|p| p.name()).collect(), seed);
                 let mut metrics = measure(&record, scenario);
                 metrics.shield = policies

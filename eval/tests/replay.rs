@@ -1,6 +1,6 @@
 //! The replay page in a real headless browser, and the still SVG.
 
-use agents::{run_episode, Env, EnvConfig, EpisodeRecord, Policy, RandomPolicy};
+use agents::{record_episode, Env, EnvConfig, EpisodeRecord, Policy, RandomPolicy};
 use eval::replay::{airborne_at, replay_html, still_svg};
 use scenarios::Scenario;
 use std::path::Path;
@@ -15,7 +15,7 @@ fn episode() -> (Scenario, EpisodeRecord) {
     let mut env = Env::new(scenario.clone(), EnvConfig::default()).unwrap();
     for seed in 0.. {
         let mut p: Vec<Box<dyn Policy>> = (0..3).map(|_| Box::new(RandomPolicy) as Box<dyn Policy>).collect();
-        let rec = run_episode(&mut env, &mut p, seed);
+        let rec = record_episode(&mut env, &mut p, seed);
         if rec.los_events() > 0 {
             return (scenario, rec);
         }

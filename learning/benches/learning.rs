@@ -5,7 +5,7 @@
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use dfdx::prelude::*;
-use learning::infer::{Frozen, Workspace};
+use learning::infer::{InferenceNet, Workspace};
 use learning::params::Adam;
 use learning::ppo::update;
 use learning::rollout::Samples;
@@ -26,7 +26,7 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("inference");
     for b in [1usize, 32, 256] {
         let rows = Samples::synthetic(b, K, 0).rows;
-        let (frozen, mut ws) = (Frozen::new(&net, Framework::Maasa), Workspace::default());
+        let (frozen, mut ws) = (InferenceNet::new(&net, Framework::Maasa), Workspace::default());
         g.throughput(Throughput::Elements(b as u64));
         g.bench_function(format!("maasa_b{b}_k{K}"), |bench| {
             bench.iter(|| frozen.infer(&rows, &mut ws).values[0])

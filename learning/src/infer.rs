@@ -1,18 +1,18 @@
 //! Tape-free batched inference: a network's weights frozen into plain
-//! arrays ([`Frozen`]) and run on the same kernels as the fused operations,
+//! arrays ([`InferenceNet`]) and run on the same kernels as the fused operations,
 //! in reusable buffers ([`Workspace`]), so that acting allocates nothing once
 //! the buffers have grown to the largest batch. Rollouts freeze the weights
-//! once per update; `tests/net.rs` checks [`Frozen::infer`] against
+//! once per update; `tests/net.rs` checks [`InferenceNet::infer`] against
 //! [`Network::forward`].
 //!
 //! ```
 //! use dfdx::prelude::*;
 //! use agents::ObsRows;
-//! use learning::infer::{Frozen, Workspace};
+//! use learning::infer::{InferenceNet, Workspace};
 //! use learning::{Framework, Network};
 //!
 //! let net = Network::<f32, Cpu>::new(&Cpu::default());
-//! let frozen = Frozen::new(&net, Framework::Maasa);
+//! let frozen = InferenceNet::new(&net, Framework::Maasa);
 //! // One ownship with one intruder.
 //! let mut rows = ObsRows::default();
 //! rows.push(&[0.1; 8], &[0.2; 10]);
@@ -57,14 +57,14 @@ impl Layer {
 
 /// A network's weights, copied out of dfdx, for inference.
 #[derive(Debug, Clone)]
-pub struct Frozen {
+pub struct InferenceNet {
     framework: Framework,
     attention: Attention,
     layers: Vec<Layer>,
     precision: Precision,
 }
 
-// Indices into `Frozen::layers`, in `Network`'s field order.
+// Indices into `InferenceNet::layers`, in `Network`'s field order.
 const OWN1: usize = 0;
 const OWN2: usize = 1;
 const INT1: usize = 2;
@@ -82,7 +82,7 @@ const FC2: usize = 15;
 const POLICY: usize = 16;
 const VALUE_HEAD: usize = 17;
 
-/// Reusable buffers of [`Frozen::infer`].
+/// Reusable buffers of [`InferenceNet::infer`].
 #[derive(Debug, Clone, Default)]
 pub struct Workspace {
     own: [Vec<f32>; 2],
@@ -103,7 +103,7 @@ pub struct Workspace {
 /// fork per inference costs less than threading each of its ~30 kernels.
 const SPLIT_FROM: usize = 32;
 
-/// What [`Frozen::infer`] computed, borrowed from its [`Workspace`].
+/// What [`InferenceNet::infer`] computed, borrowed from its [`Workspace`].
 #[derive(Debug, Clone, Copy)]
 pub struct Inference<'a> {
     /// (decelerate, hold, accelerate) per ownship.
@@ -114,7 +114,7 @@ pub struct Inference<'a> {
     pub intent: Option<&'a [[f32; 3]]>,
 }
 
-impl Frozen {
+impl InferenceNet {
     /// Copies the weights of `net`.
     pub fn new(net: &Network<f32, Cpu>, framework: Framework) -> Self {
         let layers = vec![

@@ -322,10 +322,11 @@ pub(crate) fn attend_backward(
     }
 }
 
-/// `buf[..n]`, growing `buf` if needed (reused buffers allocate only to grow).
-pub(crate) fn fit(buf: &mut Vec<f32>, n: usize) -> &mut [f32] {
+/// `buf[..n]` as scratch space, growing `buf` if needed (reused buffers
+/// allocate only to grow); what was there is left for the caller to overwrite.
+pub(crate) fn scratch<T: Copy + Default>(buf: &mut Vec<T>, n: usize) -> &mut [T] {
     if buf.len() < n {
-        buf.resize(n, 0.0);
+        buf.resize(n, T::default());
     }
     &mut buf[..n]
 }
@@ -369,7 +370,7 @@ pub(crate) fn dense(
     let bf16 = precision() == Precision::Bf16;
     let (x, w) = view(first);
     match first.packed.filter(|_| bf16) {
-        Some(p) => amx::matmul_panels(fit(y, rows * out), rows, x.strided(), p, false),
+        Some(p) => amx::matmul_panels(scratch(y, rows * out), rows, x.strided(), p, false),
         None => matmul_into(y, (rows, out, first.cols), x, w),
     }
     let y = &mut y[..rows * out];
@@ -428,7 +429,7 @@ pub(crate) fn attention(
         None => &own[..b * d],
     };
     matmul_into(&mut st.qk, (b, d, d), Mat::rows(q, d), Mat::rows(p.wk, d));
-    let (w, mean_h) = (fit(&mut st.w, n), fit(&mut st.mean_h, b * d));
+    let (w, mean_h) = (scratch(&mut st.w, n), scratch(&mut st.mean_h, b * d));
     attend(seg, &st.qk[..b * d], &h[..n * d], w, mean_h);
     matmul_into(pooled, (b, d, d), Mat::rows(mean_h, d), Mat::transposed(p.wv, d));
     let pooled = &mut pooled[..b * d];

@@ -20,7 +20,9 @@
 //! [`crate::ops`] on dfdx's tape; the weights are dfdx `Linear` modules, so
 //! dfdx's visitors, optimiser kernel and safetensors apply unchanged.
 
-use crate::ops::{attention_pool, linear, linear_pair, stack, stack_on_data, Activation, Attention, Then};
+use crate::ops::{
+    attention_pool, linear, linear_pair, stack, stack_on_data, Activation, Attention, NextLayer,
+};
 use agents::{INTRUDER_FEATURES, OWNSHIP_FEATURES};
 use dfdx::nn::modules::{Linear, ModuleVisitor, TensorCollection, UnbiasedLinear};
 use dfdx::prelude::*;
@@ -215,19 +217,19 @@ impl Network<f32, Cpu> {
         tape: T,
     ) -> NetOutput<T> {
         let leaky = Activation::Leaky(LEAKY_SLOPE);
-        let own = stack_on_data((&self.own1, leaky), vec![Then::new(&self.own2, leaky)], &x.own, tape);
+        let own = stack_on_data((&self.own1, leaky), vec![NextLayer::new(&self.own2, leaky)], &x.own, tape);
         let h = stack_on_data(
             (&self.int1, leaky),
-            vec![Then::new(&self.int2, leaky)],
+            vec![NextLayer::new(&self.int2, leaky)],
             &x.intruders,
             T::default(),
         );
         // Without intruder rows there is nothing to predict (and dfdx's softmax needs a row).
         let (h, intent) = if framework.has_intent() && x.intruder_rows() > 0 {
             let rest = vec![
-                Then::new(&self.intent2, leaky),
-                Then::new(&self.intent3, leaky),
-                Then::new(&self.intent_out, Activation::Identity),
+                NextLayer::new(&self.intent2, leaky),
+                NextLayer::new(&self.intent3, leaky),
+                NextLayer::new(&self.intent_out, Activation::Identity),
             ];
             let logits = stack((&self.intent1, leaky), rest, h.retaped::<T>());
             let probs = logits.retaped::<T>().softmax::<Axis<1>>();

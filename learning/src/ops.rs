@@ -116,7 +116,7 @@ fn add_weight_grad(dw: &mut [f32], dz: &[f32], x: &[f32], (rows, out, cols): (us
 /// A layer after the first of a fused [`stack`]: its input is the output of
 /// the layer before, kept inside the operation (no dfdx tensor, no copy, no
 /// gradient buffer between the layers of a stack).
-pub struct Then {
+pub struct NextLayer {
     w: Vec<f32>,
     b: Vec<f32>,
     cols: usize,
@@ -125,7 +125,7 @@ pub struct Then {
     b_slot: Box<dyn GradSlot>,
 }
 
-impl Then {
+impl NextLayer {
     /// `layer` followed by `act`.
     pub fn new<const I: usize, const O: usize>(layer: &Linear<I, O, f32, Cpu>, act: Activation) -> Self {
         Self {
@@ -144,7 +144,7 @@ fn dense<const O: usize, const O0: usize, T: Tape<f32, Cpu>>(
     dev: &Cpu,
     rows: usize,
     (parts, bias, act): (Vec<Operand>, &Tensor<Rank1<O0>, f32, Cpu>, Activation),
-    rest: Vec<Then>,
+    rest: Vec<NextLayer>,
     mut tape: T,
 ) -> Tensor<(usize, Const<O>), f32, Cpu, T> {
     assert_eq!(rest.last().map_or(O0, |t| t.b.len()), O, "stack: the last layer's width is the output's");
@@ -217,10 +217,10 @@ fn dense<const O: usize, const O0: usize, T: Tape<f32, Cpu>>(
 }
 
 /// `layers` applied in turn to `x`, the first with `act`: one fused
-/// operation (see [`Then`]).
+/// operation (see [`NextLayer`]).
 pub fn stack<const I: usize, const O0: usize, const O: usize, T: Tape<f32, Cpu>>(
     (first, act): (&Linear<I, O0, f32, Cpu>, Activation),
-    rest: Vec<Then>,
+    rest: Vec<NextLayer>,
     x: Batch<I, T>,
 ) -> Batch<O, T> {
     let rows = x.shape().0;
@@ -242,7 +242,7 @@ pub fn linear<const I: usize, const O: usize, T: Tape<f32, Cpu>>(
 /// layers); its ops go on `tape`.
 pub fn stack_on_data<const I: usize, const O0: usize, const O: usize, T: Tape<f32, Cpu>>(
     (first, act): (&Linear<I, O0, f32, Cpu>, Activation),
-    rest: Vec<Then>,
+    rest: Vec<NextLayer>,
     x: &Tensor<(usize, Const<I>), f32, Cpu>,
     tape: T,
 ) -> Batch<O, T> {

@@ -1,7 +1,7 @@
 //! A trained model as an [`agents::Policy`].
 
 use crate::checkpoint::{load, CheckpointError};
-use crate::infer::{Frozen, Workspace};
+use crate::infer::{InferenceNet, Workspace};
 use crate::kernels::{Precision, PrecisionUnavailable};
 use crate::net::{Framework, Network};
 use crate::params::CpuNet;
@@ -15,7 +15,7 @@ use std::sync::Arc;
 
 /// One model of a checkpoint, acting by sampling its policy (or greedily).
 pub struct LearnedPolicy {
-    net: Arc<Frozen>,
+    net: Arc<InferenceNet>,
     model: usize,
     /// Take the most likely advisory instead of sampling.
     pub greedy: bool,
@@ -33,19 +33,19 @@ impl Clone for LearnedPolicy {
 
 impl LearnedPolicy {
     /// A policy from frozen weights, acting as model `model`.
-    pub fn new(net: Arc<Frozen>, model: usize) -> Self {
+    pub fn new(net: Arc<InferenceNet>, model: usize) -> Self {
         Self { net, model, greedy: false, last_intent: None, ws: Workspace::default() }
     }
 
     /// The same policy, its network run in `precision`.
     pub fn with_precision(self, precision: Precision) -> Result<Self, PrecisionUnavailable> {
-        let net = Arc::new(Frozen::clone(&self.net).with_precision(precision)?);
+        let net = Arc::new(InferenceNet::clone(&self.net).with_precision(precision)?);
         Ok(Self { net, ..self })
     }
 
     /// A policy from a network.
     pub fn from_net(net: &CpuNet, framework: Framework, model: usize) -> Self {
-        Self::new(Arc::new(Frozen::new(net, framework)), model)
+        Self::new(Arc::new(InferenceNet::new(net, framework)), model)
     }
 
     /// One policy per model of the checkpoint at `path`.

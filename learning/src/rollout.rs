@@ -3,7 +3,7 @@
 //! sampled from the policy, and each agent's trajectory turned into
 //! advantages (GAE) and returns.
 
-use crate::infer::{Frozen, Workspace};
+use crate::infer::{InferenceNet, Workspace};
 use agents::{Decisions, Env, ObsRows, Outcome, INTRUDER_FEATURES, OWNSHIP_FEATURES};
 use airspace::SpeedAdvisory;
 use rand::Rng;
@@ -129,9 +129,9 @@ struct Episode {
 /// episode's, which run closer to the matrix kernels' peak). Episode `e` is
 /// reset with `seeds[e]` and samples its actions from `rngs[e]`, in the same
 /// order as if it were played alone.
-pub fn play<R: Rng>(
+pub fn play_lockstep<R: Rng>(
     envs: &mut [Env],
-    nets: &[Frozen],
+    nets: &[InferenceNet],
     seeds: &[u64],
     gae: Gae,
     rngs: &mut [R],
@@ -158,7 +158,7 @@ pub fn play<R: Rng>(
     let mut live: Vec<usize> = (0..envs.len()).collect();
     while !live.is_empty() {
         for &e in &live {
-            eps[e].decisions.fit(envs[e].observation());
+            eps[e].decisions.resize_for(envs[e].observation());
         }
         for (m, net) in nets.iter().enumerate() {
             let batches = || live.iter().map(|&e| &envs[e].observation().groups[m]);

@@ -6,13 +6,13 @@
 //! only).
 
 use crate::checkpoint::{self, CheckpointError, Meta};
-use crate::infer::Frozen;
+use crate::infer::InferenceNet;
 use crate::kernels::PrecisionUnavailable;
 use crate::net::{Framework, Network};
 use crate::ops::Attention;
 use crate::params::{glorot_init, orthogonal_init, Adam, CpuGrads, CpuNet};
 use crate::ppo::{update, Init, NonFiniteLoss, PpoConfig, UpdateStats};
-use crate::rollout::{play, EpisodeRollout, Gae, Samples};
+use crate::rollout::{play_lockstep, EpisodeRollout, Gae, Samples};
 use agents::{episode_seed, Env, EnvConfig, EnvError};
 use dfdx::optim::AdamConfig;
 use dfdx::prelude::*;
@@ -326,10 +326,10 @@ impl Trainer {
         let gae = Gae { gamma: self.config.ppo.gamma, lambda: self.config.ppo.gae_lambda };
         let (framework, base) = (self.config.framework, self.config.seed);
         let precision = self.config.ppo.precision;
-        let frozen: Vec<Frozen> = self
+        let frozen: Vec<InferenceNet> = self
             .nets
             .iter()
-            .map(|n| Frozen::new(n, framework).with_precision(precision))
+            .map(|n| InferenceNet::new(n, framework).with_precision(precision))
             .collect::<Result<_, _>>()?;
         let nets = &frozen;
         let lockstep = self.config.lockstep.max(1);
@@ -359,7 +359,7 @@ impl Trainer {
                                 })
                                 .collect();
                             let n = g.len();
-                            let r = play(&mut envs[..n], nets, &seeds, gae, &mut rngs);
+                            let r = play_lockstep(&mut envs[..n], nets, &seeds, gae, &mut rngs);
                             played.extend(g.clone().zip(r));
                         }
                         played

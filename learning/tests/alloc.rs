@@ -5,7 +5,7 @@
 #![allow(unsafe_code)]
 
 use dfdx::prelude::*;
-use learning::infer::{Frozen, Workspace};
+use learning::infer::{InferenceNet, Workspace};
 use learning::rollout::Samples;
 use learning::{Framework, Network};
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -36,7 +36,7 @@ static GLOBAL: Counting = Counting;
 fn inference_allocates_nothing_of_its_own_once_warm() {
     let net = Network::<f32, Cpu>::new(&Cpu::default());
     for framework in [Framework::Maasa, Framework::D2mavA] {
-        let frozen = Frozen::new(&net, framework);
+        let frozen = InferenceNet::new(&net, framework);
         // Below and above the size run as two halves on two threads.
         let batches = [Samples::synthetic(20, 4, 1).rows, Samples::synthetic(100, 6, 2).rows];
         let mut ws = Workspace::default();

@@ -2,7 +2,7 @@
 
 use agents::{EnvConfig, HoldPolicy, Policy, RandomPolicy, RewardParams};
 use eval::evaluate;
-use learning::infer::Frozen;
+use learning::infer::InferenceNet;
 use learning::{Framework, LearnedPolicy, PpoConfig, TrainConfig, Trainer};
 use scenarios::Scenario;
 use std::sync::Arc;
@@ -44,7 +44,7 @@ fn a_trained_policy_avoids_the_loss_that_hold_suffers() {
     while trainer.episode() < 400 {
         trainer.step().unwrap();
     }
-    let net = Arc::new(Frozen::new(&trainer.nets()[0], Framework::Maasa));
+    let net = Arc::new(InferenceNet::new(&trainer.nets()[0], Framework::Maasa));
     let learned = evaluate(
         &scenario,
         &env,

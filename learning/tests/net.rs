@@ -4,7 +4,7 @@ use agents::{ObsRows, INTRUDER_FEATURES, OWNSHIP_FEATURES};
 use dfdx::prelude::*;
 use learning::batch::gather;
 use learning::checkpoint;
-use learning::infer::{Frozen, Workspace};
+use learning::infer::{InferenceNet, Workspace};
 use learning::{
     Attention, CheckpointError, Framework, LearnedPolicy, Network, PpoConfig, TrainConfig, TrainError,
     Trainer,
@@ -26,7 +26,7 @@ struct Out {
 
 fn infer(net: &Network<f32, Cpu>, framework: Framework, rows: &ObsRows) -> Out {
     let mut ws = Workspace::default();
-    let o = Frozen::new(net, framework).infer(rows, &mut ws);
+    let o = InferenceNet::new(net, framework).infer(rows, &mut ws);
     Out { probs: o.probs.to_vec(), values: o.values.to_vec(), intent: o.intent.map(<[_]>::to_vec) }
 }
 

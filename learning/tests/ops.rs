@@ -12,7 +12,7 @@ use approx::relative_eq;
 use dfdx::nn::builders;
 use dfdx::nn::modules::{Linear, Module, UnbiasedLinear};
 use dfdx::prelude::*;
-use learning::ops::{attention_pool, linear, linear_pair, stack, Activation, Attention, Then};
+use learning::ops::{attention_pool, linear, linear_pair, stack, Activation, Attention, NextLayer};
 use learning::{with_precision, Precision};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -232,7 +232,7 @@ fn three<T: Tape<f32, Cpu>>(
     x: Tensor<(usize, Const<D>), f32, Cpu, T>,
 ) -> Tensor<(usize, Const<D>), f32, Cpu, T> {
     let leaky = Activation::Leaky(SLOPE);
-    let rest = vec![Then::new(&layers[1], leaky), Then::new(&layers[2], Activation::Identity)];
+    let rest = vec![NextLayer::new(&layers[1], leaky), NextLayer::new(&layers[2], Activation::Identity)];
     stack((&layers[0], leaky), rest, x)
 }
 
@@ -406,7 +406,7 @@ fn results_are_the_same_on_one_thread_or_two() {
         let g = (y * r).sum().backward();
         let net = learning::Network::<f32, Cpu>::new(&dev);
         let frozen =
-            learning::infer::Frozen::new(&net, learning::Framework::Maasa).with_precision(p).unwrap();
+            learning::infer::InferenceNet::new(&net, learning::Framework::Maasa).with_precision(p).unwrap();
         let batch = learning::rollout::Samples::synthetic(300, 10, 8).rows;
         let mut ws = learning::infer::Workspace::default();
         let out = frozen.infer(&batch, &mut ws);
@@ -512,7 +512,7 @@ fn bf16_inference_is_close_to_f32() {
     let batch = learning::rollout::Samples::synthetic(200, 10, 13).rows;
     let run = |p: Precision| {
         let frozen =
-            learning::infer::Frozen::new(&net, learning::Framework::Maasa).with_precision(p).unwrap();
+            learning::infer::InferenceNet::new(&net, learning::Framework::Maasa).with_precision(p).unwrap();
         let mut ws = learning::infer::Workspace::default();
         let out = frozen.infer(&batch, &mut ws);
         let probs: Vec<f32> = out.probs.iter().flatten().copied().collect();

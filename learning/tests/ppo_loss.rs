@@ -6,7 +6,7 @@
 #![allow(clippy::cast_possible_truncation)]
 
 use dfdx::prelude::*;
-use learning::infer::{Frozen, Workspace};
+use learning::infer::{InferenceNet, Workspace};
 use learning::{Framework, Network, PpoConfig};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -16,7 +16,7 @@ fn the_reported_loss_terms_are_the_formulas_by_hand() {
     let dev = Cpu::seed_from_u64(21);
     let mut net = Network::<f32, Cpu>::new(&dev);
     let mut s = learning::rollout::Samples::synthetic(4, 2, 22);
-    let frozen = Frozen::new(&net, Framework::Maasa);
+    let frozen = InferenceNet::new(&net, Framework::Maasa);
     let mut ws = Workspace::default();
     let out = frozen.infer(&s.rows, &mut ws);
     let (probs, values): (Vec<[f32; 3]>, Vec<f32>) = (out.probs.to_vec(), out.values.to_vec());

@@ -275,7 +275,7 @@ impl Lane {
 
     fn step(&mut self, actions: &[i64]) {
         let obs = self.env.observation();
-        self.decisions.fit(obs);
+        self.decisions.resize_for(obs);
         for (g, batch) in obs.groups.iter().enumerate() {
             for (k, id) in batch.agents.iter().enumerate() {
                 // Checked to be 0, 1 or 2 by the caller.

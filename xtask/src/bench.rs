@@ -14,7 +14,7 @@
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use learning::infer::{Frozen, Workspace};
+use learning::infer::{InferenceNet, Workspace};
 use learning::params::Adam;
 use learning::ppo::update;
 use learning::rollout::Samples;
@@ -139,7 +139,7 @@ fn torch(args: &BenchArgs, threads: usize, precisions: &[Precision]) -> Result<O
 fn ours(args: &BenchArgs, p: Precision) -> Result<Ours> {
     let dev = dfdx::prelude::Cpu::default();
     let net = Network::new(&dev);
-    let frozen = Frozen::new(&net, Framework::Maasa).with_precision(p)?;
+    let frozen = InferenceNet::new(&net, Framework::Maasa).with_precision(p)?;
     let mut ws = Workspace::default();
     let inference_s: Vec<(usize, f64)> = BATCHES
         .iter()

@@ -101,7 +101,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
         let mut policies: Vec<_> = (0..args.models).map(&make).collect();
         for i in 0..args.records.min(args.episodes) as u64 {
             let seed = agents::episode_seed(args.seed, i);
-            let record = agents::run_episode(&mut env, &mut policies, seed);
+            let record = agents::record_episode(&mut env, &mut policies, seed);
             let path = dir.join(format!("episode-{i}-seed-{seed}.json"));
             crate::write::atomic(&path, serde_json::to_string(&record)?.as_bytes())?;
         }

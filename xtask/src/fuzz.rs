@@ -135,7 +135,7 @@ fn sector_case(text: &str, seed: u64) -> bool {
         if env.is_done() {
             break;
         }
-        d.fit(env.observation());
+        d.resize_for(env.observation());
         for a in d.actions.iter_mut().flatten() {
             *a = airspace::SpeedAdvisory::ALL[rng.gen_range(0..3)];
         }

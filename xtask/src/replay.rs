@@ -1,7 +1,7 @@
 //! `cargo xtask replay`: an episode as a self-contained HTML page (and a still SVG).
 
 use crate::write;
-use agents::{run_episode, Env, EnvConfig, EpisodeRecord};
+use agents::{record_episode, Env, EnvConfig, EpisodeRecord};
 use anyhow::{Context, Result};
 use clap::Args;
 use scenarios::Scenario;
@@ -65,7 +65,7 @@ pub fn run(args: ReplayArgs) -> Result<()> {
                 EnvConfig { models: crate::policies::reward_functions(args.models)?, ..EnvConfig::default() };
             let mut env = Env::new(scenario.clone(), config)?;
             let mut policies: Vec<_> = (0..args.models).map(&make).collect();
-            run_episode(&mut env, &mut policies, args.seed)
+            record_episode(&mut env, &mut policies, args.seed)
         }
     };
     if let Some(path) = &args.save_record {

@@ -27,6 +27,7 @@
 //! `arch_prctl(ARCH_REQ_XCOMP_PERM, XFEATURE_XTILEDATA)`: [`available`].
 #![allow(unsafe_code)]
 
+use super::scratch;
 use rayon::prelude::*;
 use std::arch::asm;
 use std::cell::Cell;
@@ -176,18 +177,10 @@ pub(crate) struct Strided<'a> {
     pub(crate) cs: usize,
 }
 
-/// `buf[..len]`, grown if needed; what was there is left for the packer to
-/// overwrite (every packer writes every element, padding included: no memset).
-fn fit(buf: &mut Vec<u16>, len: usize) -> &mut [u16] {
-    if buf.len() < len {
-        buf.resize(len, 0);
-    }
-    &mut buf[..len]
-}
-
 /// `a` (m × k) packed row-major into `out` (`mp` rows at stride `lda`, zero padded).
 fn pack_rows(a: Strided<'_>, (m, k): (usize, usize), (mp, lda): (usize, usize), out: &mut Vec<u16>) {
-    let out = fit(out, mp * lda);
+    // Every packer writes every element, padding included: no memset.
+    let out = scratch(out, mp * lda);
     out[m * lda..].fill(0);
     let rows = out[..m * lda].chunks_exact_mut(lda);
     if a.cs == 1 {
@@ -216,7 +209,7 @@ fn pack_rows(a: Strided<'_>, (m, k): (usize, usize), (mp, lda): (usize, usize), 
 /// `kp · 16`): in panel `p`, the 32 values at `r · 32` are
 /// `b[2r][16p + t], b[2r + 1][16p + t]` for `t` in 0..16.
 fn pack_panels(b: Strided<'_>, (k, n): (usize, usize), (kp, np): (usize, usize), out: &mut Vec<u16>) {
-    let out = fit(out, kp * np);
+    let out = scratch(out, kp * np);
     let pairs = k.div_ceil(2);
     for (p, panel) in out.chunks_exact_mut(kp * PANEL).enumerate() {
         let (j0, width) = (p * PANEL, PANEL.min(n.saturating_sub(p * PANEL)));

@@ -43,7 +43,7 @@ pub fn draw(dir: &Path, r: &Results<'_>) -> Result<Vec<String>> {
         let nominal = env.scenario().performance.speed_initial;
         let mut rule: Vec<Box<dyn Policy>> =
             (0..3).map(|_| Box::new(RulePolicy::new(nominal)) as Box<dyn Policy>).collect();
-        let rec = agents::run_episode(&mut env, &mut rule, TEST_SEED_BASE);
+        let rec = agents::record_episode(&mut env, &mut rule, TEST_SEED_BASE);
         airborne.push((
             case.label(),
             rec.steps.iter().map(|s| (s.time / 60.0, s.aircraft.len() as f64)).collect::<Vec<_>>(),

@@ -254,14 +254,14 @@ fn realtime(stages: &Stages<'_>, conditions: &[Condition]) -> Result<Option<(usi
     let nominal = env.scenario().performance.speed_initial;
     let mut rule: Vec<Box<dyn Policy>> =
         (0..models).map(|_| Box::new(RulePolicy::new(nominal)) as Box<dyn Policy>).collect();
-    let record = agents::run_episode(&mut env, &mut rule, TEST_SEED_BASE);
+    let record = agents::record_episode(&mut env, &mut rule, TEST_SEED_BASE);
     let peak_step =
         record.steps.iter().enumerate().max_by_key(|(_, s)| s.aircraft.len()).map_or(0, |(i, _)| i);
     env.reset(TEST_SEED_BASE);
     let mut d = agents::Decisions::default();
     let mut rng = rand::rngs::mock::StepRng::new(0, 1);
     for _ in 0..peak_step {
-        d.fit(env.observation());
+        d.resize_for(env.observation());
         let norm = *env.normalisation();
         for (g, b) in env.observation().groups.iter().enumerate() {
             rule[g].act(b, &norm, &mut rng, &mut d.actions[g], None);
@@ -272,7 +272,7 @@ fn realtime(stages: &Stages<'_>, conditions: &[Condition]) -> Result<Option<(usi
     let norm = *env.normalisation();
     let mut times = Vec::new();
     for _ in 0..21 {
-        d.fit(&obs);
+        d.resize_for(&obs);
         let t = Instant::now();
         for (g, b) in obs.groups.iter().enumerate() {
             policies[g].act(b, &norm, &mut rng, &mut d.actions[g], None);
