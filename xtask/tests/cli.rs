@@ -194,6 +194,19 @@ fn best_weights_are_those_of_the_best_rolling_window() {
 }
 
 #[test]
+fn the_converge_profile_trains_each_case_on_its_own_budget() {
+    let (ok, list, err) = xtask(&["reproduce", "--profile", "converge", "--list-stages", "--json"]);
+    assert!(ok, "{err}");
+    let list: Vec<serde_json::Value> = serde_json::from_str(&list).unwrap();
+    // 4 cases × 2 trainings, and 11 test cells (6 alone, 5 shielded) × 2 detections each.
+    assert_eq!(list.len(), 4 * 2 + 4 * 11 * 2);
+    let names: Vec<&str> = list.iter().map(|s| s["name"].as_str().unwrap()).collect();
+    assert!(
+        names.contains(&"train-d-m3-i6-d2mav-a") && names.contains(&"test-c-m3-i6-maasa-exact-shield-mvp")
+    );
+}
+
+#[test]
 fn reproduce_smoke_every_table_and_one_report_apart_or_killed() {
     let dir = std::env::temp_dir().join(format!("xtask-smoke-{}", std::process::id()));
     let (ok, _, err) = xtask(&["reproduce", "--profile", "smoke", "--out", dir.to_str().unwrap(), "--quiet"]);

@@ -13,8 +13,13 @@ pub enum Profile {
     /// Case A only, MAASA and D2MAV-A trained to the paper's convergence
     /// (or 1,000 episodes) against the baselines: 30–45 minutes on 2 cores.
     Quick,
-    /// Every table in at most 2 hours on 2 cores.
+    /// Every table in at most 2 hours on 2 cores (B–D far from converged).
     Default,
+    /// Cases A–D (main settings), MAASA and D2MAV-A, each trained to the
+    /// paper's convergence or a budget sized from the convergence study
+    /// (A 1,500, B 8,000, C and D 12,000 episodes), tested on 200 episodes:
+    /// about 8 hours on 2 cores, or its longest stage on a cluster.
+    Converge,
     /// The paper's budget and PPO preset: 150k training episodes, 200 test episodes.
     Paper,
 }
@@ -25,6 +30,8 @@ pub struct Budget {
     pub profile: Profile,
     /// Training episodes per run (a run stops earlier at the paper's convergence).
     pub train_episodes: u64,
+    /// Per case (A–D), instead of `train_episodes`.
+    pub per_case: Option<[u64; 4]>,
     pub test_episodes: usize,
     /// Aircraft per episode, when the profile shrinks episodes.
     pub aircraft: Option<usize>,
@@ -43,6 +50,7 @@ impl Budget {
         let budget = |train_episodes, test_episodes, cases, sweeps, preset| Budget {
             profile: p,
             train_episodes,
+            per_case: None,
             test_episodes,
             aircraft: None,
             cases,
@@ -57,7 +65,35 @@ impl Budget {
             // rolling mean reaches 50 in 700–950 episodes (docs/convergence.md).
             Profile::Quick => budget(1_000, 100, vec![Case::A], false, Preset::Ours),
             Profile::Default => budget(300, 40, all, true, Preset::Ours),
+            // docs/convergence.md: A converged at 938 (seed 1; seed 3 not in
+            // 1,000), B at 6,243 and 6,506, C past 49.5 by 5,000.
+            Profile::Converge => Budget {
+                per_case: Some([1_500, 8_000, 12_000, 12_000]),
+                ..budget(12_000, 200, all, false, Preset::Ours)
+            },
             Profile::Paper => budget(150_000, 200, all, true, Preset::Paper),
+        }
+    }
+}
+
+impl Budget {
+    /// Training episodes for a run on `case`.
+    pub fn episodes(&self, case: Case) -> u64 {
+        self.per_case.map_or(self.train_episodes, |p| p[case as usize])
+    }
+
+    /// The training budget, for the report.
+    pub fn describe(&self) -> String {
+        match self.per_case {
+            None => format!("up to {} training episodes per run", self.train_episodes),
+            Some(p) => format!(
+                "up to {} training episodes per run",
+                self.cases
+                    .iter()
+                    .map(|&c| format!("{} on {}", p[c as usize], c.label()))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
         }
     }
 }

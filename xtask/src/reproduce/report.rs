@@ -96,10 +96,10 @@ pub fn markdown(r: &Results<'_>) -> String {
     let _ = writeln!(md, "# Reproduction report\n");
     let _ = writeln!(
         md,
-        "Profile **{:?}**: up to {} training episodes per run (stopping at convergence), PPO preset `{}`, products in {}, {} test episodes per cell{}, seeds: training {TRAIN_SEED}, test base {TEST_SEED_BASE:#x}. {}. \
+        "Profile **{:?}**: {} (stopping at convergence), PPO preset `{}`, products in {}, {} test episodes per cell{}, seeds: training {TRAIN_SEED}, test base {TEST_SEED_BASE:#x}. {}. \
          The paper trained up to 150,000 episodes and tested 200: a smaller budget is not a result to compare as equal, and cells say so.\n",
         b.profile,
-        b.train_episodes,
+        b.describe(),
         b.preset.name(),
         b.precision.name(),
         b.test_episodes,

@@ -178,7 +178,7 @@ impl Stages<'_> {
         let dir = self.run_dir(c, f);
         self.cached(&Stage::Train(*c, f), || {
             let mut config =
-                TrainConfig::preset(self.budget.preset, f, self.budget.train_episodes, TRAIN_SEED);
+                TrainConfig::preset(self.budget.preset, f, self.budget.episodes(c.case), TRAIN_SEED);
             config.env.models = RewardParams::first(c.models);
             config.ppo.precision = self.budget.precision;
             if let Some(w) = self.workers {
