@@ -387,7 +387,7 @@ pub fn attention_pool<const D: usize, T: Tape<f32, Cpu> + Merge<T>>(
             add_weight_grad(wv_t.slot(grads)?, &g, mean_h, (b, D, D));
             let mut g_mean = Vec::new();
             kernels::matmul_into(&mut g_mean, (b, D, D), Mat::rows(&g, D), Mat::rows(&wv, D));
-            let q = if q.is_empty() { &x_own } else { q };
+            let q = if form == Attention::Authors { &x_own } else { q };
             let mut g_qk = vec![0.0; b * D];
             attend_backward(seg, (qk, &x_h, w), &g_mean, &mut g_qk, h.slot(grads)?);
             // qk = q·W_k.
