@@ -240,7 +240,8 @@ impl Trainer {
         })
     }
 
-    /// Continues the run saved at `path`; its framework and reward functions must match.
+    /// Continues the run saved at `path`; its framework, attention, reward
+    /// functions and scenario must match (the first that differs is named).
     pub fn resume(scenario: Scenario, config: TrainConfig, path: &Path) -> Result<Self, TrainError> {
         let ckpt = checkpoint::load(path)?;
         let mismatch = |field: &'static str, expected: String, found: String| CheckpointError::Mismatch {
@@ -249,32 +250,34 @@ impl Trainer {
             expected,
             found,
         };
-        if ckpt.meta.framework != config.framework {
-            return Err(mismatch(
+        let fields = [
+            (
                 "framework",
-                config.framework.name().into(),
-                ckpt.meta.framework.name().into(),
-            )
-            .into());
-        }
-        if ckpt.meta.attention != config.attention {
-            return Err(mismatch(
+                ckpt.meta.framework != config.framework,
+                config.framework.name().to_owned(),
+                ckpt.meta.framework.name().to_owned(),
+            ),
+            (
                 "attention",
-                config.attention.name().into(),
-                ckpt.meta.attention.name().into(),
-            )
-            .into());
-        }
-        if ckpt.meta.models != config.env.models {
-            return Err(mismatch(
+                ckpt.meta.attention != config.attention,
+                config.attention.name().to_owned(),
+                ckpt.meta.attention.name().to_owned(),
+            ),
+            (
                 "models",
+                ckpt.meta.models != config.env.models,
                 format!("{:?}", config.env.models),
                 format!("{:?}", ckpt.meta.models),
-            )
-            .into());
-        }
-        if ckpt.meta.scenario != scenario.name {
-            return Err(mismatch("scenario", scenario.name.clone(), ckpt.meta.scenario.clone()).into());
+            ),
+            (
+                "scenario",
+                ckpt.meta.scenario != scenario.name,
+                scenario.name.clone(),
+                ckpt.meta.scenario.clone(),
+            ),
+        ];
+        if let Some((field, _, expected, found)) = fields.into_iter().find(|f| f.1) {
+            return Err(mismatch(field, expected, found).into());
         }
         let mut t = Self::new(scenario, config)?;
         for m in 0..t.nets.len() {

@@ -231,6 +231,14 @@ fn check_same_run(path: &Path, now: &RunFile) -> Result<()> {
             a.as_object_mut().map(|o| o.remove("learning_rate"));
             b.as_object_mut().map(|o| o.remove("learning_rate"));
         }
+        if field == "attention" {
+            // Files leave the default form out.
+            for v in [&mut a, &mut b] {
+                if v.is_null() {
+                    *v = Attention::default().name().into();
+                }
+            }
+        }
         if a != b {
             bail!("--resume: {} was trained with {field} = {a}, this command asks for {b}", path.display());
         }

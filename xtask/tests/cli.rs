@@ -145,6 +145,25 @@ fn train_resume_and_evaluate_a_run() {
         "--resume",
     ]);
     assert!(!ok && err.contains("models"), "{err}");
+    // So is one with another attention form, the default named although files leave it out.
+    let (ok, _, err) = xtask(&[
+        "train",
+        "--scenario",
+        s,
+        "--episodes",
+        "9",
+        "--models",
+        "2",
+        "--attention",
+        "authors",
+        "--out",
+        r,
+        "--quiet",
+        "--resume",
+    ]);
+    assert!(!ok && err.contains("attention = \"scaled\""), "{err}");
+    let (ok, _, err) = xtask(&["train", "--scenario", s, "--episodes", "1", "--out", r, "--attention", "x"]);
+    assert!(!ok && err.contains("unknown --attention `x`"), "{err}");
     std::fs::remove_dir_all(dir).ok();
 }
 
