@@ -209,6 +209,33 @@ fn best_weights_are_those_of_the_best_rolling_window() {
     assert!((info["rolling_mean"].as_f64().unwrap() - top).abs() < 1e-9);
     assert_eq!(info["window"], 150);
     assert!(run.join("best.safetensors").exists() && run.join("checkpoint.safetensors").exists());
+
+    // Resumed, the progress line (plain: stderr is not a terminal here) shows
+    // the rolling mean of the whole log at once, not "-" until 150 new episodes.
+    let (ok, _, err) = xtask(&[
+        "train",
+        "--scenario",
+        sector.to_str().unwrap(),
+        "--episodes",
+        "180",
+        "--models",
+        "1",
+        "--out",
+        run.to_str().unwrap(),
+        "--resume",
+        "--episodes-per-update",
+        "10",
+        "--minibatch",
+        "256",
+    ]);
+    assert!(ok, "{err}");
+    let log = std::fs::read_to_string(run.join("episodes.csv")).unwrap();
+    let scores: Vec<f64> =
+        log.lines().skip(1).map(|l| l.split(',').nth(2).unwrap().parse().unwrap()).collect();
+    assert_eq!(scores.len(), 180);
+    let mean = scores[30..].iter().sum::<f64>() / 150.0;
+    let last = err.lines().rev().find(|l| l.contains("180/180 episodes")).unwrap_or_else(|| panic!("{err}"));
+    assert!(last.contains(&format!("score(150) {mean:.2},")), "expected {mean:.2} in {last}");
     std::fs::remove_dir_all(dir).ok();
 }
 
@@ -223,6 +250,18 @@ fn the_converge_profile_trains_each_case_on_its_own_budget() {
     assert!(
         names.contains(&"train-d-m3-i6-d2mav-a") && names.contains(&"test-c-m3-i6-maasa-exact-shield-mvp")
     );
+    // The budgets the study measured: A 1,500, B 8,000, C and D 12,000 episodes.
+    for (case, budget) in [("a", 1_500), ("b", 8_000), ("c", 12_000), ("d", 12_000)] {
+        for framework in ["maasa", "d2mav-a"] {
+            let name = format!("train-{case}-m3-i6-{framework}");
+            let stage = list.iter().find(|s| s["name"] == name.as_str()).unwrap();
+            assert_eq!(stage["episodes"], budget, "{name}");
+        }
+    }
+    assert!(list
+        .iter()
+        .filter(|s| s["name"].as_str().unwrap().starts_with("test"))
+        .all(|s| s.get("episodes").is_none()));
 }
 
 #[test]

@@ -67,6 +67,9 @@ struct StageInfo {
     name: String,
     wave: usize,
     needs: Vec<String>,
+    /// A training stage's episode budget (absent for a test stage).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    episodes: Option<u64>,
 }
 
 #[derive(Serialize)]
@@ -87,7 +90,7 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
     let conditions = plan::conditions(&budget);
     let all = plan::stages(&budget);
     if args.list_stages {
-        return list(&all, args.json);
+        return list(&all, &budget, args.json);
     }
     let chosen = match (&args.stage, args.stage_index) {
         (Some(name), _) => Some(*all.iter().find(|s| s.name() == *name).with_context(|| {
@@ -153,7 +156,7 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
     Ok(())
 }
 
-fn list(all: &[Stage], json: bool) -> Result<()> {
+fn list(all: &[Stage], budget: &Budget, json: bool) -> Result<()> {
     let infos: Vec<StageInfo> = all
         .iter()
         .enumerate()
@@ -162,6 +165,10 @@ fn list(all: &[Stage], json: bool) -> Result<()> {
             name: s.name(),
             wave: s.wave(),
             needs: s.needs().iter().map(Stage::name).collect(),
+            episodes: match s {
+                Stage::Train(c, _) => Some(budget.episodes(c.case)),
+                Stage::Test(..) => None,
+            },
         })
         .collect();
     if json {
@@ -170,7 +177,8 @@ fn list(all: &[Stage], json: bool) -> Result<()> {
         for i in &infos {
             let needs =
                 if i.needs.is_empty() { String::new() } else { format!("  needs {}", i.needs.join(", ")) };
-            println!("{:>4}  wave {}  {}{needs}", i.index, i.wave, i.name);
+            let budget = i.episodes.map_or(String::new(), |e| format!("  ({e} episodes)"));
+            println!("{:>4}  wave {}  {}{budget}{needs}", i.index, i.wave, i.name);
         }
     }
     Ok(())
