@@ -1,7 +1,8 @@
 //! Tape-free batched inference: a network's weights frozen into plain
-//! arrays ([`InferenceNet`]) and run on the same kernels as the fused operations,
-//! in reusable buffers ([`Workspace`]), so that acting allocates nothing once
-//! the buffers have grown to the largest batch. Rollouts freeze the weights
+//! arrays ([`InferenceNet`]) and the network's one forward pass run on them
+//! with the kernels of the fused operations, in reusable buffers
+//! ([`Workspace`]), so that acting allocates nothing once the buffers have
+//! grown to the largest batch. Rollouts freeze the weights
 //! once per update; `tests/net.rs` checks [`InferenceNet::infer`] against
 //! [`Network::forward`].
 //!
@@ -22,36 +23,32 @@
 //! assert_eq!(out.intent.map(|i| i.len()), Some(1));
 //! ```
 
+use crate::forward::{forward, Input, Layer, Outputs, Pass};
 use crate::kernels::{
     self, AttentionState, DenseInput, PackedWeight, Precision, PrecisionUnavailable, Segments,
 };
-use crate::net::{Framework, Network, HIDDEN, LEAKY_SLOPE, TRUNK};
-use crate::ops::{read, Attention};
+use crate::net::{Framework, Network};
+use crate::ops::{Activation, Attention, Weights};
 use agents::ObsRows;
-use dfdx::nn::modules::{Linear, UnbiasedLinear};
 use dfdx::prelude::*;
 
 /// One layer's weights: `w` (outputs × inputs, row-major) and the bias
 /// (empty: none), and `wᵀ` packed for bf16 tiles when run in bf16.
 #[derive(Debug, Clone)]
-struct Layer {
+struct FrozenLayer {
     w: Vec<f32>,
     b: Vec<f32>,
     cols: usize,
     packed: Option<PackedWeight>,
 }
 
-impl Layer {
-    fn of<const I: usize, const O: usize>(l: &Linear<I, O, f32, Cpu>) -> Self {
-        Self { w: read(&l.weight), b: read(&l.bias), cols: I, packed: None }
+impl FrozenLayer {
+    fn of(weights: Weights) -> Self {
+        Self { w: weights.w, b: weights.b, cols: weights.cols, packed: None }
     }
 
-    fn unbiased<const I: usize, const O: usize>(l: &UnbiasedLinear<I, O, f32, Cpu>) -> Self {
-        Self { w: read(&l.weight), b: Vec::new(), cols: I, packed: None }
-    }
-
-    fn on<'a>(&'a self, x: &'a [f32]) -> DenseInput<'a> {
-        DenseInput { x, w: &self.w, cols: self.cols, packed: self.packed.as_ref() }
+    fn on<'a>(&'a self, x: &'a [f32], rows: usize) -> DenseInput<'a> {
+        DenseInput { x: &x[..rows * self.cols], w: &self.w, cols: self.cols, packed: self.packed.as_ref() }
     }
 }
 
@@ -60,43 +57,190 @@ impl Layer {
 pub struct InferenceNet {
     framework: Framework,
     attention: Attention,
-    layers: Vec<Layer>,
+    /// Indexed by [`Layer`].
+    layers: Vec<FrozenLayer>,
     precision: Precision,
 }
-
-// Indices into `InferenceNet::layers`, in `Network`'s field order.
-const OWN1: usize = 0;
-const OWN2: usize = 1;
-const INT1: usize = 2;
-const INT2: usize = 3;
-const INTENT: [usize; 3] = [4, 5, 6];
-const INTENT_OUT: usize = 7;
-const MERGE_H: usize = 8;
-const MERGE_P: usize = 9;
-const QUERY: usize = 10;
-const KEY: usize = 11;
-const VALUE: usize = 12;
-const FC1_OWN: usize = 13;
-const FC1_CTX: usize = 14;
-const FC2: usize = 15;
-const POLICY: usize = 16;
-const VALUE_HEAD: usize = 17;
 
 /// Reusable buffers of [`InferenceNet::infer`].
 #[derive(Debug, Clone, Default)]
 pub struct Workspace {
-    own: [Vec<f32>; 2],
-    h: [Vec<f32>; 3],
-    intent_logits: Vec<f32>,
+    pool: Pool,
     attention: AttentionState,
-    pooled: Vec<f32>,
-    trunk: [Vec<f32>; 2],
-    logits: Vec<f32>,
     values: Vec<f32>,
     probs: Vec<[f32; 3]>,
     intent: Vec<[f32; 3]>,
     /// The two halves of a large batch, each with its own buffers.
     halves: Option<Box<[(ObsRows, Workspace); 2]>>,
+}
+
+/// The buffers of a forward pass's batches, each counted by its handles and
+/// reused once none is left. Slots are handed out in the same order at every
+/// call, so once each has grown to the largest batch nothing is allocated.
+#[derive(Debug, Clone, Default)]
+struct Pool {
+    bufs: Vec<Vec<f32>>,
+    handles: Vec<u32>,
+    free: Vec<usize>,
+}
+
+impl Pool {
+    /// Every slot free, the lowest handed out first.
+    fn reset(&mut self) {
+        self.handles.iter_mut().for_each(|h| *h = 0);
+        self.free.clear();
+        self.free.extend((0..self.bufs.len()).rev());
+    }
+
+    /// A free slot, with one handle, its buffer taken out to be written.
+    fn take(&mut self) -> (usize, Vec<f32>) {
+        let id = self.free.pop().unwrap_or_else(|| {
+            self.bufs.push(Vec::new());
+            self.handles.push(0);
+            self.bufs.len() - 1
+        });
+        self.handles[id] = 1;
+        (id, std::mem::take(&mut self.bufs[id]))
+    }
+
+    fn release(&mut self, id: usize) {
+        self.handles[id] -= 1;
+        if self.handles[id] == 0 {
+            self.free.push(id);
+        }
+    }
+}
+
+/// A batch of the frozen pass: slot `id` of the pool, `rows` rows `N` wide.
+#[derive(Debug, Clone, Copy)]
+struct Slot<const N: usize> {
+    id: usize,
+    rows: usize,
+}
+
+/// The forward pass on frozen weights, in the buffers of a [`Workspace`].
+struct Frozen<'a> {
+    net: &'a InferenceNet,
+    rows: &'a ObsRows,
+    pool: &'a mut Pool,
+    attention: &'a mut AttentionState,
+    /// The intent head's distributions, left here by its softmax.
+    intent: &'a mut Vec<[f32; 3]>,
+}
+
+/// A layer's input: the network's input data or a slot.
+#[derive(Clone, Copy)]
+enum Source {
+    Data(Input),
+    Slot(usize),
+}
+
+impl Frozen<'_> {
+    fn data(&self, input: Input) -> &[f32] {
+        match input {
+            Input::Own => &self.rows.own,
+            Input::Intruders => &self.rows.intruders,
+        }
+    }
+
+    /// `act(Σ x·Wᵀ + bias)` of one or two inputs into a fresh slot, the bias the first layer's.
+    fn dense(&mut self, rows: usize, inputs: &[(Layer, Source)], act: Activation) -> usize {
+        let (id, mut y) = self.pool.take();
+        let l = &self.net.layers;
+        let x = |s: Source| match s {
+            Source::Data(input) => self.data(input),
+            Source::Slot(i) => &self.pool.bufs[i],
+        };
+        let on = |(layer, s): (Layer, Source)| l[layer as usize].on(x(s), rows);
+        let bias = &l[inputs[0].0 as usize].b;
+        match *inputs {
+            [a] => kernels::dense(&mut y, rows, &[on(a)], bias, act.slope(), None),
+            [a, b] => kernels::dense(&mut y, rows, &[on(a), on(b)], bias, act.slope(), None),
+            _ => unreachable!("a layer has one or two inputs"),
+        }
+        self.pool.bufs[id] = y;
+        id
+    }
+
+    /// `layers` in turn from `source` (a slot given up once read).
+    fn chain(&mut self, rows: usize, mut source: Source, layers: &[(Layer, Activation)]) -> usize {
+        for &(layer, act) in layers {
+            let out = self.dense(rows, &[(layer, source)], act);
+            if let Source::Slot(i) = source {
+                self.pool.release(i);
+            }
+            source = Source::Slot(out);
+        }
+        match source {
+            Source::Slot(i) => i,
+            Source::Data(_) => unreachable!("a stack has a layer"),
+        }
+    }
+}
+
+impl Pass for Frozen<'_> {
+    type X<const N: usize> = Slot<N>;
+
+    fn input<const O: usize>(&mut self, input: Input, layers: &[(Layer, Activation)]) -> Slot<O> {
+        let rows = match input {
+            Input::Own => self.rows.len(),
+            Input::Intruders => self.rows.intruder_count(),
+        };
+        Slot { id: self.chain(rows, Source::Data(input), layers), rows }
+    }
+
+    fn stack<const I: usize, const O: usize>(
+        &mut self,
+        x: Slot<I>,
+        layers: &[(Layer, Activation)],
+    ) -> Slot<O> {
+        Slot { id: self.chain(x.rows, Source::Slot(x.id), layers), rows: x.rows }
+    }
+
+    fn pair<const IA: usize, const IB: usize, const O: usize>(
+        &mut self,
+        (la, a): (Layer, Slot<IA>),
+        (lb, b): (Layer, Slot<IB>),
+        act: Activation,
+    ) -> Slot<O> {
+        let id = self.dense(a.rows, &[(la, Source::Slot(a.id)), (lb, Source::Slot(b.id))], act);
+        self.pool.release(a.id);
+        self.pool.release(b.id);
+        Slot { id, rows: a.rows }
+    }
+
+    fn softmax<const N: usize>(&mut self, x: &Slot<N>) -> Slot<N> {
+        assert_eq!(N, 3, "the frozen softmax is over the three advisories");
+        kernels::softmax3(&self.pool.bufs[x.id][..x.rows * 3], self.intent);
+        let (id, mut y) = self.pool.take();
+        y.clear();
+        y.extend_from_slice(self.intent.as_flattened());
+        self.pool.bufs[id] = y;
+        Slot { id, rows: x.rows }
+    }
+
+    fn attention<const D: usize>(&mut self, own: Slot<D>, h: Slot<D>) -> Slot<D> {
+        let (id, mut y) = self.pool.take();
+        let (net, l) = (self.net, &self.net.layers);
+        let seg = Segments { offsets: &self.rows.offsets, d: D, scale: net.attention.scale(D) };
+        let [q, k, v] = [Layer::Query, Layer::Key, Layer::Value].map(|x| &l[x as usize]);
+        let weights = net.attention.weights((&q.w, &q.b), &k.w, (&v.w, &v.b));
+        let (own_x, h_x) = (&self.pool.bufs[own.id][..own.rows * D], &self.pool.bufs[h.id][..h.rows * D]);
+        kernels::attention(own_x, h_x, seg, weights, self.attention, &mut y);
+        self.pool.bufs[id] = y;
+        self.pool.release(own.id);
+        self.pool.release(h.id);
+        Slot { id, rows: own.rows }
+    }
+
+    fn branch<const N: usize>(&mut self, x: &Slot<N>) -> Slot<N> {
+        self.pool.handles[x.id] += 1;
+        *x
+    }
+
+    fn intruder_rows(&self) -> usize {
+        self.rows.intruder_count()
+    }
 }
 
 /// Ownships from which a batch is run as two halves on two threads: one
@@ -117,26 +261,7 @@ pub struct Inference<'a> {
 impl InferenceNet {
     /// Copies the weights of `net`.
     pub fn new(net: &Network<f32, Cpu>, framework: Framework) -> Self {
-        let layers = vec![
-            Layer::of(&net.own1),
-            Layer::of(&net.own2),
-            Layer::of(&net.int1),
-            Layer::of(&net.int2),
-            Layer::of(&net.intent1),
-            Layer::of(&net.intent2),
-            Layer::of(&net.intent3),
-            Layer::of(&net.intent_out),
-            Layer::of(&net.merge_h),
-            Layer::unbiased(&net.merge_p),
-            Layer::of(&net.query),
-            Layer::of(&net.key),
-            Layer::of(&net.value),
-            Layer::of(&net.fc1_own),
-            Layer::unbiased(&net.fc1_ctx),
-            Layer::of(&net.fc2),
-            Layer::of(&net.policy),
-            Layer::of(&net.value_head),
-        ];
+        let layers = Layer::ALL.iter().map(|&l| FrozenLayer::of(net.weights(l))).collect();
         Self { framework, attention: net.attention(), layers, precision: Precision::F32 }
     }
 
@@ -196,45 +321,14 @@ impl InferenceNet {
     }
 
     fn run_in_scope(&self, rows: &ObsRows, ws: &mut Workspace) {
-        let l = &self.layers;
-        let (b, offsets) = (rows.len(), rows.offsets.as_slice());
-        let n = offsets[b] as usize;
-        let leaky = Some(LEAKY_SLOPE);
-        let Workspace {
-            own, h, intent_logits, attention, pooled, trunk, logits, values, probs, intent, ..
-        } = ws;
-        let dense = |y: &mut Vec<f32>, rows: usize, inputs: &[DenseInput<'_>], bias: &[f32], slope| {
-            kernels::dense(y, rows, inputs, bias, slope, None);
-        };
-        let [o1, o2] = own;
-        dense(o1, b, &[l[OWN1].on(&rows.own)], &l[OWN1].b, leaky);
-        dense(o2, b, &[l[OWN2].on(&o1[..b * HIDDEN])], &l[OWN2].b, leaky);
-        let [h1, h2, h3] = h;
-        dense(h1, n, &[l[INT1].on(&rows.intruders)], &l[INT1].b, leaky);
-        dense(h2, n, &[l[INT2].on(&h1[..n * HIDDEN])], &l[INT2].b, leaky);
-        let mut keys = &h2[..n * HIDDEN];
+        let Workspace { pool, attention, values, probs, intent, .. } = ws;
+        pool.reset();
         intent.clear();
-        if self.framework.has_intent() && n > 0 {
-            dense(h1, n, &[l[INTENT[0]].on(&h2[..n * HIDDEN])], &l[INTENT[0]].b, leaky);
-            dense(h3, n, &[l[INTENT[1]].on(&h1[..n * HIDDEN])], &l[INTENT[1]].b, leaky);
-            dense(h1, n, &[l[INTENT[2]].on(&h3[..n * HIDDEN])], &l[INTENT[2]].b, leaky);
-            dense(intent_logits, n, &[l[INTENT_OUT].on(&h1[..n * HIDDEN])], &l[INTENT_OUT].b, None);
-            kernels::softmax3(&intent_logits[..n * 3], intent);
-            let p = intent.as_flattened();
-            dense(h3, n, &[l[MERGE_H].on(&h2[..n * HIDDEN]), l[MERGE_P].on(p)], &l[MERGE_H].b, leaky);
-            keys = &h3[..n * HIDDEN];
-        }
-        let seg = Segments { offsets, d: HIDDEN, scale: self.attention.scale(HIDDEN) };
-        let (q, k, v) = (&l[QUERY], &l[KEY], &l[VALUE]);
-        let weights = self.attention.weights((&q.w, &q.b), &k.w, (&v.w, &v.b));
-        kernels::attention(&o2[..b * HIDDEN], keys, seg, weights, attention, pooled);
-        let pooled = &pooled[..b * HIDDEN];
-        let [t1, t2] = trunk;
-        let own = &o2[..b * HIDDEN];
-        dense(t1, b, &[l[FC1_OWN].on(own), l[FC1_CTX].on(pooled)], &l[FC1_OWN].b, leaky);
-        dense(t2, b, &[l[FC2].on(&t1[..b * TRUNK])], &l[FC2].b, leaky);
-        dense(logits, b, &[l[POLICY].on(&t2[..b * TRUNK])], &l[POLICY].b, None);
-        dense(values, b, &[l[VALUE_HEAD].on(&t2[..b * TRUNK])], &l[VALUE_HEAD].b, None);
-        kernels::softmax3(&logits[..b * 3], probs);
+        let mut pass = Frozen { net: self, rows, pool, attention, intent };
+        let Outputs { logits, value, intent: _ } = forward(&mut pass, self.framework);
+        let b = rows.len();
+        kernels::softmax3(&pass.pool.bufs[logits.id][..b * 3], probs);
+        values.clear();
+        values.extend_from_slice(&pass.pool.bufs[value.id][..b]);
     }
 }

@@ -23,6 +23,7 @@
 
 pub mod batch;
 pub mod checkpoint;
+mod forward;
 pub mod infer;
 mod kernels;
 pub mod net;

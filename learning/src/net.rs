@@ -16,13 +16,14 @@
 //! ownship `i` attends over its own rows only, so there is no padding and an
 //! ownship with no intruder pools to zero. A layer on a concatenation
 //! `[a, b]` is `W_a·a + W_b·b` (the same affine map as one Linear on the
-//! concatenated vector). Every layer runs as a fused operation of
-//! [`crate::ops`] on dfdx's tape; the weights are dfdx `Linear` modules, so
+//! concatenated vector). The pass itself is written once, in
+//! `forward.rs`, over named layers; here it runs on dfdx's tape, each step
+//! a fused operation of [`crate::ops`], and [`crate::infer`] runs the same
+//! pass on frozen weights. The weights are dfdx `Linear` modules, so
 //! dfdx's visitors, optimiser kernel and safetensors apply unchanged.
 
-use crate::ops::{
-    attention_pool, linear, linear_pair, stack, stack_on_data, Activation, Attention, NextLayer,
-};
+use crate::forward::{forward, Input, Layer, Outputs, Pass};
+use crate::ops::{self, Activation, Attention, NextLayer, Operand, Weights};
 use agents::{INTRUDER_FEATURES, OWNSHIP_FEATURES};
 use dfdx::nn::modules::{Linear, ModuleVisitor, TensorCollection, UnbiasedLinear};
 use dfdx::prelude::*;
@@ -216,34 +217,100 @@ impl Network<f32, Cpu> {
         framework: Framework,
         tape: T,
     ) -> NetOutput<T> {
-        let leaky = Activation::Leaky(LEAKY_SLOPE);
-        let own = stack_on_data((&self.own1, leaky), vec![NextLayer::new(&self.own2, leaky)], &x.own, tape);
-        let h = stack_on_data(
-            (&self.int1, leaky),
-            vec![NextLayer::new(&self.int2, leaky)],
-            &x.intruders,
-            T::default(),
-        );
-        // Without intruder rows there is nothing to predict (and dfdx's softmax needs a row).
-        let (h, intent) = if framework.has_intent() && x.intruder_rows() > 0 {
-            let rest = vec![
-                NextLayer::new(&self.intent2, leaky),
-                NextLayer::new(&self.intent3, leaky),
-                NextLayer::new(&self.intent_out, Activation::Identity),
-            ];
-            let logits = stack((&self.intent1, leaky), rest, h.retaped::<T>());
-            let probs = logits.retaped::<T>().softmax::<Axis<1>>();
-            (linear_pair((&self.merge_h, h), (&self.merge_p, probs), leaky), Some(logits))
-        } else {
-            (h, None)
-        };
-        let layers = (&self.query, &self.key, &self.value);
-        let pooled = attention_pool(own.retaped::<T>(), h, &x.offsets, layers, self.attention);
-        let trunk = linear_pair((&self.fc1_own, own), (&self.fc1_ctx, pooled), leaky);
-        let trunk = linear(&self.fc2, trunk, leaky);
-        let b = x.batch();
-        let value = linear(&self.value_head, trunk.retaped::<T>(), Activation::Identity).reshape_like(&(b,));
-        let logits = linear(&self.policy, trunk, Activation::Identity);
+        let mut pass = Taped { net: self, x, tape: Some(tape) };
+        let Outputs { logits, value, intent } = forward(&mut pass, framework);
+        let value = value.reshape_like(&(x.batch(),));
         NetOutput { logits, value, intent }
+    }
+
+    /// Layer `l`'s weights.
+    pub(crate) fn weights(&self, l: Layer) -> Weights {
+        match l {
+            Layer::Own1 => Weights::of(&self.own1),
+            Layer::Own2 => Weights::of(&self.own2),
+            Layer::Int1 => Weights::of(&self.int1),
+            Layer::Int2 => Weights::of(&self.int2),
+            Layer::Intent1 => Weights::of(&self.intent1),
+            Layer::Intent2 => Weights::of(&self.intent2),
+            Layer::Intent3 => Weights::of(&self.intent3),
+            Layer::IntentOut => Weights::of(&self.intent_out),
+            Layer::MergeH => Weights::of(&self.merge_h),
+            Layer::MergeP => Weights::unbiased(&self.merge_p),
+            Layer::Query => Weights::of(&self.query),
+            Layer::Key => Weights::of(&self.key),
+            Layer::Value => Weights::of(&self.value),
+            Layer::Fc1Own => Weights::of(&self.fc1_own),
+            Layer::Fc1Ctx => Weights::unbiased(&self.fc1_ctx),
+            Layer::Fc2 => Weights::of(&self.fc2),
+            Layer::Policy => Weights::of(&self.policy),
+            Layer::ValueHead => Weights::of(&self.value_head),
+        }
+    }
+}
+
+/// The forward pass on dfdx's tape. The first input stack takes the
+/// caller's tape; later ones start their own, merged where they meet.
+struct Taped<'a, T> {
+    net: &'a Network<f32, Cpu>,
+    x: &'a NetInput,
+    tape: Option<T>,
+}
+
+impl<T: Tape<f32, Cpu> + Merge<T>> Taped<'_, T> {
+    fn rest(&self, layers: &[(Layer, Activation)]) -> Vec<NextLayer> {
+        layers.iter().map(|&(l, act)| NextLayer::of(self.net.weights(l), act)).collect()
+    }
+}
+
+impl<T: Tape<f32, Cpu> + Merge<T>> Pass for Taped<'_, T> {
+    type X<const N: usize> = Tensor<(usize, Const<N>), f32, Cpu, T>;
+
+    fn input<const O: usize>(&mut self, input: Input, layers: &[(Layer, Activation)]) -> Self::X<O> {
+        let ((first, act), rest) = layers.split_first().expect("a stack has a layer");
+        let tape = self.tape.take().unwrap_or_default();
+        let (dev, weights) = (self.x.own.device(), self.net.weights(*first));
+        let (rows, part) = match input {
+            Input::Own => (self.x.batch(), Operand::new(&self.x.own, weights, false)),
+            Input::Intruders => (self.x.intruder_rows(), Operand::new(&self.x.intruders, weights, false)),
+        };
+        ops::fused(dev, rows, (vec![part], *act), self.rest(rest), tape)
+    }
+
+    fn stack<const I: usize, const O: usize>(
+        &mut self,
+        x: Self::X<I>,
+        layers: &[(Layer, Activation)],
+    ) -> Self::X<O> {
+        let ((first, act), rest) = layers.split_first().expect("a stack has a layer");
+        let rows = x.shape().0;
+        let parts = vec![Operand::new(&x, self.net.weights(*first), true)];
+        let (x, tape) = x.split_tape();
+        ops::fused(x.device(), rows, (parts, *act), self.rest(rest), tape)
+    }
+
+    fn pair<const IA: usize, const IB: usize, const O: usize>(
+        &mut self,
+        (la, a): (Layer, Self::X<IA>),
+        (lb, b): (Layer, Self::X<IB>),
+        act: Activation,
+    ) -> Self::X<O> {
+        ops::pair((self.net.weights(la), a), (self.net.weights(lb), b), act)
+    }
+
+    fn softmax<const N: usize>(&mut self, x: &Self::X<N>) -> Self::X<N> {
+        x.retaped::<T>().softmax::<Axis<1>>()
+    }
+
+    fn attention<const D: usize>(&mut self, own: Self::X<D>, h: Self::X<D>) -> Self::X<D> {
+        let layers = [Layer::Query, Layer::Key, Layer::Value].map(|l| self.net.weights(l));
+        ops::attend(own, h, &self.x.offsets, layers, self.net.attention)
+    }
+
+    fn branch<const N: usize>(&mut self, x: &Self::X<N>) -> Self::X<N> {
+        x.retaped::<T>()
+    }
+
+    fn intruder_rows(&self) -> usize {
+        self.x.intruder_rows()
     }
 }

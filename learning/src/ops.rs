@@ -51,7 +51,7 @@ pub enum Activation {
 }
 
 impl Activation {
-    fn slope(self) -> Option<f32> {
+    pub(crate) fn slope(self) -> Option<f32> {
         match self {
             Activation::Leaky(s) => Some(s),
             Activation::Identity => None,
@@ -83,27 +83,65 @@ fn take_output_grad<S: Shape>(grads: &mut Grads, out: &Tensor<S, f32, Cpu>) -> R
     Ok(std::mem::take(&mut **grads.get_or_alloc_mut(out)?))
 }
 
-/// One input of a dense layer: its rows and the weight that maps them.
-struct Operand {
-    x: Vec<f32>,
-    cols: usize,
-    w: Vec<f32>,
-    x_slot: Option<Box<dyn GradSlot>>,
+/// A layer's weights with their static shape erased: copied out of the
+/// tensors once per forward pass (what the kernels and the backward pass
+/// read), with the tensors their gradients go to.
+pub(crate) struct Weights {
+    /// `W` (outputs × `cols`, row-major).
+    pub(crate) w: Vec<f32>,
+    /// The bias; empty for a bias-free layer.
+    pub(crate) b: Vec<f32>,
+    pub(crate) cols: usize,
     w_slot: Box<dyn GradSlot>,
+    b_slot: Option<Box<dyn GradSlot>>,
+}
+
+impl Weights {
+    /// A layer with a bias.
+    pub(crate) fn of<const I: usize, const O: usize>(layer: &Linear<I, O, f32, Cpu>) -> Self {
+        Self {
+            w: read(&layer.weight),
+            b: read(&layer.bias),
+            cols: I,
+            w_slot: Box::new(layer.weight.clone()),
+            b_slot: Some(Box::new(layer.bias.clone())),
+        }
+    }
+
+    /// A bias-free layer.
+    pub(crate) fn unbiased<const I: usize, const O: usize>(layer: &UnbiasedLinear<I, O, f32, Cpu>) -> Self {
+        Self {
+            w: read(&layer.weight),
+            b: Vec::new(),
+            cols: I,
+            w_slot: Box::new(layer.weight.clone()),
+            b_slot: None,
+        }
+    }
+
+    /// Its number of outputs.
+    pub(crate) fn outputs(&self) -> usize {
+        self.w.len() / self.cols.max(1)
+    }
+}
+
+/// One input of a fused layer: its rows (a copy, which the backward pass
+/// keeps), the tensor their gradient goes to (none for input data), and the
+/// weights that map them.
+pub(crate) struct Operand {
+    x: Vec<f32>,
+    x_slot: Option<Box<dyn GradSlot>>,
+    layer: Weights,
 }
 
 impl Operand {
-    fn new<const I: usize, const O: usize, T>(
-        x: &Tensor<(usize, Const<I>), f32, Cpu, T>,
-        w: &Tensor<Rank2<O, I>, f32, Cpu>,
-        needs_grad: bool,
-    ) -> Self {
+    /// `x` mapped by `layer`; `needs_grad`: whether `x` gets a gradient.
+    pub(crate) fn new<const I: usize, T>(x: &Batch<I, T>, layer: Weights, needs_grad: bool) -> Self {
+        assert_eq!(layer.cols, I, "a layer of {} inputs on rows {I} wide", layer.cols);
         Self {
             x: read(x),
-            cols: I,
-            w: read(w),
             x_slot: needs_grad.then(|| Box::new(x.retaped::<NoneTape>()) as Box<dyn GradSlot>),
-            w_slot: Box::new(w.clone()),
+            layer,
         }
     }
 }
@@ -117,62 +155,62 @@ fn add_weight_grad(dw: &mut [f32], dz: &[f32], x: &[f32], (rows, out, cols): (us
 /// the layer before, kept inside the operation (no dfdx tensor, no copy, no
 /// gradient buffer between the layers of a stack).
 pub struct NextLayer {
-    w: Vec<f32>,
-    b: Vec<f32>,
-    cols: usize,
+    layer: Weights,
     act: Activation,
-    w_slot: Box<dyn GradSlot>,
-    b_slot: Box<dyn GradSlot>,
 }
 
 impl NextLayer {
     /// `layer` followed by `act`.
     pub fn new<const I: usize, const O: usize>(layer: &Linear<I, O, f32, Cpu>, act: Activation) -> Self {
-        Self {
-            w: read(&layer.weight),
-            b: read(&layer.bias),
-            cols: I,
-            act,
-            w_slot: Box::new(layer.weight.clone()),
-            b_slot: Box::new(layer.bias.clone()),
-        }
+        Self::of(Weights::of(layer), act)
+    }
+
+    pub(crate) fn of(layer: Weights, act: Activation) -> Self {
+        assert!(!layer.b.is_empty(), "a stacked layer has a bias");
+        Self { layer, act }
     }
 }
 
-/// `act(Σ_p x_p·W_pᵀ + bias)` on the tape `tape`, then each of `rest`.
-fn dense<const O: usize, const O0: usize, T: Tape<f32, Cpu>>(
+/// `act(Σ_p x_p·W_pᵀ + bias)` on the tape `tape`, the bias the first
+/// part's, then each of `rest`: one operation on the tape.
+pub(crate) fn fused<const O: usize, T: Tape<f32, Cpu>>(
     dev: &Cpu,
     rows: usize,
-    (parts, bias, act): (Vec<Operand>, &Tensor<Rank1<O0>, f32, Cpu>, Activation),
+    (parts, act): (Vec<Operand>, Activation),
     rest: Vec<NextLayer>,
     mut tape: T,
 ) -> Tensor<(usize, Const<O>), f32, Cpu, T> {
-    assert_eq!(rest.last().map_or(O0, |t| t.b.len()), O, "stack: the last layer's width is the output's");
-    let (b0, acts) = (read(bias), std::iter::once(act).chain(rest.iter().map(|t| t.act)).collect::<Vec<_>>());
+    let first = &parts.first().expect("a layer has an input").layer;
+    assert!(!first.b.is_empty(), "a fused layer's first input carries the bias");
+    let out_width = rest.last().map_or(first.outputs(), |t| t.layer.outputs());
+    assert_eq!(out_width, O, "stack: the last layer's width is the output's");
+    let acts = std::iter::once(act).chain(rest.iter().map(|t| t.act)).collect::<Vec<_>>();
     // Each layer's output (the next one's input) and activation derivative,
     // kept for the backward pass only.
     let mut outputs: Vec<Vec<f32>> = Vec::with_capacity(rest.len() + 1);
     let mut masks: Vec<Vec<u8>> = Vec::with_capacity(rest.len() + 1);
     for (l, act) in acts.iter().enumerate() {
-        let width = if l == 0 { O0 } else { rest[l - 1].b.len() };
+        let layer = if l == 0 { first } else { &rest[l - 1].layer };
+        let width = layer.outputs();
         let mut positive = vec![0u8; if act.slope().is_some() && T::OWNS_TAPE { rows * width } else { 0 }];
         let record = (!positive.is_empty()).then_some(&mut positive[..]);
         let mut y = Vec::new();
         if l == 0 {
-            let inputs: Vec<DenseInput<'_>> =
-                parts.iter().map(|p| DenseInput { x: &p.x, w: &p.w, cols: p.cols, packed: None }).collect();
-            kernels::dense(&mut y, rows, &inputs, &b0, act.slope(), record);
+            let inputs: Vec<DenseInput<'_>> = parts
+                .iter()
+                .map(|p| DenseInput { x: &p.x, w: &p.layer.w, cols: p.layer.cols, packed: None })
+                .collect();
+            kernels::dense(&mut y, rows, &inputs, &first.b, act.slope(), record);
         } else {
-            let t = &rest[l - 1];
-            let input = [DenseInput { x: &outputs[l - 1], w: &t.w, cols: t.cols, packed: None }];
-            kernels::dense(&mut y, rows, &input, &t.b, act.slope(), record);
+            let input = [DenseInput { x: &outputs[l - 1], w: &layer.w, cols: layer.cols, packed: None }];
+            kernels::dense(&mut y, rows, &input, &layer.b, act.slope(), record);
         }
         outputs.push(y);
         masks.push(positive);
     }
     let out = dev.tensor_from_vec(outputs.pop().expect("a stack has a layer"), (rows, Const::<O>));
     if T::OWNS_TAPE {
-        let (out_id, bias) = (out.clone(), bias.clone());
+        let out_id = out.clone();
         tape.add_backward_op(move |grads| {
             let mut dz = take_output_grad(grads, &out_id)?;
             for l in (0..acts.len()).rev() {
@@ -181,24 +219,29 @@ fn dense<const O: usize, const O0: usize, T: Tape<f32, Cpu>>(
                 }
                 let width = dz.len() / rows.max(1);
                 if l == 0 {
-                    add_column_sums(bias.slot(grads)?, &dz, None);
+                    if let Some(b) = &parts[0].layer.b_slot {
+                        add_column_sums(b.slot(grads)?, &dz, None);
+                    }
                     for p in &parts {
-                        add_weight_grad(p.w_slot.slot(grads)?, &dz, &p.x, (rows, width, p.cols));
+                        let cols = p.layer.cols;
+                        add_weight_grad(p.layer.w_slot.slot(grads)?, &dz, &p.x, (rows, width, cols));
                         if let Some(s) = &p.x_slot {
                             let dx = s.slot(grads)?;
                             matmul(
                                 dx,
-                                (rows, p.cols, width),
+                                (rows, cols, width),
                                 Mat::rows(&dz, width),
-                                Mat::rows(&p.w, p.cols),
+                                Mat::rows(&p.layer.w, cols),
                                 true,
                             );
                         }
                     }
                 } else {
                     // The input of layer l is the output of layer l − 1, kept here.
-                    let (t, x) = (&rest[l - 1], &outputs[l - 1]);
-                    add_column_sums(t.b_slot.slot(grads)?, &dz, None);
+                    let (t, x) = (&rest[l - 1].layer, &outputs[l - 1]);
+                    if let Some(b) = &t.b_slot {
+                        add_column_sums(b.slot(grads)?, &dz, None);
+                    }
                     add_weight_grad(t.w_slot.slot(grads)?, &dz, x, (rows, width, t.cols));
                     let mut dx = Vec::new();
                     kernels::matmul_into(
@@ -224,9 +267,9 @@ pub fn stack<const I: usize, const O0: usize, const O: usize, T: Tape<f32, Cpu>>
     x: Batch<I, T>,
 ) -> Batch<O, T> {
     let rows = x.shape().0;
-    let parts = vec![Operand::new(&x, &first.weight, true)];
+    let parts = vec![Operand::new(&x, Weights::of(first), true)];
     let (x, tape) = x.split_tape();
-    dense(x.device(), rows, (parts, &first.bias, act), rest, tape)
+    fused(x.device(), rows, (parts, act), rest, tape)
 }
 
 /// `act(x·Wᵀ + b)`, fused.
@@ -238,30 +281,27 @@ pub fn linear<const I: usize, const O: usize, T: Tape<f32, Cpu>>(
     stack((layer, act), Vec::new(), x)
 }
 
-/// [`stack`] on input data, which needs no gradient (a network's first
-/// layers); its ops go on `tape`.
-pub fn stack_on_data<const I: usize, const O0: usize, const O: usize, T: Tape<f32, Cpu>>(
-    (first, act): (&Linear<I, O0, f32, Cpu>, Activation),
-    rest: Vec<NextLayer>,
-    x: &Tensor<(usize, Const<I>), f32, Cpu>,
-    tape: T,
-) -> Batch<O, T> {
-    let parts = vec![Operand::new(x, &first.weight, false)];
-    dense(x.device(), x.shape().0, (parts, &first.bias, act), rest, tape)
-}
-
 /// `act(a·Waᵀ + b·Wbᵀ + bias)`: one layer on the concatenation `[a, b]`, fused.
 pub fn linear_pair<const IA: usize, const IB: usize, const O: usize, T: Tape<f32, Cpu> + Merge<T>>(
     (la, a): (&Linear<IA, O, f32, Cpu>, Batch<IA, T>),
     (lb, b): (&UnbiasedLinear<IB, O, f32, Cpu>, Batch<IB, T>),
     act: Activation,
 ) -> Tensor<(usize, Const<O>), f32, Cpu, T> {
+    pair((Weights::of(la), a), (Weights::unbiased(lb), b), act)
+}
+
+/// [`linear_pair`] on erased weights.
+pub(crate) fn pair<const IA: usize, const IB: usize, const O: usize, T: Tape<f32, Cpu> + Merge<T>>(
+    (la, a): (Weights, Batch<IA, T>),
+    (lb, b): (Weights, Batch<IB, T>),
+    act: Activation,
+) -> Tensor<(usize, Const<O>), f32, Cpu, T> {
     let rows = a.shape().0;
     assert_eq!(rows, b.shape().0, "linear_pair: both inputs need the same rows");
-    let parts = vec![Operand::new(&a, &la.weight, true), Operand::new(&b, &lb.weight, true)];
+    let parts = vec![Operand::new(&a, la, true), Operand::new(&b, lb, true)];
     let (a, ta) = a.split_tape();
     let (_, tb) = b.split_tape();
-    dense(a.device(), rows, (parts, &la.bias, act), Vec::new(), ta.merge(tb))
+    fused(a.device(), rows, (parts, act), Vec::new(), ta.merge(tb))
 }
 
 /// The form of the attention pooling. With `s` the ownship's row, `h_j`
@@ -349,16 +389,34 @@ pub fn attention_pool<const D: usize, T: Tape<f32, Cpu> + Merge<T>>(
     (query, key, value): (&Square<D>, &Square<D>, &Square<D>),
     form: Attention,
 ) -> Tensor<(usize, Const<D>), f32, Cpu, T> {
+    attend(own, h, offsets, [Weights::of(query), Weights::of(key), Weights::of(value)], form)
+}
+
+/// [`attention_pool`] on erased weights `[query, key, value]`.
+pub(crate) fn attend<const D: usize, T: Tape<f32, Cpu> + Merge<T>>(
+    own: Tensor<(usize, Const<D>), f32, Cpu, T>,
+    h: Tensor<(usize, Const<D>), f32, Cpu, T>,
+    offsets: &[u32],
+    layers: [Weights; 3],
+    form: Attention,
+) -> Tensor<(usize, Const<D>), f32, Cpu, T> {
     let (b, n) = (own.shape().0, h.shape().0);
     assert_eq!(offsets.len(), b + 1, "attention_pool: one offset per ownship, plus one");
     assert_eq!(offsets[b] as usize, n, "attention_pool: offsets end at the number of rows");
+    assert!(layers.iter().all(|l| l.cols == D && l.outputs() == D), "attention_pool: square layers {D} wide");
     let (x_own, x_h) = (read(&own), read(&h));
-    let (wq, bq, wk) = (read(&query.weight), read(&query.bias), read(&key.weight));
-    let (wv, bv) = (read(&value.weight), read(&value.bias));
     let seg = Segments { offsets, d: D, scale: form.scale(D) };
     let mut st = AttentionState::default();
     let mut y = Vec::new();
-    kernels::attention(&x_own, &x_h, seg, form.weights((&wq, &bq), &wk, (&wv, &bv)), &mut st, &mut y);
+    let [q_l, k_l, v_l] = &layers;
+    kernels::attention(
+        &x_own,
+        &x_h,
+        seg,
+        form.weights((&q_l.w, &q_l.b), &k_l.w, (&v_l.w, &v_l.b)),
+        &mut st,
+        &mut y,
+    );
     let has: Vec<bool> = offsets.windows(2).map(|o| o[1] > o[0]).collect();
     // The tanh's backward reads its output.
     let kept_y = if form == Attention::Authors && T::OWNS_TAPE { y.clone() } else { Vec::new() };
@@ -370,36 +428,39 @@ pub fn attention_pool<const D: usize, T: Tape<f32, Cpu> + Merge<T>>(
     if T::OWNS_TAPE {
         let offsets: Arc<[u32]> = offsets.into();
         let out_id = out.clone();
-        let params = [query.weight.clone(), key.weight.clone(), value.weight.clone()];
-        let biases = [query.bias.clone(), value.bias.clone()];
         tape.add_backward_op(move |grads| {
             let seg = Segments { offsets: &offsets, ..seg };
-            let [wq_t, wk_t, wv_t] = &params;
-            let [bq_t, bv_t] = &biases;
+            let [query, key, value] = &layers;
             let AttentionState { q, qk, w, mean_h } = &st;
             let mut g = take_output_grad(grads, &out_id)?;
             match form {
                 // pooled = mean_h·W_vᵀ + b_v (ownships with intruders).
-                Attention::Scaled => add_column_sums(bv_t.slot(grads)?, &g, Some(&has)),
+                Attention::Scaled => {
+                    if let Some(bv) = &value.b_slot {
+                        add_column_sums(bv.slot(grads)?, &g, Some(&has));
+                    }
+                }
                 // pooled = tanh(mean_h·W_vᵀ): through the tanh, g (1 − y²).
                 Attention::Authors => g.iter_mut().zip(&kept_y).for_each(|(g, y)| *g *= 1.0 - y * y),
             }
-            add_weight_grad(wv_t.slot(grads)?, &g, mean_h, (b, D, D));
+            add_weight_grad(value.w_slot.slot(grads)?, &g, mean_h, (b, D, D));
             let mut g_mean = Vec::new();
-            kernels::matmul_into(&mut g_mean, (b, D, D), Mat::rows(&g, D), Mat::rows(&wv, D));
+            kernels::matmul_into(&mut g_mean, (b, D, D), Mat::rows(&g, D), Mat::rows(&value.w, D));
             let q = if form == Attention::Authors { &x_own } else { q };
             let mut g_qk = vec![0.0; b * D];
             attend_backward(seg, (qk, &x_h, w), &g_mean, &mut g_qk, h.slot(grads)?);
             // qk = q·W_k.
-            matmul(wk_t.slot(grads)?, (D, D, b), Mat::transposed(q, D), Mat::rows(&g_qk, D), true);
+            matmul(key.w_slot.slot(grads)?, (D, D, b), Mat::transposed(q, D), Mat::rows(&g_qk, D), true);
             let mut g_q = Vec::new();
-            kernels::matmul_into(&mut g_q, (b, D, D), Mat::rows(&g_qk, D), Mat::transposed(&wk, D));
+            kernels::matmul_into(&mut g_q, (b, D, D), Mat::rows(&g_qk, D), Mat::transposed(&key.w, D));
             match form {
                 // q = own·W_qᵀ + b_q.
                 Attention::Scaled => {
-                    add_weight_grad(wq_t.slot(grads)?, &g_q, &x_own, (b, D, D));
-                    add_column_sums(bq_t.slot(grads)?, &g_q, None);
-                    matmul(own.slot(grads)?, (b, D, D), Mat::rows(&g_q, D), Mat::rows(&wq, D), true);
+                    add_weight_grad(query.w_slot.slot(grads)?, &g_q, &x_own, (b, D, D));
+                    if let Some(bq) = &query.b_slot {
+                        add_column_sums(bq.slot(grads)?, &g_q, None);
+                    }
+                    matmul(own.slot(grads)?, (b, D, D), Mat::rows(&g_q, D), Mat::rows(&query.w, D), true);
                 }
                 // q = own.
                 Attention::Authors => {
