@@ -2,59 +2,12 @@
 //! [`Pass`] provides: on dfdx's tape for training ([`crate::Network::forward`],
 //! the fused operations of [`crate::ops`]) and in reusable buffers for
 //! tape-free inference ([`crate::infer::InferenceNet::infer`]). Layers are
-//! named by [`Layer`]; each pass finds their weights itself.
+//! named by [`Layer`] (the table of `net.rs`); each pass finds their
+//! weights itself.
 
+pub(crate) use crate::net::Layer;
 use crate::net::{Framework, ACTIONS, HIDDEN, LEAKY_SLOPE, TRUNK};
 use crate::ops::Activation;
-
-/// The network's layers, in the order of its parameters. A layer on a
-/// concatenation `[a, b]` is two: `*H`/`*Own` (with the bias) and
-/// `*P`/`*Ctx` (bias-free).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Layer {
-    Own1,
-    Own2,
-    Int1,
-    Int2,
-    Intent1,
-    Intent2,
-    Intent3,
-    IntentOut,
-    MergeH,
-    MergeP,
-    Query,
-    Key,
-    Value,
-    Fc1Own,
-    Fc1Ctx,
-    Fc2,
-    Policy,
-    ValueHead,
-}
-
-impl Layer {
-    /// Every layer, in order (`ALL[l as usize] == l`).
-    pub(crate) const ALL: [Layer; 18] = [
-        Layer::Own1,
-        Layer::Own2,
-        Layer::Int1,
-        Layer::Int2,
-        Layer::Intent1,
-        Layer::Intent2,
-        Layer::Intent3,
-        Layer::IntentOut,
-        Layer::MergeH,
-        Layer::MergeP,
-        Layer::Query,
-        Layer::Key,
-        Layer::Value,
-        Layer::Fc1Own,
-        Layer::Fc1Ctx,
-        Layer::Fc2,
-        Layer::Policy,
-        Layer::ValueHead,
-    ];
-}
 
 /// One of the network's two inputs (data: they get no gradient).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

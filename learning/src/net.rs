@@ -22,8 +22,8 @@
 //! pass on frozen weights. The weights are dfdx `Linear` modules, so
 //! dfdx's visitors, optimiser kernel and safetensors apply unchanged.
 
-use crate::forward::{forward, Input, Layer, Outputs, Pass};
-use crate::ops::{self, Activation, Attention, NextLayer, Operand, Weights};
+use crate::forward::{forward, Input, Outputs, Pass};
+use crate::ops::{self, Activation, Attention, NextLayer, Operand, Weights, WeightsOf};
 use agents::{INTRUDER_FEATURES, OWNSHIP_FEATURES};
 use dfdx::nn::modules::{Linear, ModuleVisitor, TensorCollection, UnbiasedLinear};
 use dfdx::prelude::*;
@@ -63,97 +63,99 @@ impl Framework {
     }
 }
 
-/// The weights of one model (one reward function), and the form of its
-/// attention ([`Attention`], not a weight: saved in a checkpoint's
-/// metadata). D2MAV-A leaves the intent and merge layers unused; the
-/// authors' attention the query layer and the value bias.
-#[derive(Debug, Clone)]
-pub struct Network<E: Dtype, D: Device<E>> {
-    pub(crate) own1: Linear<OWNSHIP_FEATURES, HIDDEN, E, D>,
-    pub(crate) own2: Linear<HIDDEN, HIDDEN, E, D>,
-    pub(crate) int1: Linear<INTRUDER_FEATURES, HIDDEN, E, D>,
-    pub(crate) int2: Linear<HIDDEN, HIDDEN, E, D>,
-    pub(crate) intent1: Linear<HIDDEN, HIDDEN, E, D>,
-    pub(crate) intent2: Linear<HIDDEN, HIDDEN, E, D>,
-    pub(crate) intent3: Linear<HIDDEN, HIDDEN, E, D>,
-    pub(crate) intent_out: Linear<HIDDEN, ACTIONS, E, D>,
-    pub(crate) merge_h: Linear<HIDDEN, HIDDEN, E, D>,
-    pub(crate) merge_p: UnbiasedLinear<ACTIONS, HIDDEN, E, D>,
-    pub(crate) query: Linear<HIDDEN, HIDDEN, E, D>,
-    pub(crate) key: Linear<HIDDEN, HIDDEN, E, D>,
-    pub(crate) value: Linear<HIDDEN, HIDDEN, E, D>,
-    pub(crate) fc1_own: Linear<HIDDEN, TRUNK, E, D>,
-    pub(crate) fc1_ctx: UnbiasedLinear<HIDDEN, TRUNK, E, D>,
-    pub(crate) fc2: Linear<TRUNK, TRUNK, E, D>,
-    pub(crate) policy: Linear<TRUNK, ACTIONS, E, D>,
-    pub(crate) value_head: Linear<TRUNK, 1, E, D>,
-    pub(crate) attention: Attention,
+/// The network's layers, described once: each row is a layer's parameter
+/// name (as checkpoints save it), its [`Layer`] and its dfdx module with
+/// inputs and outputs. From the table come [`Network`]'s fields, dfdx's
+/// visitor of its parameters (their names), [`Layer`] with [`Layer::ALL`],
+/// and [`Network::weights`]; the forward pass (`forward.rs`) names layers
+/// by [`Layer`].
+macro_rules! layers {
+    ($($field:ident: $layer:ident = $module:ident<$i:tt, $o:tt>;)*) => {
+        /// The weights of one model (one reward function), and the form of its
+        /// attention ([`Attention`], not a weight: saved in a checkpoint's
+        /// metadata). D2MAV-A leaves the intent and merge layers unused; the
+        /// authors' attention the query layer and the value bias.
+        #[derive(Debug, Clone)]
+        pub struct Network<E: Dtype, D: Device<E>> {
+            $(pub(crate) $field: $module<$i, $o, E, D>,)*
+            pub(crate) attention: Attention,
+        }
+
+        impl<E, D: Device<E>> TensorCollection<E, D> for Network<E, D>
+        where
+            E: Dtype + num_traits::Float + rand_distr::uniform::SampleUniform,
+        {
+            type To<E2: Dtype, D2: Device<E2>> = Network<E2, D2>;
+
+            fn iter_tensors<V: ModuleVisitor<Self, E, D>>(
+                visitor: &mut V,
+            ) -> Result<Option<Self::To<V::E2, V::D2>>, V::Err> {
+                visitor.visit_fields(
+                    nested!($(Self::module(stringify!($field), |s| &s.$field, |s| &mut s.$field)),*),
+                    |nested_pattern!($($field),*)| Network {
+                        $($field,)*
+                        // Not a tensor: dfdx builds the default, `Network::new` sets it.
+                        attention: Attention::default(),
+                    },
+                )
+            }
+        }
+
+        /// The network's layers, in the order of its parameters. A layer on
+        /// a concatenation `[a, b]` is two: the one with the bias (`MergeH`,
+        /// `Fc1Own`) and a bias-free one (`MergeP`, `Fc1Ctx`).
+        #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+        pub(crate) enum Layer {
+            $($layer,)*
+        }
+
+        impl Layer {
+            /// Every layer, in order (`ALL[l as usize] == l`).
+            pub(crate) const ALL: &'static [Layer] = &[$(Layer::$layer,)*];
+        }
+
+        impl Network<f32, Cpu> {
+            /// Layer `l`'s weights.
+            pub(crate) fn weights(&self, l: Layer) -> Weights {
+                match l {
+                    $(Layer::$layer => self.$field.weights(),)*
+                }
+            }
+        }
+    };
 }
 
-impl<E, D: Device<E>> TensorCollection<E, D> for Network<E, D>
-where
-    E: Dtype + num_traits::Float + rand_distr::uniform::SampleUniform,
-{
-    type To<E2: Dtype, D2: Device<E2>> = Network<E2, D2>;
+/// `(a, (b, (c,)))` from `a, b, c`: dfdx visits tuples of at most six fields.
+macro_rules! nested {
+    ($a:expr) => { ($a,) };
+    ($a:expr, $($rest:expr),+) => { ($a, nested!($($rest),+)) };
+}
 
-    fn iter_tensors<V: ModuleVisitor<Self, E, D>>(
-        visitor: &mut V,
-    ) -> Result<Option<Self::To<V::E2, V::D2>>, V::Err> {
-        visitor.visit_fields(
-            (
-                (
-                    Self::module("own1", |s| &s.own1, |s| &mut s.own1),
-                    Self::module("own2", |s| &s.own2, |s| &mut s.own2),
-                    Self::module("int1", |s| &s.int1, |s| &mut s.int1),
-                    Self::module("int2", |s| &s.int2, |s| &mut s.int2),
-                    Self::module("intent1", |s| &s.intent1, |s| &mut s.intent1),
-                    Self::module("intent2", |s| &s.intent2, |s| &mut s.intent2),
-                ),
-                (
-                    Self::module("intent3", |s| &s.intent3, |s| &mut s.intent3),
-                    Self::module("intent_out", |s| &s.intent_out, |s| &mut s.intent_out),
-                    Self::module("merge_h", |s| &s.merge_h, |s| &mut s.merge_h),
-                    Self::module("merge_p", |s| &s.merge_p, |s| &mut s.merge_p),
-                    Self::module("query", |s| &s.query, |s| &mut s.query),
-                    Self::module("key", |s| &s.key, |s| &mut s.key),
-                ),
-                (
-                    Self::module("value", |s| &s.value, |s| &mut s.value),
-                    Self::module("fc1_own", |s| &s.fc1_own, |s| &mut s.fc1_own),
-                    Self::module("fc1_ctx", |s| &s.fc1_ctx, |s| &mut s.fc1_ctx),
-                    Self::module("fc2", |s| &s.fc2, |s| &mut s.fc2),
-                    Self::module("policy", |s| &s.policy, |s| &mut s.policy),
-                    Self::module("value_head", |s| &s.value_head, |s| &mut s.value_head),
-                ),
-            ),
-            |(
-                (own1, own2, int1, int2, intent1, intent2),
-                (intent3, intent_out, merge_h, merge_p, query, key),
-                (value, fc1_own, fc1_ctx, fc2, policy, value_head),
-            )| Network {
-                own1,
-                own2,
-                int1,
-                int2,
-                intent1,
-                intent2,
-                intent3,
-                intent_out,
-                merge_h,
-                merge_p,
-                query,
-                key,
-                value,
-                fc1_own,
-                fc1_ctx,
-                fc2,
-                policy,
-                value_head,
-                // Not a tensor: dfdx builds the default, `Network::new` sets it.
-                attention: Attention::default(),
-            },
-        )
-    }
+/// The pattern of [`nested!`]'s value.
+macro_rules! nested_pattern {
+    ($a:ident) => { ($a,) };
+    ($a:ident, $($rest:ident),+) => { ($a, nested_pattern!($($rest),+)) };
+}
+
+layers! {
+    own1: Own1 = Linear<OWNSHIP_FEATURES, HIDDEN>;
+    own2: Own2 = Linear<HIDDEN, HIDDEN>;
+    int1: Int1 = Linear<INTRUDER_FEATURES, HIDDEN>;
+    int2: Int2 = Linear<HIDDEN, HIDDEN>;
+    intent1: Intent1 = Linear<HIDDEN, HIDDEN>;
+    intent2: Intent2 = Linear<HIDDEN, HIDDEN>;
+    intent3: Intent3 = Linear<HIDDEN, HIDDEN>;
+    intent_out: IntentOut = Linear<HIDDEN, ACTIONS>;
+    merge_h: MergeH = Linear<HIDDEN, HIDDEN>;
+    merge_p: MergeP = UnbiasedLinear<ACTIONS, HIDDEN>;
+    query: Query = Linear<HIDDEN, HIDDEN>;
+    key: Key = Linear<HIDDEN, HIDDEN>;
+    value: Value = Linear<HIDDEN, HIDDEN>;
+    fc1_own: Fc1Own = Linear<HIDDEN, TRUNK>;
+    fc1_ctx: Fc1Ctx = UnbiasedLinear<HIDDEN, TRUNK>;
+    fc2: Fc2 = Linear<TRUNK, TRUNK>;
+    policy: Policy = Linear<TRUNK, ACTIONS>;
+    value_head: ValueHead = Linear<TRUNK, 1>;
 }
 
 /// A minibatch of observations: `b` ownships and their intruders, ragged
@@ -221,30 +223,6 @@ impl Network<f32, Cpu> {
         let Outputs { logits, value, intent } = forward(&mut pass, framework);
         let value = value.reshape_like(&(x.batch(),));
         NetOutput { logits, value, intent }
-    }
-
-    /// Layer `l`'s weights.
-    pub(crate) fn weights(&self, l: Layer) -> Weights {
-        match l {
-            Layer::Own1 => Weights::of(&self.own1),
-            Layer::Own2 => Weights::of(&self.own2),
-            Layer::Int1 => Weights::of(&self.int1),
-            Layer::Int2 => Weights::of(&self.int2),
-            Layer::Intent1 => Weights::of(&self.intent1),
-            Layer::Intent2 => Weights::of(&self.intent2),
-            Layer::Intent3 => Weights::of(&self.intent3),
-            Layer::IntentOut => Weights::of(&self.intent_out),
-            Layer::MergeH => Weights::of(&self.merge_h),
-            Layer::MergeP => Weights::unbiased(&self.merge_p),
-            Layer::Query => Weights::of(&self.query),
-            Layer::Key => Weights::of(&self.key),
-            Layer::Value => Weights::of(&self.value),
-            Layer::Fc1Own => Weights::of(&self.fc1_own),
-            Layer::Fc1Ctx => Weights::unbiased(&self.fc1_ctx),
-            Layer::Fc2 => Weights::of(&self.fc2),
-            Layer::Policy => Weights::of(&self.policy),
-            Layer::ValueHead => Weights::of(&self.value_head),
-        }
     }
 }
 

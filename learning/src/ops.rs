@@ -125,6 +125,24 @@ impl Weights {
     }
 }
 
+/// A dfdx layer module whose weights a fused operation reads.
+pub(crate) trait WeightsOf {
+    /// Its weights, copied.
+    fn weights(&self) -> Weights;
+}
+
+impl<const I: usize, const O: usize> WeightsOf for Linear<I, O, f32, Cpu> {
+    fn weights(&self) -> Weights {
+        Weights::of(self)
+    }
+}
+
+impl<const I: usize, const O: usize> WeightsOf for UnbiasedLinear<I, O, f32, Cpu> {
+    fn weights(&self) -> Weights {
+        Weights::unbiased(self)
+    }
+}
+
 /// One input of a fused layer: its rows (a copy, which the backward pass
 /// keeps), the tensor their gradient goes to (none for input data), and the
 /// weights that map them.
