@@ -16,8 +16,11 @@ use thiserror::Error;
 /// Environment settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EnvConfig {
-    /// One reward function per model; an entering aircraft gets one uniformly at random.
-    pub models: Vec<RewardParams>,
+    /// The reward functions, one per model (network); an entering aircraft
+    /// gets one uniformly at random. Saved as `models` (the paper's word
+    /// for their number, Table VI).
+    #[serde(rename = "models")]
+    pub reward_functions: Vec<RewardParams>,
     /// Sensing radius for intruders, m (the paper: 50 nmi).
     pub intruder_radius: f64,
     /// Most intruders in an observation, nearest first.
@@ -58,7 +61,7 @@ fn paper_los_reward() -> f64 {
 impl Default for EnvConfig {
     fn default() -> Self {
         Self {
-            models: RewardParams::first(3),
+            reward_functions: RewardParams::first(3),
             intruder_radius: INTRUDER_RADIUS,
             max_intruders: 32,
             max_steps: 3_000,
@@ -180,7 +183,7 @@ const MODEL_STREAM: u64 = 1;
 impl Env {
     /// An environment over `scenario`.
     pub fn new(scenario: Scenario, config: EnvConfig) -> Result<Self, EnvError> {
-        if config.models.is_empty() {
+        if config.reward_functions.is_empty() {
             return Err(EnvError::NoModels);
         }
         let norm = Normalisation::new(
@@ -188,7 +191,7 @@ impl Env {
             scenario.performance,
             scenario.sim.separation,
             config.intruder_radius,
-            config.models.len(),
+            config.reward_functions.len(),
         );
         let sim = scenario.simulator();
         Ok(Self {
@@ -264,7 +267,7 @@ impl Env {
         self.model_of.clear();
         let arrivals = self.scenario.arrivals(seed);
         let entered = &self.sim.reset(arrivals).expect("arrivals of the scenario's own routes").entered;
-        assign(&mut self.model_of, &mut self.rng, self.config.models.len(), entered);
+        assign(&mut self.model_of, &mut self.rng, self.config.reward_functions.len(), entered);
         self.done = self.sim.is_done();
         self.encode();
         &self.obs
@@ -312,7 +315,7 @@ impl Env {
         t.left.clear();
         t.left.extend(events.goals.iter().map(|g| g.id));
         t.left.extend(events.losses.iter().flat_map(|l| l.pair));
-        assign(&mut self.model_of, &mut self.rng, self.config.models.len(), &events.entered);
+        assign(&mut self.model_of, &mut self.rng, self.config.reward_functions.len(), &events.entered);
 
         std::mem::swap(&mut self.obs, &mut self.prev);
         self.encode();
@@ -328,7 +331,7 @@ impl Env {
         t.intruder_probs.resize_with(groups, Vec::new);
         let aircraft = self.sim.aircraft();
         for (model, g) in prev.groups.iter().enumerate() {
-            let params = &self.config.models[model];
+            let params = &self.config.reward_functions[model];
             let (rewards, outcomes) = (&mut t.rewards[model], &mut t.outcomes[model]);
             rewards.clear();
             outcomes.clear();

@@ -149,7 +149,7 @@ pub fn observe_episode(
     seed: u64,
     observer: &mut dyn EpisodeObserver,
 ) {
-    assert_eq!(policies.len(), env.config().models.len(), "one policy per model");
+    assert_eq!(policies.len(), env.config().reward_functions.len(), "one policy per model");
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(POLICY_STREAM);
     env.reset(seed);

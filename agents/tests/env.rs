@@ -30,7 +30,8 @@ waypoints = [{ lat = 41.0, lon = -93.4 }, { lat = 41.0, lon = -92.6 }]
 fn observation_of_a_placed_pair_by_hand() {
     let scenario = Scenario::from_toml(PAIR, "pair.toml").unwrap();
     let mut env =
-        Env::new(scenario, EnvConfig { models: RewardParams::first(2), ..EnvConfig::default() }).unwrap();
+        Env::new(scenario, EnvConfig { reward_functions: RewardParams::first(2), ..EnvConfig::default() })
+            .unwrap();
     let obs = env.reset(3).clone();
     assert_eq!(obs.agents(), 2);
     let proj = Projection { zone: 15, south: false };
@@ -190,8 +191,11 @@ fn wrong_decision_count_is_an_error() {
     env.reset(1);
     let d = Decisions::default();
     assert!(env.step(&d).is_err());
-    assert!(Env::new(Scenario::builtin("a").unwrap(), EnvConfig { models: vec![], ..EnvConfig::default() })
-        .is_err());
+    assert!(Env::new(
+        Scenario::builtin("a").unwrap(),
+        EnvConfig { reward_functions: vec![], ..EnvConfig::default() }
+    )
+    .is_err());
 }
 
 #[test]
@@ -212,7 +216,7 @@ proptest! {
     #[test]
     fn observations_and_rewards_in_range(seed in any::<u64>(), case in 0..4usize, models in 1..6usize) {
         let name = ["a", "b", "c", "d"][case];
-        let config = EnvConfig { models: RewardParams::first(models), ..EnvConfig::default() };
+        let config = EnvConfig { reward_functions: RewardParams::first(models), ..EnvConfig::default() };
         let mut env = Env::new(Scenario::builtin(name).unwrap(), config.clone()).unwrap();
         env.reset(seed);
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -249,7 +253,7 @@ proptest! {
             }
             let t = env.step(&d).unwrap();
             for (m, rewards) in t.rewards.iter().enumerate() {
-                let lo = config.models[m].min_reward() as f32;
+                let lo = config.reward_functions[m].min_reward() as f32;
                 prop_assert!(rewards.iter().all(|&r| r >= lo - 1e-6 && r <= 0.0));
             }
             if t.done {
@@ -346,7 +350,7 @@ fn reward_and_simulator_agree_on_the_separation_distance() {
     let scenario = Scenario::from_toml(&text, "c5.toml").unwrap();
     assert_relative_eq!(scenario.sim.separation, 5.0 * 1852.0);
     let config = EnvConfig::default();
-    let models = config.models.clone();
+    let models = config.reward_functions.clone();
     let (mut lost, mut flying) = (0, 0);
     for_each_reward(scenario, config, 3, |o, r, a, m| {
         let p = models[m];
@@ -370,7 +374,7 @@ fn reward_and_simulator_agree_on_the_separation_distance() {
 #[test]
 fn the_los_reward_setting_is_paid_at_a_loss() {
     let config = EnvConfig { los_reward: agents::LOS_REWARD_ABSORBING, ..EnvConfig::default() };
-    let models = config.models.clone();
+    let models = config.reward_functions.clone();
     let mut lost = 0;
     for_each_reward(Scenario::builtin("c").unwrap(), config, 2, |o, r, a, m| {
         if o == agents::Outcome::Los {

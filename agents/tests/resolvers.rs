@@ -138,7 +138,7 @@ fn the_shield_overrides_exactly_when_a_loss_is_predicted_within_its_lookahead() 
 fn an_episode_record_marks_every_override() {
     let scenario = scenarios::Scenario::builtin("c").unwrap();
     let v = scenario.performance.speed_initial;
-    let config = agents::EnvConfig { models: agents::RewardParams::first(1), ..Default::default() };
+    let config = agents::EnvConfig { reward_functions: agents::RewardParams::first(1), ..Default::default() };
     let mut env = agents::Env::new(scenario, config).unwrap();
     let mut policies: Vec<Box<dyn Policy>> =
         vec![Box::new(Shield::new(Box::new(HoldPolicy), Box::new(MvpPolicy::new(v))))];

@@ -81,7 +81,8 @@ pub fn evaluate(
         .into_par_iter()
         .map_init(
             || {
-                let policies: Vec<Box<dyn Policy>> = (0..config.models.len()).map(make_policy).collect();
+                let policies: Vec<Box<dyn Policy>> =
+                    (0..config.reward_functions.len()).map(make_policy).collect();
                 (env.clone(), policies)
             },
             |(env, policies), i| {
@@ -104,7 +105,7 @@ pub fn evaluate(
         metrics.push(m);
         intent.merge(i);
     }
-    names.extend((0..config.models.len()).map(|m| make_policy(m).name()));
+    names.extend((0..config.reward_functions.len()).map(|m| make_policy(m).name()));
     Evaluation {
         policies: names,
         score: Stats::of(metrics.iter().map(|m| m.score as f64)),

@@ -71,8 +71,9 @@ pub struct Meta {
     /// written before it existed keep their checksum and load as before.
     #[serde(default, skip_serializing_if = "Attention::is_default")]
     pub attention: Attention,
-    /// One reward function per model.
-    pub models: Vec<RewardParams>,
+    /// The reward functions, one per model (saved as `models`).
+    #[serde(rename = "models")]
+    pub reward_functions: Vec<RewardParams>,
     /// Scenario name it was trained on.
     pub scenario: String,
     /// Training episodes played.
@@ -204,7 +205,7 @@ pub fn load(path: &Path) -> Result<Checkpoint, CheckpointError> {
             )));
         }
     }
-    let models = meta.models.len();
+    let models = meta.reward_functions.len();
     if models == 0 {
         return Err(corrupt("the metadata lists no model".into()));
     }

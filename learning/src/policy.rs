@@ -52,7 +52,7 @@ impl LearnedPolicy {
     pub fn load_all(path: &Path) -> Result<Vec<LearnedPolicy>, CheckpointError> {
         let ckpt = load(path)?;
         let dev = Cpu::default();
-        (0..ckpt.meta.models.len())
+        (0..ckpt.meta.reward_functions.len())
             .map(|m| {
                 let mut net = Network::new(&dev).with_attention(ckpt.meta.attention);
                 ckpt.restore_net(m, &mut net, path)?;

@@ -217,7 +217,7 @@ impl Trainer {
         let env = Env::new(scenario.clone(), config.env.clone())?;
         let dev = Cpu::seed_from_u64(config.seed);
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
-        let models = config.env.models.len();
+        let models = config.env.reward_functions.len();
         let mut nets: Vec<CpuNet> =
             (0..models).map(|_| Network::new(&dev).with_attention(config.attention)).collect();
         match config.ppo.init {
@@ -265,9 +265,9 @@ impl Trainer {
             ),
             (
                 "models",
-                ckpt.meta.models != config.env.models,
-                format!("{:?}", config.env.models),
-                format!("{:?}", ckpt.meta.models),
+                ckpt.meta.reward_functions != config.env.reward_functions,
+                format!("{:?}", config.env.reward_functions),
+                format!("{:?}", ckpt.meta.reward_functions),
             ),
             (
                 "scenario",
@@ -311,7 +311,7 @@ impl Trainer {
             format: checkpoint::FORMAT_VERSION,
             framework: self.config.framework,
             attention: self.config.attention,
-            models: self.config.env.models.clone(),
+            reward_functions: self.config.env.reward_functions.clone(),
             scenario: self.scenario.name.clone(),
             episode: self.episode,
             updates: self.updates,

@@ -23,7 +23,7 @@ waypoints = [{ lat = 40.583, lon = -93.0 }, { lat = 41.417, lon = -93.0 }]
 
 fn config(framework: Framework, episodes: u64) -> TrainConfig {
     TrainConfig {
-        env: EnvConfig { models: RewardParams::first(1), ..EnvConfig::default() },
+        env: EnvConfig { reward_functions: RewardParams::first(1), ..EnvConfig::default() },
         ppo: PpoConfig { learning_rate: 1e-3, minibatch_size: 256, update_epochs: 4, ..PpoConfig::default() },
         episodes_per_update: 8,
         workers: 2,
@@ -34,7 +34,7 @@ fn config(framework: Framework, episodes: u64) -> TrainConfig {
 #[test]
 fn a_trained_policy_avoids_the_loss_that_hold_suffers() {
     let scenario = Scenario::from_toml(DUEL, "duel.toml").unwrap();
-    let env = EnvConfig { models: RewardParams::first(1), ..EnvConfig::default() };
+    let env = EnvConfig { reward_functions: RewardParams::first(1), ..EnvConfig::default() };
     let hold = evaluate(&scenario, &env, &|_| Box::new(HoldPolicy) as Box<dyn Policy>, 20, 99);
     assert_eq!(hold.score.mean, 0.0, "the duel must be a certain loss when nobody acts");
     let random = evaluate(&scenario, &env, &|_| Box::new(RandomPolicy) as Box<dyn Policy>, 20, 99);

@@ -318,7 +318,7 @@ impl Lane {
         }
         if self.env.is_done() {
             if let Some(r) = self.recorder.take() {
-                let names = vec!["python".to_string(); self.env.config().models.len()];
+                let names = vec!["python".to_string(); self.env.config().reward_functions.len()];
                 self.last_record = Some(r.finish(&self.env, names, self.seed));
             }
         }
@@ -378,7 +378,7 @@ impl VecEnv {
         }
         let defaults = EnvConfig::default();
         let config = EnvConfig {
-            models: RewardParams::first(models),
+            reward_functions: RewardParams::first(models),
             max_intruders: max_intruders.unwrap_or(defaults.max_intruders),
             intruders: IntruderRule::from_name(intruders).ok_or_else(|| {
                 value_error(format!("unknown intruders `{intruders}`: expected reachable or paper"))
@@ -421,7 +421,7 @@ impl VecEnv {
                     los_pairs: 0,
                     recorder: None,
                     last_record: None,
-                    shields: std::sync::Mutex::new(shields(config.models.len())),
+                    shields: std::sync::Mutex::new(shields(config.reward_functions.len())),
                     overridden: Vec::new(),
                     overrides: 0,
                 })
@@ -451,7 +451,7 @@ impl VecEnv {
     /// Number of reward functions.
     #[getter]
     fn models(&self) -> usize {
-        self.lanes[0].env.config().models.len()
+        self.lanes[0].env.config().reward_functions.len()
     }
 
     /// The scenario's name.

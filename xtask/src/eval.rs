@@ -90,7 +90,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
         Some(name) => crate::policies::shielded(make, name, &scenario)?,
     };
     let config = EnvConfig {
-        models: crate::policies::reward_functions(args.models)?,
+        reward_functions: crate::policies::reward_functions(args.models)?,
         intruders: crate::train::intruder_rule(&args.intruders)?,
         ..EnvConfig::default()
     };

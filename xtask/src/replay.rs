@@ -61,8 +61,10 @@ pub fn run(args: ReplayArgs) -> Result<()> {
                 None => make,
                 Some(name) => crate::policies::shielded(make, name, &scenario)?,
             };
-            let config =
-                EnvConfig { models: crate::policies::reward_functions(args.models)?, ..EnvConfig::default() };
+            let config = EnvConfig {
+                reward_functions: crate::policies::reward_functions(args.models)?,
+                ..EnvConfig::default()
+            };
             let mut env = Env::new(scenario.clone(), config)?;
             let mut policies: Vec<_> = (0..args.models).map(&make).collect();
             record_episode(&mut env, &mut policies, args.seed)

@@ -103,8 +103,10 @@ pub fn run(args: StressArgs) -> Result<()> {
     if args.episodes == 0 {
         bail!("--episodes must be at least 1");
     }
-    let config =
-        agents::EnvConfig { models: crate::policies::reward_functions(args.models)?, ..Default::default() };
+    let config = agents::EnvConfig {
+        reward_functions: crate::policies::reward_functions(args.models)?,
+        ..Default::default()
+    };
     let mut names: Vec<(String, Option<&str>)> = args.policy.iter().map(|p| (p.clone(), None)).collect();
     if let Some(s) = &args.shield {
         names.extend(args.policy.iter().map(|p| (p.clone(), Some(s.as_str()))));

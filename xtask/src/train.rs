@@ -150,7 +150,7 @@ pub fn config(args: &TrainArgs) -> Result<TrainConfig> {
     let preset = Preset::from_name(&args.preset)
         .with_context(|| format!("unknown --preset `{}`: expected ours or paper", args.preset))?;
     let mut c = TrainConfig::preset(preset, framework(&args.framework)?, args.episodes, args.seed);
-    c.env.models = crate::policies::reward_functions(args.models)?;
+    c.env.reward_functions = crate::policies::reward_functions(args.models)?;
     c.env.intruders = intruder_rule(&args.intruders)?;
     c.ppo.precision = args.precision.value;
     if let Some(name) = &args.attention {
@@ -308,7 +308,7 @@ pub fn train(
         Trainer::new(scenario, config.clone())?
     };
     crate::write::atomic(&run.out.join(CONFIG), serde_json::to_string_pretty(&run_file)?.as_bytes())?;
-    let models = config.env.models.len();
+    let models = config.env.reward_functions.len();
     let new_log = !log.exists();
     let file = std::fs::OpenOptions::new()
         .create(true)

@@ -256,7 +256,7 @@ fn realtime(stages: &Stages<'_>, conditions: &[Condition]) -> Result<Option<(usi
     let mut policies: Vec<Box<dyn Policy>> =
         LearnedPolicy::load_all(&file)?.into_iter().map(|p| Box::new(p) as Box<dyn Policy>).collect();
     let models = policies.len();
-    let config = EnvConfig { models: RewardParams::first(models), ..EnvConfig::default() };
+    let config = EnvConfig { reward_functions: RewardParams::first(models), ..EnvConfig::default() };
     let mut env = agents::Env::new(scenarios::Scenario::builtin("d")?, config)?;
     // Fly case D with the rule controller to its peak, then time the learned models there.
     let nominal = env.scenario().performance.speed_initial;

@@ -179,7 +179,7 @@ impl Stages<'_> {
         self.cached(&Stage::Train(*c, f), || {
             let mut config =
                 TrainConfig::preset(self.budget.preset, f, self.budget.episodes(c.case), TRAIN_SEED);
-            config.env.models = RewardParams::first(c.models);
+            config.env.reward_functions = RewardParams::first(c.models);
             config.ppo.precision = self.budget.precision;
             if let Some(w) = self.workers {
                 anyhow::ensure!((1..=1024).contains(&w), "--workers must be 1 to 1024, got {w}");
@@ -217,7 +217,8 @@ impl Stages<'_> {
         self.cached(&stage, || {
             let mut scenario = self.scenario(c)?;
             scenario.sim.los_detection = detection;
-            let config = EnvConfig { models: RewardParams::first(c.models), ..EnvConfig::default() };
+            let config =
+                EnvConfig { reward_functions: RewardParams::first(c.models), ..EnvConfig::default() };
             let (name, weights) = match tested {
                 Tested::Learned(f) => {
                     let file = crate::policies::weights_file(&self.run_dir(c, f));
