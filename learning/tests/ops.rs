@@ -14,6 +14,7 @@ use dfdx::nn::modules::{Linear, Module, UnbiasedLinear};
 use dfdx::prelude::*;
 use learning::ops::{attention_pool, linear, linear_pair, stack, Activation, Attention, NextLayer};
 use learning::{with_precision, Precision};
+use proptest::strategy::Strategy;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -483,10 +484,13 @@ fn bf16_products_are_exact_on_bf16_inputs() {
 proptest::proptest! {
     /// Through an identity weight, a bf16 product is the input rounded to
     /// bf16 (to nearest, ties to even) — the `half` crate's rounding.
-    /// Subnormal inputs are outside: the tiles count them as 0.
+    /// Subnormal inputs are outside: the tiles count them as 0. So are
+    /// inputs above bf16's largest value: they round to infinity, and the
+    /// identity's zeros then make NaNs of the other outputs (∞ · 0).
     #[test]
     fn bf16_rounding_is_to_nearest_even(x in proptest::collection::vec(
-        proptest::num::f32::NORMAL | proptest::num::f32::ZERO, D)) {
+        (proptest::num::f32::NORMAL | proptest::num::f32::ZERO)
+            .prop_filter("finite in bf16", |x| half::bf16::from_f32(*x).is_finite()), D)) {
         if amx_here() {
             let dev = Cpu::seed_from_u64(11);
             let mut layer: Square = dev.build_module::<builders::Linear<D, D>, f32>();

@@ -192,18 +192,35 @@ fn pack_rows(a: Strided<'_>, (m, k): (usize, usize), (mp, lda): (usize, usize), 
     }
     rows.for_each(|row| row[k..].fill(0));
     for j0 in (0..k).step_by(PANEL) {
-        // A transposed operand (a weight gradient's `dzᵀ`): 16 of its columns
-        // at a time, whose rows of `out` stay in L1 while they fill.
-        for j in j0..(j0 + PANEL).min(k) {
-            if a.rs == 1 {
-                let column = &a.data[j * a.cs..j * a.cs + m];
-                column.iter().enumerate().for_each(|(i, x)| out[i * lda + j] = round(*x));
-            } else {
+        let width = PANEL.min(k - j0);
+        if a.rs == 1 {
+            // A transposed operand (a weight gradient's `dzᵀ`): each of its
+            // columns is a contiguous row of `dz`. 16 columns at a time,
+            // `T_ROWS` rows of `out` at a time: the columns rounded in one
+            // vector pass each, then transposed through L1.
+            let mut t = [0u16; PANEL * T_ROWS];
+            for i0 in (0..m).step_by(T_ROWS) {
+                let h = T_ROWS.min(m - i0);
+                for (c, tc) in t.chunks_exact_mut(T_ROWS).enumerate().take(width) {
+                    let at = (j0 + c) * a.cs + i0;
+                    round_slice(&a.data[at..at + h], &mut tc[..h]);
+                }
+                for i in 0..h {
+                    let dst = &mut out[(i0 + i) * lda + j0..(i0 + i) * lda + j0 + width];
+                    dst.iter_mut().enumerate().for_each(|(c, d)| *d = t[c * T_ROWS + i]);
+                }
+            }
+        } else {
+            for j in j0..j0 + width {
                 (0..m).for_each(|i| out[i * lda + j] = round(a.data[i * a.rs + j * a.cs]));
             }
         }
     }
 }
+
+/// Rows of `out` a transposed operand is packed into at a time (its
+/// rounded columns, 16 × `T_ROWS` values, stay in L1).
+const T_ROWS: usize = 256;
 
 /// `b` (k × n) packed into VNNI panels of 16 columns (`np / 16` panels of
 /// `kp · 16`): in panel `p`, the 32 values at `r · 32` are
