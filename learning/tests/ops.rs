@@ -529,3 +529,64 @@ fn bf16_inference_is_close_to_f32() {
     close(Precision::Bf16, &h.1, &f.1, "values");
     close(Precision::Bf16, &h.2, &f.2, "intent probabilities");
 }
+
+/// The gradient of `Σ logits·r₁ + Σ value·r₂ + Σ intent·r₃` with respect to
+/// every parameter of a MAASA network, by an SGD step of rate 1.
+fn network_gradient(p: Precision) -> learning::params::NamedValues {
+    use dfdx::optim::{Sgd, SgdConfig};
+    let (n, k) = (256, 10);
+    let dev = Cpu::seed_from_u64(21);
+    let net = learning::Network::<f32, Cpu>::new(&dev);
+    let s = learning::rollout::Samples::synthetic(n, k, 22);
+    let input = learning::batch::gather(&dev, &s.rows, &(0..n).collect::<Vec<_>>());
+    let mut rng = ChaCha8Rng::seed_from_u64(23);
+    let (r1, r2, r3) = (random(&mut rng, n * 3), random(&mut rng, n), random(&mut rng, n * k * 3));
+    let g = with_precision(p, || {
+        let (_, tape) = input.own.clone().traced(net.alloc_grads()).split_tape();
+        let out = net.forward(&input, learning::Framework::Maasa, tape);
+        let l1 = (out.logits * dev.tensor_from_vec(r1, (n, Const::<3>))).sum();
+        let l2 = (out.value * dev.tensor_from_vec(r2, (n,))).sum();
+        let l3 =
+            (out.intent.expect("MAASA with intruders") * dev.tensor_from_vec(r3, (n * k, Const::<3>))).sum();
+        (l1 + l2 + l3).backward()
+    });
+    let mut stepped = net.clone();
+    Sgd::new(&stepped, SgdConfig { lr: 1.0, momentum: None, weight_decay: None })
+        .update(&mut stepped, &g)
+        .unwrap();
+    let (before, after) =
+        (learning::params::export(&mut net.clone()), learning::params::export(&mut stepped));
+    before
+        .into_iter()
+        .map(|(name, (shape, b))| {
+            let grad = b.iter().zip(&after[&name].1).map(|(b, a)| b - a).collect();
+            (name, (shape, grad))
+        })
+        .collect()
+}
+
+/// The whole network's backward pass in bf16 points where f32's does: each
+/// parameter's gradient within a cosine of 0.98 of f32's (0.993 or more
+/// measured; a product on a wrong operand would not be), its relative L2
+/// error 5–12 % in the layers below the heads (the rounding of every
+/// product's inputs, summed over 256 samples whose terms largely cancel).
+#[test]
+fn the_networks_bf16_gradient_points_where_f32s_does() {
+    if !amx_here() {
+        return;
+    }
+    let (f, h) = (network_gradient(Precision::F32), network_gradient(Precision::Bf16));
+    for (name, (_, a)) in &f {
+        let b = &h[name].1;
+        let dot: f64 = a.iter().zip(b).map(|(x, y)| f64::from(*x) * f64::from(*y)).sum();
+        let norm = |v: &[f32]| v.iter().map(|x| f64::from(*x).powi(2)).sum::<f64>().sqrt();
+        let (na, nb) = (norm(a), norm(b));
+        if na == 0.0 {
+            // `key.bias`: no gradient in either (the softmax cancels it).
+            assert_eq!(nb, 0.0, "{name}");
+            continue;
+        }
+        let cos = dot / (na * nb);
+        assert!(cos > 0.98, "{name}: cosine {cos} between the bf16 and f32 gradients");
+    }
+}
