@@ -178,29 +178,25 @@ fn best_weights_are_those_of_the_best_rolling_window() {
     )
     .unwrap();
     let run = dir.join("run");
-    let (ok, _, err) = xtask(&[
-        "train",
-        "--scenario",
-        sector.to_str().unwrap(),
-        "--episodes",
-        "170",
-        "--models",
-        "1",
-        "--out",
-        run.to_str().unwrap(),
-        "--quiet",
-        "--episodes-per-update",
-        "10",
-        "--minibatch",
-        "256",
-    ]);
-    assert!(ok, "{err}");
-    let log = std::fs::read_to_string(run.join("episodes.csv")).unwrap();
-    let scores: Vec<f64> =
-        log.lines().skip(1).map(|l| l.split(',').nth(2).unwrap().parse().unwrap()).collect();
-    assert_eq!(scores.len(), 170);
+    // Training on the tiny sector to `episodes`, with `extra` flags.
+    let train = |episodes: &str, extra: &str| {
+        let (sector, run) = (sector.to_str().unwrap(), run.to_str().unwrap());
+        let mut args =
+            vec!["train", "--scenario", sector, "--episodes", episodes, "--models", "1", "--out", run];
+        args.extend(["--episodes-per-update", "10", "--minibatch", "256", extra]);
+        let (ok, _, err) = xtask(&args);
+        assert!(ok, "{err}");
+        err
+    };
+    let scores = || -> Vec<f64> {
+        let log = std::fs::read_to_string(run.join("episodes.csv")).unwrap();
+        log.lines().skip(1).map(|l| l.split(',').nth(2).unwrap().parse().unwrap()).collect()
+    };
+    train("170", "--quiet");
+    let scores_170 = scores();
+    assert_eq!(scores_170.len(), 170);
     // The first full 150-episode window with the highest mean.
-    let means: Vec<f64> = (149..170).map(|e| scores[e - 149..=e].iter().sum::<f64>() / 150.0).collect();
+    let means: Vec<f64> = (149..170).map(|e| scores_170[e - 149..=e].iter().sum::<f64>() / 150.0).collect();
     let top = means.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
     let expected = 149 + means.iter().position(|&m| m > top - 1e-9).unwrap();
     let info: serde_json::Value =
@@ -212,28 +208,10 @@ fn best_weights_are_those_of_the_best_rolling_window() {
 
     // Resumed, the progress line (plain: stderr is not a terminal here) shows
     // the rolling mean of the whole log at once, not "-" until 150 new episodes.
-    let (ok, _, err) = xtask(&[
-        "train",
-        "--scenario",
-        sector.to_str().unwrap(),
-        "--episodes",
-        "180",
-        "--models",
-        "1",
-        "--out",
-        run.to_str().unwrap(),
-        "--resume",
-        "--episodes-per-update",
-        "10",
-        "--minibatch",
-        "256",
-    ]);
-    assert!(ok, "{err}");
-    let log = std::fs::read_to_string(run.join("episodes.csv")).unwrap();
-    let scores: Vec<f64> =
-        log.lines().skip(1).map(|l| l.split(',').nth(2).unwrap().parse().unwrap()).collect();
-    assert_eq!(scores.len(), 180);
-    let mean = scores[30..].iter().sum::<f64>() / 150.0;
+    let err = train("180", "--resume");
+    let scores_180 = scores();
+    assert_eq!(scores_180.len(), 180);
+    let mean = scores_180[30..].iter().sum::<f64>() / 150.0;
     let last = err.lines().rev().find(|l| l.contains("180/180 episodes")).unwrap_or_else(|| panic!("{err}"));
     assert!(last.contains(&format!("score(150) {mean:.2},")), "expected {mean:.2} in {last}");
     std::fs::remove_dir_all(dir).ok();
