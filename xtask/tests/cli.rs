@@ -93,34 +93,16 @@ fn train_resume_and_evaluate_a_run() {
     .unwrap();
     let run = dir.join("run");
     let (s, r) = (sector.to_str().unwrap(), run.to_str().unwrap());
-    let (ok, _, err) = xtask(&[
-        "train",
-        "--scenario",
-        s,
-        "--episodes",
-        "4",
-        "--models",
-        "2",
-        "--out",
-        r,
-        "--quiet",
-        "--checkpoint-every",
-        "4",
-    ]);
+    // `train` of this run to `episodes` with `models` reward functions and `extra` flags.
+    let train = |episodes: &str, models: &str, extra: &[&str]| {
+        let mut args =
+            vec!["train", "--scenario", s, "--episodes", episodes, "--models", models, "--out", r, "--quiet"];
+        args.extend(extra);
+        xtask(&args)
+    };
+    let (ok, _, err) = train("4", "2", &["--checkpoint-every", "4"]);
     assert!(ok, "{err}");
-    let (ok, _, err) = xtask(&[
-        "train",
-        "--scenario",
-        s,
-        "--episodes",
-        "8",
-        "--models",
-        "2",
-        "--out",
-        r,
-        "--quiet",
-        "--resume",
-    ]);
+    let (ok, _, err) = train("8", "2", &["--resume"]);
     assert!(ok, "{err}");
     let log = std::fs::read_to_string(run.join("episodes.csv")).unwrap();
     let episodes: Vec<&str> = log.lines().skip(1).map(|l| l.split(',').next().unwrap()).collect();
@@ -131,36 +113,10 @@ fn train_resume_and_evaluate_a_run() {
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert!(v["mean_score"].as_f64().unwrap() <= 4.0);
     // A mismatched resume is refused with the field named.
-    let (ok, _, err) = xtask(&[
-        "train",
-        "--scenario",
-        s,
-        "--episodes",
-        "9",
-        "--models",
-        "3",
-        "--out",
-        r,
-        "--quiet",
-        "--resume",
-    ]);
+    let (ok, _, err) = train("9", "3", &["--resume"]);
     assert!(!ok && err.contains("models"), "{err}");
     // So is one with another attention form, the default named although files leave it out.
-    let (ok, _, err) = xtask(&[
-        "train",
-        "--scenario",
-        s,
-        "--episodes",
-        "9",
-        "--models",
-        "2",
-        "--attention",
-        "authors",
-        "--out",
-        r,
-        "--quiet",
-        "--resume",
-    ]);
+    let (ok, _, err) = train("9", "2", &["--attention", "authors", "--resume"]);
     assert!(!ok && err.contains("attention = \"scaled\""), "{err}");
     let (ok, _, err) = xtask(&["train", "--scenario", s, "--episodes", "1", "--out", r, "--attention", "x"]);
     assert!(!ok && err.contains("unknown --attention `x`"), "{err}");
