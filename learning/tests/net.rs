@@ -329,3 +329,14 @@ fn an_update_on_ownships_without_intruders_is_fine() {
         assert!(stats.policy_loss.is_finite() && stats.value_loss.is_finite());
     }
 }
+
+#[test]
+fn the_reward_functions_keep_their_saved_name() {
+    // Run files and checkpoints written before the rename say `models`: they must still read.
+    let config = agents::EnvConfig { reward_functions: agents::RewardParams::first(2), ..Default::default() };
+    let json = serde_json::to_value(&config).unwrap();
+    assert_eq!(json["models"].as_array().map(Vec::len), Some(2), "{json}");
+    assert!(json.get("reward_functions").is_none());
+    let back: agents::EnvConfig = serde_json::from_value(json).unwrap();
+    assert_eq!(back, config);
+}
