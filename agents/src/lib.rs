@@ -41,4 +41,4 @@ pub use record::{
 };
 pub use reward::RewardParams;
 pub use rows::ObsRows;
-pub use shield::{Override, Shield};
+pub use shield::{Fallback, Override, Shield, ShieldSpec, Substitution};

@@ -14,11 +14,17 @@
 //! the shield is as good as that prediction. A predicted loss is a closest
 //! approach below `margin · separation`.
 //!
+//! When a loss is predicted under the proposal, [`Substitution`] decides
+//! whether the fallback's advisory is flown: always (the simplex pattern as
+//! written), or only when the same prediction says the fallback's advisory
+//! keeps separation, or when it at least puts the loss later.
+//!
 //! Every override is recorded (aircraft, decision, proposed, substituted);
 //! [`Policy::take_shield_counts`] gives the decisions and overrides so far.
 
 use crate::obs::{Kinematics, ModelBatch, Normalisation};
-use crate::policy::Policy;
+use crate::policy::{Policy, RulePolicy};
+use crate::MvpPolicy;
 use airspace::separation::{encounter, Motion};
 use airspace::{AircraftId, SpeedAdvisory};
 use glam::DVec2;
@@ -37,6 +43,112 @@ pub struct Override {
     pub substituted: SpeedAdvisory,
 }
 
+/// When the shield substitutes the fallback's advisory for a proposal
+/// predicted to lose separation (and different from the fallback's).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Substitution {
+    /// Always: the fallback is trusted wherever the proposal is not.
+    Always,
+    /// Only where the fallback's advisory is itself predicted to keep
+    /// separation; otherwise the proposal is flown.
+    FallbackSafe,
+    /// Where the fallback's advisory is predicted to keep separation or to
+    /// lose it later than the proposal (more time to resolve). The default:
+    /// measured best of the three (README, "Runtime assurance").
+    #[default]
+    LaterLoss,
+}
+
+impl Substitution {
+    /// Every rule, by its name.
+    pub const ALL: [(&'static str, Self); 3] =
+        [("always", Self::Always), ("fallback-safe", Self::FallbackSafe), ("later-loss", Self::LaterLoss)];
+
+    /// The rule's name (as [`std::str::FromStr`] reads it).
+    pub fn name(self) -> &'static str {
+        Self::ALL.iter().find(|(_, r)| *r == self).map_or("", |(n, _)| n)
+    }
+
+    /// Whether to substitute, given the first predicted loss under the
+    /// proposal (s from now) and, asked only when the rule needs it, under
+    /// the fallback's advisory.
+    pub fn substitutes(self, proposed: f64, fallback: impl FnOnce() -> Option<f64>) -> bool {
+        match self {
+            Self::Always => true,
+            Self::FallbackSafe => fallback().is_none(),
+            Self::LaterLoss => fallback().is_none_or(|t| t > proposed),
+        }
+    }
+}
+
+impl std::str::FromStr for Substitution {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        Self::ALL.iter().find(|(n, _)| *n == s).map(|(_, r)| *r).ok_or_else(|| {
+            let names: Vec<_> = Self::ALL.iter().map(|(n, _)| *n).collect();
+            format!("unknown shield substitution `{s}`: expected {}", names.join(", "))
+        })
+    }
+}
+
+/// The fallback a shield flies: a non-learned resolver.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Fallback {
+    /// [`MvpPolicy`], BlueSky's defaults.
+    Mvp,
+    /// [`RulePolicy`].
+    Rule,
+}
+
+/// A shield by name, as command lines and the Python binding take it:
+/// `FALLBACK[:RULE]`, the fallback `mvp` or `rule` and the [`Substitution`]
+/// by its name (default `later-loss`).
+///
+/// ```
+/// use agents::{Fallback, ShieldSpec, Substitution};
+/// let spec: ShieldSpec = "mvp:always".parse().unwrap();
+/// assert_eq!(spec, ShieldSpec { fallback: Fallback::Mvp, substitution: Substitution::Always });
+/// assert_eq!("rule".parse::<ShieldSpec>().unwrap().substitution, Substitution::LaterLoss);
+/// assert!("mvp:sometimes".parse::<ShieldSpec>().is_err());
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ShieldSpec {
+    /// What flies where the proposal is predicted unsafe.
+    pub fallback: Fallback,
+    /// When it does.
+    pub substitution: Substitution,
+}
+
+impl ShieldSpec {
+    /// `inner` under this shield, the fallback returning to `nominal_speed` (m/s).
+    pub fn wrap(self, inner: Box<dyn Policy>, nominal_speed: f64) -> Shield {
+        let fallback: Box<dyn Policy> = match self.fallback {
+            Fallback::Mvp => Box::new(MvpPolicy::new(nominal_speed)),
+            Fallback::Rule => Box::new(RulePolicy::new(nominal_speed)),
+        };
+        Shield::new(inner, fallback).with_substitution(self.substitution)
+    }
+}
+
+impl std::str::FromStr for ShieldSpec {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (fallback, rule) = s.split_once(':').unwrap_or((s, Substitution::default().name()));
+        let fallback = match fallback {
+            "mvp" => Fallback::Mvp,
+            "rule" => Fallback::Rule,
+            other => {
+                return Err(format!(
+                    "unknown shield `{s}`: expected FALLBACK[:RULE], the fallback mvp or rule (not `{other}`)"
+                ))
+            }
+        };
+        Ok(Self { fallback, substitution: rule.parse()? })
+    }
+}
+
 /// A policy under a shield (see the module docs).
 pub struct Shield {
     inner: Box<dyn Policy>,
@@ -45,6 +157,8 @@ pub struct Shield {
     pub lookahead: f64,
     /// Factor on the separation below which a closest approach is a predicted loss.
     pub margin: f64,
+    /// When a predicted loss makes it fly the fallback's advisory.
+    pub substitution: Substitution,
     decisions: u64,
     overrides: Vec<Override>,
     counted: (u64, u64),
@@ -64,6 +178,7 @@ impl Shield {
             fallback,
             lookahead: 300.0,
             margin: 1.05,
+            substitution: Substitution::default(),
             decisions: 0,
             overrides: Vec::new(),
             counted: (0, 0),
@@ -77,19 +192,26 @@ impl Shield {
         &self.overrides
     }
 
-    /// Whether agent `k` of `batch`, flying `advisory`, is predicted to lose
-    /// separation with an intruder within the lookahead.
-    pub fn predicts_loss(
+    /// `self` with substitution rule `rule`.
+    #[must_use]
+    pub fn with_substitution(mut self, rule: Substitution) -> Self {
+        self.substitution = rule;
+        self
+    }
+
+    /// When agent `k` of `batch`, flying `advisory`, is first predicted to
+    /// lose separation with an intruder within the lookahead (s from now).
+    pub fn predicted_loss(
         &self,
         batch: &ModelBatch,
         norm: &Normalisation,
         k: usize,
         advisory: SpeedAdvisory,
-    ) -> bool {
+    ) -> Option<f64> {
         let own = norm.kinematics_of(batch.rows.own_row(k));
         let (own_motion, n) =
             motion(norm, &own, norm.performance.target(advisory, own.speed), self.lookahead);
-        batch.rows.intruder_range(k).any(|r| {
+        let losses = batch.rows.intruder_range(k).filter_map(|r| {
             let intruder = norm.kinematics_of(batch.rows.intruder_row(r));
             let target = match intruder.acceleration {
                 a if a > 0.0 => norm.performance.speed_max,
@@ -97,9 +219,9 @@ impl Shield {
                 _ => intruder.speed,
             };
             let (theirs, m) = motion(norm, &intruder, target, self.lookahead);
-            encounter(&own_motion[..n], &theirs[..m], self.margin * norm.separation)
-                .is_some_and(|e| e.loss.is_some())
-        })
+            encounter(&own_motion[..n], &theirs[..m], self.margin * norm.separation).and_then(|e| e.loss)
+        });
+        losses.min_by(f64::total_cmp)
     }
 }
 
@@ -156,7 +278,11 @@ impl Policy for Shield {
             let decision = self.decisions;
             self.decisions += 1;
             let safe = self.scratch[k];
-            if *a != safe && self.predicts_loss(batch, norm, k, *a) {
+            let substitute = *a != safe
+                && self.predicted_loss(batch, norm, k, *a).is_some_and(|t| {
+                    self.substitution.substitutes(t, || self.predicted_loss(batch, norm, k, safe))
+                });
+            if substitute {
                 self.overrides.push(Override {
                     aircraft: batch.agents[k],
                     decision,

@@ -2,7 +2,9 @@
 // Hand-built features and small test sizes: narrowing casts here are exact or intended.
 #![allow(clippy::cast_possible_truncation)]
 
-use agents::{HoldPolicy, ModelBatch, MvpPolicy, Normalisation, Policy, Shield, INTRUDER_FEATURES};
+use agents::{
+    HoldPolicy, ModelBatch, MvpPolicy, Normalisation, Policy, Shield, Substitution, INTRUDER_FEATURES,
+};
 use airspace::{Performance, SpeedAdvisory};
 use glam::DVec2;
 use std::f64::consts::{FRAC_PI_2, TAU};
@@ -96,8 +98,13 @@ fn with_no_conflict_it_returns_to_its_nominal_speed() {
 
 /// Hold under an MVP shield, one decision: (advisory flown, overrides).
 fn shielded_hold(b: &ModelBatch, n: &Normalisation) -> (SpeedAdvisory, u64) {
+    shielded_hold_by(b, n, Substitution::Always)
+}
+
+/// [`shielded_hold`] under substitution rule `rule`.
+fn shielded_hold_by(b: &ModelBatch, n: &Normalisation, rule: Substitution) -> (SpeedAdvisory, u64) {
     let v = n.performance.speed_initial;
-    let mut shield = Shield::new(Box::new(HoldPolicy), Box::new(MvpPolicy::new(v)));
+    let mut shield = Shield::new(Box::new(HoldPolicy), Box::new(MvpPolicy::new(v))).with_substitution(rule);
     let mut actions = [SpeedAdvisory::Hold];
     let mut rng = rand::rngs::mock::StepRng::new(0, 1);
     shield.act(b, n, &mut rng, &mut actions, None);
@@ -132,6 +139,61 @@ fn the_shield_overrides_exactly_when_a_loss_is_predicted_within_its_lookahead() 
         &n,
     );
     assert_eq!(shielded_hold(&clear, &n), (SpeedAdvisory::Hold, 0));
+}
+
+#[test]
+fn the_substitution_rules_decide_on_the_two_predicted_losses() {
+    use Substitution::*;
+    // (rule, fallback's first predicted loss, substitutes?) for a proposal losing separation at 60 s.
+    let cases = [
+        (Always, Some(30.0), true),
+        (Always, None, true),
+        (FallbackSafe, None, true),
+        (FallbackSafe, Some(90.0), false),
+        (LaterLoss, None, true),
+        (LaterLoss, Some(90.0), true),
+        (LaterLoss, Some(60.0), false),
+        (LaterLoss, Some(30.0), false),
+    ];
+    for (rule, fallback, want) in cases {
+        assert_eq!(rule.substitutes(60.0, || fallback), want, "{rule:?} {fallback:?}");
+    }
+    // Always does not ask for the fallback's prediction.
+    assert!(Always.substitutes(60.0, || unreachable!()));
+    for (name, rule) in Substitution::ALL {
+        assert_eq!(name.parse::<Substitution>(), Ok(rule));
+        assert_eq!(rule.name(), name);
+    }
+}
+
+#[test]
+fn too_late_to_resolve_only_the_rule_always_and_later_loss_substitute() {
+    let n = norm();
+    let v = n.performance.speed_initial;
+    // 90° crossing, 500 m apart at the crossing, 85 s away: slowing down (MVP's advice to the
+    // later aircraft, held to the envelope's minimum) is predicted to lose separation too.
+    let b = encounter(
+        row(&n, DVec2::new(0.0, -20_000.0), 0.0, v),
+        row(&n, DVec2::new(-19_500.0, 0.0), FRAC_PI_2, v),
+        &n,
+    );
+    let shield = Shield::new(Box::new(HoldPolicy), Box::new(MvpPolicy::new(v)));
+    let hold = shield.predicted_loss(&b, &n, 0, SpeedAdvisory::Hold).expect("a loss under Hold");
+    let slow = shield.predicted_loss(&b, &n, 0, SpeedAdvisory::Decelerate).expect("a loss slowing down");
+    assert!(slow > hold, "slowing puts the loss later: {slow} vs {hold}");
+    assert_eq!(shielded_hold_by(&b, &n, Substitution::Always), (SpeedAdvisory::Decelerate, 1));
+    assert_eq!(shielded_hold_by(&b, &n, Substitution::LaterLoss), (SpeedAdvisory::Decelerate, 1));
+    assert_eq!(shielded_hold_by(&b, &n, Substitution::FallbackSafe), (SpeedAdvisory::Hold, 0));
+    // The same 190 s away: slowing down keeps separation, and every rule substitutes.
+    let resolvable = encounter(
+        row(&n, DVec2::new(0.0, -40_000.0), 0.0, v),
+        row(&n, DVec2::new(-39_500.0, 0.0), FRAC_PI_2, v),
+        &n,
+    );
+    assert_eq!(shield.predicted_loss(&resolvable, &n, 0, SpeedAdvisory::Decelerate), None);
+    for (_, rule) in Substitution::ALL {
+        assert_eq!(shielded_hold_by(&resolvable, &n, rule), (SpeedAdvisory::Decelerate, 1), "{rule:?}");
+    }
 }
 
 #[test]

@@ -21,7 +21,8 @@
 //! | `done`, `seed`, `score`, `los_pairs`, `steps` | `(E,)` | per environment: over, its episode seed, goals and LOS pairs so far, decision steps |
 //! | `overrides` | `(E,)` u64 | with `shield=`: the advisories the shield substituted so far this episode |
 //!
-//! With `shield="mvp"` (or `"rule"`) the actions given are flown under
+//! With `shield="mvp"` (or `"rule"`, or either with a substitution rule:
+//! `"mvp:always"`, [`agents::ShieldSpec`]) the actions given are flown under
 //! [`agents::Shield`]: where the shield predicts a loss of separation under
 //! an action, it flies its fallback's instead (the replay draws each
 //! override).
@@ -43,8 +44,8 @@ use agents::{
     episode_seed as seed_of, Decisions, Env, EnvConfig, EpisodeObserver, EpisodeRecord, EpisodeRecorder,
 };
 use agents::{
-    IntruderRule, ModelBatch, MvpPolicy, Normalisation, Outcome, Policy, RewardParams, RulePolicy, Shield,
-    StepView, INTRUDER_FEATURES, OWNSHIP_FEATURES,
+    IntruderRule, ModelBatch, Normalisation, Outcome, Policy, RewardParams, Shield, ShieldSpec, StepView,
+    INTRUDER_FEATURES, OWNSHIP_FEATURES,
 };
 use airspace::{LosDetection, SpeedAdvisory};
 use ndarray::{Array1, Array2, Array3, Array4};
@@ -395,18 +396,9 @@ impl VecEnv {
         }
         let (n, k) = (scenario.traffic.aircraft, config.max_intruders);
         let nominal = scenario.performance.speed_initial;
-        let fallback: Option<fn(f64) -> Box<dyn Policy>> = match shield {
-            None => None,
-            Some("mvp") => Some(|v| Box::new(MvpPolicy::new(v))),
-            Some("rule") => Some(|v| Box::new(RulePolicy::new(v))),
-            Some(other) => {
-                return Err(value_error(format!("unknown shield `{other}`: expected mvp or rule")))
-            }
-        };
+        let spec = shield.map(str::parse::<ShieldSpec>).transpose().map_err(value_error)?;
         let shields = |models: usize| -> Vec<Shield> {
-            fallback.map_or(Vec::new(), |f| {
-                (0..models).map(|_| Shield::new(Box::new(Given), f(nominal))).collect()
-            })
+            spec.map_or(Vec::new(), |s| (0..models).map(|_| s.wrap(Box::new(Given), nominal)).collect())
         };
         let lanes = (0..num_envs)
             .map(|_| {

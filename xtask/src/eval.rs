@@ -29,9 +29,12 @@ pub struct EvalArgs {
     /// A learned policy takes its most likely advisory instead of sampling one.
     #[arg(long)]
     greedy: bool,
-    /// Fly the policy under a runtime-assurance shield whose fallback is
-    /// this policy (mvp or rule): where a loss of separation is predicted
-    /// under the proposed advisory, the fallback's is flown.
+    /// Fly the policy under a runtime-assurance shield, `FALLBACK[:RULE]`:
+    /// the fallback mvp or rule; where a loss of separation is predicted
+    /// under the proposed advisory, the fallback's is flown if the rule
+    /// agrees: later-loss (the default: where the fallback's advisory is
+    /// predicted to keep separation or to lose it later), fallback-safe
+    /// (only where it keeps it) or always.
     #[arg(long)]
     shield: Option<String>,
     /// Number of reward functions (R1..Rm of Table III).

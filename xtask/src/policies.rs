@@ -1,6 +1,6 @@
 //! Policies by name: the baselines, or a training run folder.
 
-use agents::{HoldPolicy, MvpPolicy, Policy, RandomPolicy, RulePolicy, Shield};
+use agents::{HoldPolicy, MvpPolicy, Policy, RandomPolicy, RulePolicy, ShieldSpec};
 use anyhow::{bail, Result};
 use learning::{LearnedPolicy, Precision};
 use scenarios::Scenario;
@@ -52,15 +52,11 @@ pub fn factory(
     })
 }
 
-/// `make`'s policies under a [`Shield`] whose fallback is `fallback` (mvp or rule).
-pub fn shielded(make: Factory, fallback: &str, scenario: &Scenario) -> Result<Factory> {
+/// `make`'s policies under the shield `spec` names ([`ShieldSpec`]: `mvp`, `mvp:always`, ...).
+pub fn shielded(make: Factory, spec: &str, scenario: &Scenario) -> Result<Factory> {
     let nominal = scenario.performance.speed_initial;
-    let fallback: fn(f64) -> Box<dyn Policy> = match fallback {
-        "mvp" => |v| Box::new(MvpPolicy::new(v)),
-        "rule" => |v| Box::new(RulePolicy::new(v)),
-        other => bail!("unknown --shield fallback `{other}`: expected mvp or rule"),
-    };
-    Ok(Box::new(move |m| Box::new(Shield::new(make(m), fallback(nominal)))))
+    let spec: ShieldSpec = spec.parse().map_err(|e| anyhow::anyhow!("--shield: {e}"))?;
+    Ok(Box::new(move |m| Box::new(spec.wrap(make(m), nominal))))
 }
 
 /// The weights a path names: a file itself, or a run folder's best weights

@@ -470,6 +470,13 @@ fn hostile_command_lines_are_clear_errors() {
     let (ok, _, err) =
         xtask(&["replay", "--scenario", "a", "--models", "6", "--out", replay.to_str().unwrap()]);
     assert!(!ok && err.contains("--models must be 1 to 5") && !err.contains("panicked"), "{err}");
+    for (shield, says) in [
+        ("tcas", "unknown shield `tcas`: expected FALLBACK[:RULE]"),
+        ("mvp:sometimes", "unknown shield substitution `sometimes`: expected always, fallback-safe, later-loss"),
+    ] {
+        let (ok, _, err) = xtask(&["eval", "--scenario", "a", "--policy", "hold", "--shield", shield]);
+        assert!(!ok && err.contains("--shield") && err.contains(says), "{err}");
+    }
     // A device is never replaced by a regular file.
     let (ok, _, err) = xtask(&["scenario", "draw", "a", "--out", "/dev/full"]);
     assert!(!ok && err.contains("not a regular file"), "{err}");

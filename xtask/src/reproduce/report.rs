@@ -283,8 +283,8 @@ pub fn markdown(r: &Results<'_>) -> String {
 /// shield (fallback MVP), on the same test episodes.
 fn shield_table(md: &mut String, r: &Results<'_>) {
     let _ = writeln!(md, "\n## Runtime assurance — each policy alone and under the shield (fallback MVP)\n");
-    let _ = writeln!(md, "The shield (`agents::Shield`, `eval --shield mvp`) predicts each aircraft's closest approach over 300 s under the proposed advisories and substitutes MVP's advisory where a LOS is predicted that the proposal does not resolve. \
-                         Same test episodes as above; aircraft lost under exact detection (pairs) and under the paper's check; delay is the mean per episode.\n");
+    let _ = writeln!(md, "The shield (`agents::Shield`, `eval --shield mvp`) predicts each aircraft's closest approach over 300 s under the proposed advisories and substitutes MVP's advisory where a LOS is predicted under the proposal and MVP's advisory is predicted to keep separation or to lose it later (substitution rule `{}`, the default). \
+                         Same test episodes as above; aircraft lost under exact detection (pairs) and under the paper's check; delay is the mean per episode.\n", agents::Substitution::default().name());
     let _ = writeln!(md, "| case | policy | alone: score | alone: lost, exact (pairs) | shielded: score | shielded: lost, exact (pairs) | shielded: lost, paper's check | decisions overridden | delay alone / shielded, s |\n|---|---|---|---|---|---|---|---|---|");
     for &case in &r.budget.cases {
         let c = Condition::main(case);
