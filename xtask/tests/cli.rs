@@ -182,7 +182,8 @@ fn the_converge_profile_trains_each_case_on_its_own_budget() {
     assert_eq!(list.len(), 4 * 2 + 4 * 11 * 2);
     let names: Vec<&str> = list.iter().map(|s| s["name"].as_str().unwrap()).collect();
     assert!(
-        names.contains(&"train-d-m3-i6-d2mav-a") && names.contains(&"test-c-m3-i6-maasa-exact-shield-mvp")
+        names.contains(&"train-d-m3-i6-d2mav-a")
+            && names.contains(&"test-c-m3-i6-maasa-exact-shield-mvp-later-loss")
     );
     // The budgets the study measured: A 1,500, B 8,000, C and D 12,000 episodes.
     for (case, budget) in [("a", 1_500), ("b", 8_000), ("c", 12_000), ("d", 12_000)] {
@@ -472,7 +473,10 @@ fn hostile_command_lines_are_clear_errors() {
     assert!(!ok && err.contains("--models must be 1 to 5") && !err.contains("panicked"), "{err}");
     for (shield, says) in [
         ("tcas", "unknown shield `tcas`: expected FALLBACK[:RULE]"),
-        ("mvp:sometimes", "unknown shield substitution `sometimes`: expected always, fallback-safe, later-loss"),
+        (
+            "mvp:sometimes",
+            "unknown shield substitution `sometimes`: expected always, fallback-safe, later-loss",
+        ),
     ] {
         let (ok, _, err) = xtask(&["eval", "--scenario", "a", "--policy", "hold", "--shield", shield]);
         assert!(!ok && err.contains("--shield") && err.contains(says), "{err}");

@@ -230,7 +230,7 @@ fn write_data(out: &std::path::Path, r: &Results<'_>) -> Result<()> {
             c.condition.key(),
             c.tested.key().to_owned(),
             c.detection.name().to_owned(),
-            if c.guard == Guard::Shielded { "mvp" } else { "" }.to_owned(),
+            c.guard.shield().unwrap_or_default(),
             t.mean.to_string(),
             t.std.to_string(),
             t.median.to_string(),

@@ -183,7 +183,8 @@ impl Tested {
 pub const FRAMEWORKS: [Framework; 2] = [Framework::Maasa, Framework::D2mavA];
 
 /// Whether a test cell flies its policy alone or under the runtime-assurance
-/// shield (`agents::Shield`, fallback MVP, as `eval --shield mvp`).
+/// shield (`agents::Shield`, fallback MVP and the default substitution rule,
+/// as `eval --shield mvp`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Guard {
     Bare,
@@ -191,13 +192,19 @@ pub enum Guard {
 }
 
 impl Guard {
-    /// The suffix of a test stage's name (none when bare, so bare stage
-    /// files keep the names they had before shields).
-    fn suffix(self) -> &'static str {
+    /// The shield, as `eval --shield` names it (`agents::ShieldSpec`).
+    pub fn shield(self) -> Option<String> {
         match self {
-            Guard::Bare => "",
-            Guard::Shielded => "-shield-mvp",
+            Guard::Bare => None,
+            Guard::Shielded => Some(format!("mvp:{}", agents::Substitution::default().name())),
         }
+    }
+
+    /// The suffix of a test stage's name: none when bare (so bare stage
+    /// files keep the names they had before shields); the shield with its
+    /// rule otherwise (so a cache of another rule is not taken for this one).
+    fn suffix(self) -> String {
+        self.shield().map_or(String::new(), |s| format!("-shield-{}", s.replace(':', "-")))
     }
 }
 /// Every test runs under both detections: ours for the tables, the paper's

@@ -229,8 +229,8 @@ impl Stages<'_> {
             };
             let mut make =
                 crate::policies::factory(&name, &scenario, c.models, (false, self.budget.precision))?;
-            if guard == Guard::Shielded {
-                make = crate::policies::shielded(make, "mvp", &scenario)?;
+            if let Some(shield) = guard.shield() {
+                make = crate::policies::shielded(make, &shield, &scenario)?;
             }
             let e = evaluate(&scenario, &config, &*make, self.budget.test_episodes, TEST_SEED_BASE);
             Ok(TestResult::of(&e, weights))
