@@ -471,6 +471,8 @@ fn hostile_command_lines_are_clear_errors() {
     let (ok, _, err) =
         xtask(&["replay", "--scenario", "a", "--models", "6", "--out", replay.to_str().unwrap()]);
     assert!(!ok && err.contains("--models must be 1 to 5") && !err.contains("panicked"), "{err}");
+    let (ok, _, err) = xtask(&["reproduce", "--profile", "smoke", "--jobs", "0", "--out", o]);
+    assert!(!ok && err.contains("--jobs must be 1 to 1024, got 0"), "{err}");
     for (shield, says) in [
         ("tcas", "unknown shield `tcas`: expected FALLBACK[:RULE]"),
         (

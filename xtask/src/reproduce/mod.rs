@@ -36,9 +36,16 @@ pub struct ReproduceArgs {
     /// Output folder (report.md, figures, CSVs, runs); a rerun continues it.
     #[arg(long, default_value = "out/reproduce")]
     out: PathBuf,
-    /// Rollout threads (default: all cores).
+    /// Rollout threads of each stage (default: the cores divided among the
+    /// jobs).
     #[arg(long)]
     workers: Option<usize>,
+    /// Stages of one wave run at once (default: one per core, each with
+    /// one rollout thread, the matrix products sharing the cores): two
+    /// trainings side by side beat one on both cores (1 thread: 26.5 s for
+    /// what 2 threads do in 18.4 s). Results do not depend on it.
+    #[arg(long)]
+    jobs: Option<usize>,
     /// No progress display.
     #[arg(long)]
     quiet: bool,
@@ -101,10 +108,13 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
         })?),
         (None, None) => None,
     };
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let jobs = args.jobs.unwrap_or(cores);
+    anyhow::ensure!((1..=1024).contains(&jobs), "--jobs must be 1 to 1024, got {jobs}");
     let stages = Stages {
         out: &args.out,
         budget: &budget,
-        workers: args.workers,
+        workers: args.workers.or((jobs > 1 && chosen.is_none()).then(|| (cores / jobs).max(1))),
         progress: Progress::new(chosen.map_or(all.len(), |_| 1) as u64, "stages", args.quiet),
         collect: args.collect,
     };
@@ -116,8 +126,8 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
     }
 
     let (mut curves, mut cells, mut missing) = (Vec::new(), Vec::new(), Vec::new());
-    for stage in &all {
-        match (stages.run(stage), *stage) {
+    for (stage, output) in all.iter().zip(run_waves(&stages, &all, jobs)?) {
+        match (output, *stage) {
             (Ok(stages::Output::Scores(scores)), Stage::Train(condition, framework)) => {
                 curves.push(Curve { condition, framework, scores })
             }
@@ -154,6 +164,41 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
     write_data(&args.out, &results)?;
     println!("report: {}", args.out.join("report.md").display());
     Ok(())
+}
+
+/// Runs every stage, wave after wave, `jobs` stages of a wave at a time
+/// (its trainings first: they are the long ones); the outputs in `all`'s
+/// order, each an output or [`stages::Missing`]. A wave with a failed stage
+/// ends the run with the first failure (in `all`'s order) once its other
+/// stages are done.
+fn run_waves(stages: &Stages<'_>, all: &[Stage], jobs: usize) -> Result<Vec<Result<stages::Output>>> {
+    let mut outputs: Vec<Option<Result<stages::Output>>> = all.iter().map(|_| None).collect();
+    let waves = all.iter().map(Stage::wave).max().map_or(0, |w| w + 1);
+    for wave in 0..waves {
+        let mut order: Vec<usize> = (0..all.len()).filter(|&i| all[i].wave() == wave).collect();
+        order.sort_by_key(|&i| !matches!(all[i], Stage::Train(..)));
+        let next = std::sync::atomic::AtomicUsize::new(0);
+        let done = std::sync::Mutex::new(Vec::new());
+        std::thread::scope(|scope| {
+            for _ in 0..jobs.min(order.len()) {
+                scope.spawn(|| loop {
+                    let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    let Some(&i) = order.get(k) else { break };
+                    let output = stages.run(&all[i]);
+                    done.lock().unwrap_or_else(|e| e.into_inner()).push((i, output));
+                });
+            }
+        });
+        let mut done = done.into_inner().unwrap_or_else(|e| e.into_inner());
+        done.sort_by_key(|(i, _)| *i);
+        for (i, output) in done {
+            match output {
+                Err(e) if !e.is::<stages::Missing>() => return Err(e),
+                output => outputs[i] = Some(output),
+            }
+        }
+    }
+    Ok(outputs.into_iter().map(|o| o.expect("every stage is in one wave")).collect())
 }
 
 fn list(all: &[Stage], budget: &Budget, json: bool) -> Result<()> {
