@@ -54,6 +54,16 @@ pub(crate) trait Pass {
     /// A second handle on `x`.
     fn branch<const N: usize>(&mut self, x: &Self::X<N>) -> Self::X<N>;
 
+    /// An output layer (no activation) on `x`, its products in f32 whatever
+    /// the pass's precision: a value or a logit read to a bf16 rounding of
+    /// its inputs (2⁻⁹ relative, over 256 terms) is off by more than the
+    /// one-step differences that advantages are made of.
+    fn head<const I: usize, const O: usize>(&mut self, x: Self::X<I>, layer: Layer) -> Self::X<O> {
+        crate::kernels::with_precision(crate::Precision::F32, || {
+            self.stack(x, &[(layer, Activation::Identity)])
+        })
+    }
+
     /// Intruder rows in the batch.
     fn intruder_rows(&self) -> usize;
 }
@@ -91,8 +101,8 @@ pub(crate) fn forward<P: Pass>(p: &mut P, framework: Framework) -> Outputs<P> {
     let trunk: P::X<TRUNK> = p.pair((Fc1Own, own), (Fc1Ctx, pooled), leaky);
     let trunk: P::X<TRUNK> = p.stack(trunk, &[(Fc2, leaky)]);
     let value_in = p.branch(&trunk);
-    let value = p.stack(value_in, &[(ValueHead, Activation::Identity)]);
-    let logits = p.stack(trunk, &[(Policy, Activation::Identity)]);
+    let value = p.head(value_in, ValueHead);
+    let logits = p.head(trunk, Policy);
     Outputs { logits, value, intent }
 }
 

@@ -103,7 +103,7 @@ pub fn with_precision<R>(p: Precision, f: impl FnOnce() -> R) -> R {
 }
 
 /// The precision of this thread's products.
-fn precision() -> Precision {
+pub(crate) fn precision() -> Precision {
     PRECISION.get()
 }
 

@@ -229,49 +229,53 @@ pub(crate) fn fused<const O: usize, T: Tape<f32, Cpu>>(
     let out = dev.tensor_from_vec(outputs.pop().expect("a stack has a layer"), (rows, Const::<O>));
     if T::OWNS_TAPE {
         let out_id = out.clone();
+        // The backward products run in the precision of the forward ones.
+        let precision = kernels::precision();
         tape.add_backward_op(move |grads| {
-            let mut dz = take_output_grad(grads, &out_id)?;
-            for l in (0..acts.len()).rev() {
-                if let Some(slope) = acts[l].slope() {
-                    leaky_backward(&mut dz, slope, &masks[l]);
-                }
-                let width = dz.len() / rows.max(1);
-                if l == 0 {
-                    if let Some(b) = &parts[0].layer.b_slot {
-                        add_column_sums(b.slot(grads)?, &dz, None);
+            kernels::with_precision(precision, || {
+                let mut dz = take_output_grad(grads, &out_id)?;
+                for l in (0..acts.len()).rev() {
+                    if let Some(slope) = acts[l].slope() {
+                        leaky_backward(&mut dz, slope, &masks[l]);
                     }
-                    for p in &parts {
-                        let cols = p.layer.cols;
-                        add_weight_grad(p.layer.w_slot.slot(grads)?, &dz, &p.x, (rows, width, cols));
-                        if let Some(s) = &p.x_slot {
-                            let dx = s.slot(grads)?;
-                            matmul(
-                                dx,
-                                (rows, cols, width),
-                                Mat::rows(&dz, width),
-                                Mat::rows(&p.layer.w, cols),
-                                true,
-                            );
+                    let width = dz.len() / rows.max(1);
+                    if l == 0 {
+                        if let Some(b) = &parts[0].layer.b_slot {
+                            add_column_sums(b.slot(grads)?, &dz, None);
                         }
+                        for p in &parts {
+                            let cols = p.layer.cols;
+                            add_weight_grad(p.layer.w_slot.slot(grads)?, &dz, &p.x, (rows, width, cols));
+                            if let Some(s) = &p.x_slot {
+                                let dx = s.slot(grads)?;
+                                matmul(
+                                    dx,
+                                    (rows, cols, width),
+                                    Mat::rows(&dz, width),
+                                    Mat::rows(&p.layer.w, cols),
+                                    true,
+                                );
+                            }
+                        }
+                    } else {
+                        // The input of layer l is the output of layer l − 1, kept here.
+                        let (t, x) = (&rest[l - 1].layer, &outputs[l - 1]);
+                        if let Some(b) = &t.b_slot {
+                            add_column_sums(b.slot(grads)?, &dz, None);
+                        }
+                        add_weight_grad(t.w_slot.slot(grads)?, &dz, x, (rows, width, t.cols));
+                        let mut dx = Vec::new();
+                        kernels::matmul_into(
+                            &mut dx,
+                            (rows, t.cols, width),
+                            Mat::rows(&dz, width),
+                            Mat::rows(&t.w, t.cols),
+                        );
+                        dz = dx;
                     }
-                } else {
-                    // The input of layer l is the output of layer l − 1, kept here.
-                    let (t, x) = (&rest[l - 1].layer, &outputs[l - 1]);
-                    if let Some(b) = &t.b_slot {
-                        add_column_sums(b.slot(grads)?, &dz, None);
-                    }
-                    add_weight_grad(t.w_slot.slot(grads)?, &dz, x, (rows, width, t.cols));
-                    let mut dx = Vec::new();
-                    kernels::matmul_into(
-                        &mut dx,
-                        (rows, t.cols, width),
-                        Mat::rows(&dz, width),
-                        Mat::rows(&t.w, t.cols),
-                    );
-                    dz = dx;
                 }
-            }
-            Ok(())
+                Ok(())
+            })
         });
     }
     out.put_tape(tape)
