@@ -11,7 +11,7 @@ pub enum Profile {
     /// Every table on tiny budgets (CI): minutes.
     Smoke,
     /// Case A only, MAASA and D2MAV-A trained to the paper's convergence
-    /// (or 1,000 episodes) against the baselines: 30–45 minutes on 2 cores.
+    /// (or 1,000 episodes) against the baselines: about 17 minutes on 2 cores.
     Quick,
     /// Every table in at most 2 hours on 2 cores (B–D far from converged).
     Default,
