@@ -31,6 +31,7 @@ use super::scratch;
 use rayon::prelude::*;
 use std::arch::asm;
 use std::cell::Cell;
+use std::mem::MaybeUninit;
 use std::sync::OnceLock;
 
 /// Rows and columns of a block of `dst` (two tiles each way).
@@ -121,14 +122,22 @@ impl Drop for Tiles {
     }
 }
 
-/// One 32 × 32 block: `out (row-major, 32 wide) = a_rows · b_panels` over depth `kp`.
+/// One 32 × 32 block: `out (32 rows at a stride of ldo values) = a_rows ·
+/// b_panels` over depth `kp`.
 ///
 /// # Safety
 /// Tiles configured ([`Tiles`]); `a` points to 32 rows of `kp` bf16 values
 /// (row stride `lda`), `b0` and `b1` each to a panel of `kp · 16` values,
-/// `out` to 32 × 32 f32 values; `kp` a multiple of 32.
+/// `out` to 32 rows of 32 writable f32 values at a stride of `ldo`; `kp` a
+/// multiple of 32.
 #[inline]
-unsafe fn block(a: *const u16, (kp, lda): (usize, usize), b0: *const u16, b1: *const u16, out: *mut f32) {
+unsafe fn block(
+    a: *const u16,
+    (kp, lda): (usize, usize),
+    b0: *const u16,
+    b1: *const u16,
+    (out, ldo): (*mut f32, usize),
+) {
     // SAFETY: every load reads 16 rows of 64 bytes inside the ranges the
     // caller vouches for; the stores write 4 × 16 rows of 64 bytes of `out`.
     unsafe {
@@ -161,9 +170,9 @@ unsafe fn block(a: *const u16, (kp, lda): (usize, usize), b0: *const u16, b1: *c
             "tilestored [{o3} + {s} * 1], tmm3",
             o0 = in(reg) out,
             o1 = in(reg) out.add(PANEL),
-            o2 = in(reg) out.add(PANEL * BLOCK),
-            o3 = in(reg) out.add(PANEL * BLOCK + PANEL),
-            s = in(reg) BLOCK * 4,
+            o2 = in(reg) out.add(PANEL * ldo),
+            o3 = in(reg) out.add(PANEL * ldo + PANEL),
+            s = in(reg) ldo * 4,
             options(nostack),
         );
     }
@@ -308,6 +317,36 @@ pub(crate) fn matmul(
     b: Strided<'_>,
     accumulate: bool,
 ) {
+    matmul_any(as_uninit(dst), (m, n, k), a, b, accumulate);
+}
+
+/// `dst = a·b` into memory not yet written (a fresh output): every one of
+/// its `m · n` values is written, none read. Checked as [`matmul`].
+pub(crate) fn matmul_uninit(
+    dst: &mut [MaybeUninit<f32>],
+    (m, n, k): (usize, usize, usize),
+    a: Strided<'_>,
+    b: Strided<'_>,
+) {
+    matmul_any(dst, (m, n, k), a, b, false);
+}
+
+/// `dst` seen as possibly uninitialised memory: the products only ever
+/// store initialised values into it, so it stays initialised.
+fn as_uninit(dst: &mut [f32]) -> &mut [MaybeUninit<f32>] {
+    // SAFETY: MaybeUninit<f32> has f32's layout; writes through the view
+    // are of initialised f32 values only (see `matmul_packed`).
+    unsafe { &mut *(std::ptr::from_mut(dst) as *mut [MaybeUninit<f32>]) }
+}
+
+/// [`matmul`] on `dst`, initialised when `accumulate`.
+fn matmul_any(
+    dst: &mut [MaybeUninit<f32>],
+    (m, n, k): (usize, usize, usize),
+    a: Strided<'_>,
+    b: Strided<'_>,
+    accumulate: bool,
+) {
     // Taken out, not borrowed: a thread waiting on its bands may run another
     // product (rayon steals work), which then packs into fresh buffers.
     let (ap, mut bp) = PACKED.take();
@@ -320,14 +359,16 @@ pub(crate) fn matmul(
 /// `dst (m×n) [+]= a·b` with `b` packed beforehand.
 pub(crate) fn matmul_panels(dst: &mut [f32], m: usize, a: Strided<'_>, b: &Panels, accumulate: bool) {
     let (ap, bp) = PACKED.take();
-    let ap = matmul_packed(dst, m, a, (&b.data, b.k, b.n), accumulate, ap);
+    let ap = matmul_packed(as_uninit(dst), m, a, (&b.data, b.k, b.n), accumulate, ap);
     PACKED.set((ap, bp));
 }
 
 /// The product on packed panels `bp` of a `k × n` operand; `ap` is the
-/// buffer `a` is packed into, handed back for reuse.
+/// buffer `a` is packed into, handed back for reuse. Every value of `dst`
+/// is written (with an initialised f32); it is read only when `accumulate`,
+/// when the caller vouches it is initialised.
 fn matmul_packed(
-    dst: &mut [f32],
+    dst: &mut [MaybeUninit<f32>],
     m: usize,
     a: Strided<'_>,
     (bp, k, n): (&[u16], usize, usize),
@@ -346,7 +387,7 @@ fn matmul_packed(
     {
         let ap = &ap[..];
         // One band: BLOCK rows of dst, all its column blocks.
-        let band = |(band, rows): (usize, &mut [f32])| {
+        let band = |(band, rows): (usize, &mut [MaybeUninit<f32>])| {
             let mut out = [0.0f32; BLOCK * BLOCK];
             // SAFETY: `available()` was asserted above.
             let _tiles = unsafe { Tiles::configure() };
@@ -354,18 +395,27 @@ fn matmul_packed(
             let height = rows.len() / n;
             for jb in (0..np).step_by(BLOCK) {
                 let (p0, p1) = (&bp[jb * kp..(jb + PANEL) * kp], &bp[(jb + PANEL) * kp..(jb + BLOCK) * kp]);
+                let width = BLOCK.min(n - jb);
+                if !accumulate && height == BLOCK && width == BLOCK {
+                    // A whole block of dst: the tiles are stored into it directly.
+                    let at = rows[jb..(BLOCK - 1) * n + jb + BLOCK].as_mut_ptr().cast::<f32>();
+                    // SAFETY: as below, and `at` spans 32 rows of 32 values at stride n.
+                    unsafe { block(a_rows.as_ptr(), (kp, lda), p0.as_ptr(), p1.as_ptr(), (at, n)) };
+                    continue;
+                }
                 // SAFETY: a_rows holds 32 rows of lda ≥ kp values, p0 and p1 one
                 // panel of kp·16 values each (the slices are bounds-checked),
                 // out 32 × 32 values; kp is a multiple of 32.
-                unsafe { block(a_rows.as_ptr(), (kp, lda), p0.as_ptr(), p1.as_ptr(), out.as_mut_ptr()) };
-                let width = BLOCK.min(n - jb);
+                unsafe {
+                    block(a_rows.as_ptr(), (kp, lda), p0.as_ptr(), p1.as_ptr(), (out.as_mut_ptr(), BLOCK))
+                };
                 for (r, row) in rows.chunks_exact_mut(n).enumerate().take(height) {
                     let (d, v) = (&mut row[jb..jb + width], &out[r * BLOCK..r * BLOCK + width]);
-                    if accumulate {
-                        d.iter_mut().zip(v).for_each(|(d, v)| *d += v);
-                    } else {
-                        d.copy_from_slice(v);
-                    }
+                    d.iter_mut().zip(v).for_each(|(d, v)| {
+                        // SAFETY: with `accumulate` the caller vouches dst is initialised.
+                        let before = if accumulate { unsafe { d.assume_init_read() } } else { 0.0 };
+                        *d = MaybeUninit::new(if accumulate { before + v } else { *v });
+                    });
                 }
             }
         };

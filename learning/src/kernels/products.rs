@@ -87,11 +87,20 @@ pub(crate) fn matmul(
 }
 
 /// `dst[..m·n] = a·b`. A `dst` already long enough is overwritten in place;
-/// a shorter one is regrown without first being zeroed (gemm writes every
-/// element), which saves a pass over memory per fresh output.
+/// a shorter one is regrown without first being zeroed (gemm and the tiles
+/// write every element), which saves a pass over memory per fresh output.
 pub(crate) fn matmul_into(dst: &mut Vec<f32>, (m, n, k): (usize, usize, usize), a: Mat<'_>, b: Mat<'_>) {
     let len = m * n;
     let sliced = k >= 2 * K_SLICE && k >= 8 * m.max(n);
+    if precision() == Precision::Bf16 && dst.len() < len {
+        assert!(a.fits(m, k) && b.fits(k, n), "matmul: operand too small");
+        dst.clear();
+        dst.reserve(len);
+        amx::matmul_uninit(&mut dst.spare_capacity_mut()[..len], (m, n, k), a.strided(), b.strided());
+        // SAFETY: `matmul_uninit` wrote every one of the `len` values.
+        unsafe { dst.set_len(len) };
+        return;
+    }
     if dst.len() >= len || k == 0 || sliced || precision() == Precision::Bf16 {
         if dst.len() < len {
             dst.resize(len, 0.0);
