@@ -237,20 +237,27 @@ const T_ROWS: usize = 256;
 fn pack_panels(b: Strided<'_>, (k, n): (usize, usize), (kp, np): (usize, usize), out: &mut Vec<u16>) {
     let out = scratch(out, kp * np);
     let pairs = k.div_ceil(2);
+    if b.cs == 1 {
+        // Rows of b contiguous (an activation): each pair of rows interleaved
+        // into every panel in one pass; then the padding.
+        for r in 0..pairs {
+            let (d0, d1) = (2 * r, 2 * r + 1);
+            let row0 = &b.data[d0 * b.rs..d0 * b.rs + n];
+            interleave(
+                row0,
+                (d1 < k).then(|| &b.data[d1 * b.rs..d1 * b.rs + n]),
+                &mut out[r * 2 * PANEL..],
+                kp,
+            );
+        }
+    }
     for (p, panel) in out.chunks_exact_mut(kp * PANEL).enumerate() {
         let (j0, width) = (p * PANEL, PANEL.min(n.saturating_sub(p * PANEL)));
         panel[pairs * 2 * PANEL..].fill(0);
         for (r, pair) in panel.chunks_exact_mut(2 * PANEL).enumerate().take(pairs) {
             let (d0, d1) = (2 * r, 2 * r + 1);
             pair[2 * width..].fill(0);
-            if width == 0 {
-                continue;
-            }
-            if b.cs == 1 {
-                // Rows of b contiguous (an activation): interleave two rows.
-                let row0 = &b.data[d0 * b.rs + j0..d0 * b.rs + j0 + width];
-                interleave(row0, (d1 < k).then(|| &b.data[d1 * b.rs + j0..d1 * b.rs + j0 + width]), pair);
-            } else {
+            if b.cs != 1 {
                 let at = |d: usize, j: usize| b.data[d * b.rs + j * b.cs];
                 for t in 0..width {
                     pair[2 * t] = round(at(d0, j0 + t));
@@ -261,19 +268,27 @@ fn pack_panels(b: Strided<'_>, (k, n): (usize, usize), (kp, np): (usize, usize),
     }
 }
 
-/// `pair[2t] = round(row0[t])`, `pair[2t + 1] = round(row1[t])` (0 without `row1`).
+/// Rows `row0` and `row1` (0 without it) of one depth pair, rounded and
+/// interleaved into every panel: for column `j`, panel `j / 16` of
+/// `out` (panels `kp · 16` apart) gets `round(row0[j]), round(row1[j])` at
+/// `2 · (j % 16)`.
 #[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl", "x86_64+avx2+fma"))]
-fn interleave(row0: &[f32], row1: Option<&[f32]>, pair: &mut [u16]) {
-    let pair = &mut pair[..2 * row0.len()];
-    match row1 {
-        Some(row1) => pair.chunks_exact_mut(2).zip(row0.iter().zip(row1)).for_each(|(p, (x, y))| {
-            p[0] = round(*x);
-            p[1] = round(*y);
-        }),
-        None => pair.chunks_exact_mut(2).zip(row0).for_each(|(p, x)| {
-            p[0] = round(*x);
-            p[1] = 0;
-        }),
+fn interleave(row0: &[f32], row1: Option<&[f32]>, out: &mut [u16], kp: usize) {
+    for (p, c0) in row0.chunks(PANEL).enumerate() {
+        let pair = &mut out[p * kp * PANEL..p * kp * PANEL + 2 * c0.len()];
+        match row1 {
+            Some(row1) => {
+                let c1 = &row1[p * PANEL..p * PANEL + c0.len()];
+                pair.chunks_exact_mut(2).zip(c0.iter().zip(c1)).for_each(|(q, (x, y))| {
+                    q[0] = round(*x);
+                    q[1] = round(*y);
+                });
+            }
+            None => pair.chunks_exact_mut(2).zip(c0).for_each(|(q, x)| {
+                q[0] = round(*x);
+                q[1] = 0;
+            }),
+        }
     }
 }
 
