@@ -142,6 +142,7 @@ def test_render_html():
         ({"scenario": "a", "los_reward": float("nan")}, "los_reward"),
         ({"scenario": "a", "render_mode": "human"}, "render_mode"),
         ({"scenario": "a", "shield": "tcas"}, "unknown shield `tcas`"),
+        ({"scenario": "a", "shield": "mvp:sometimes"}, "unknown shield substitution `sometimes`"),
     ],
 )
 def test_bad_arguments_raise(kwargs, message):
@@ -180,15 +181,18 @@ def test_bad_steps_raise():
 
 def test_a_shield_keeps_hold_separated_and_counts_its_overrides():
     """Hold on C loses aircraft; under shield="mvp" (agents::Shield, as `cargo
-    xtask eval --policy hold --shield mvp`) the same episodes lose none."""
+    xtask eval --policy hold --shield mvp`) or with the rule named
+    ("mvp:always") the same episodes lose none."""
     results = {}
-    for shield in (None, "mvp"):
+    for shield in (None, "mvp", "mvp:always"):
         core = maasa_env._core.VecEnv("c", num_envs=2, seed=maasa_env.TEST_SEED_BASE, shield=shield)
         out = core.reset(seed=maasa_env.TEST_SEED_BASE)
         while not out["done"].all():
             out = core.step(np.ones((core.num_envs, core.num_agents), dtype=np.int64))
         results[shield] = (out["score"].copy(), out["los_pairs"].copy(), out["overrides"].copy())
-    (score, pairs, overrides), (s_score, s_pairs, s_overrides) = results[None], results["mvp"]
+    _, pairs, overrides = results[None]
     assert pairs.sum() > 0 and overrides.sum() == 0
-    assert s_pairs.sum() == 0 and (s_score == 50).all()
-    assert (s_overrides > 0).all()
+    for shield in ("mvp", "mvp:always"):
+        s_score, s_pairs, s_overrides = results[shield]
+        assert s_pairs.sum() == 0 and (s_score == 50).all(), shield
+        assert (s_overrides > 0).all(), shield
