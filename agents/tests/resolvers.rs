@@ -96,6 +96,17 @@ fn with_no_conflict_it_returns_to_its_nominal_speed() {
     assert_eq!(advise(&encounter(own, away, &n), &n, v + 20.0), SpeedAdvisory::Accelerate);
 }
 
+/// A 90° crossing at the nominal speed: the ownship north-bound `own_out`
+/// m before the crossing, the intruder east-bound `intruder_out` m before it.
+fn crossing(n: &Normalisation, own_out: f64, intruder_out: f64) -> ModelBatch {
+    let v = n.performance.speed_initial;
+    encounter(
+        row(n, DVec2::new(0.0, -own_out), 0.0, v),
+        row(n, DVec2::new(-intruder_out, 0.0), FRAC_PI_2, v),
+        n,
+    )
+}
+
 /// Hold under an MVP shield, one decision: (advisory flown, overrides).
 fn shielded_hold(b: &ModelBatch, n: &Normalisation) -> (SpeedAdvisory, u64) {
     shielded_hold_by(b, n, Substitution::Always)
@@ -117,27 +128,14 @@ fn shielded_hold_by(b: &ModelBatch, n: &Normalisation, rule: Substitution) -> (S
 #[test]
 fn the_shield_overrides_exactly_when_a_loss_is_predicted_within_its_lookahead() {
     let n = norm();
-    let v = n.performance.speed_initial;
     // A collision course under Hold: 500 m apart at the crossing, reached in 85 s (inside the 300 s lookahead).
-    let near = encounter(
-        row(&n, DVec2::new(0.0, -20_000.0), 0.0, v),
-        row(&n, DVec2::new(-19_000.0, 0.0), FRAC_PI_2, v),
-        &n,
-    );
+    let near = crossing(&n, 20_000.0, 19_000.0);
     assert_eq!(shielded_hold(&near, &n), (SpeedAdvisory::Decelerate, 1));
     // The same geometry 80 km out: the crossing is 340 s away, beyond the lookahead.
-    let far = encounter(
-        row(&n, DVec2::new(0.0, -80_000.0), 0.0, v),
-        row(&n, DVec2::new(-79_000.0, 0.0), FRAC_PI_2, v),
-        &n,
-    );
+    let far = crossing(&n, 80_000.0, 79_000.0);
     assert_eq!(shielded_hold(&far, &n), (SpeedAdvisory::Hold, 0));
     // A 10 km passage gap: no loss predicted, no override.
-    let clear = encounter(
-        row(&n, DVec2::new(0.0, -20_000.0), 0.0, v),
-        row(&n, DVec2::new(-30_000.0, 0.0), FRAC_PI_2, v),
-        &n,
-    );
+    let clear = crossing(&n, 20_000.0, 30_000.0);
     assert_eq!(shielded_hold(&clear, &n), (SpeedAdvisory::Hold, 0));
 }
 
@@ -172,11 +170,7 @@ fn too_late_to_resolve_only_the_rule_always_and_later_loss_substitute() {
     let v = n.performance.speed_initial;
     // 90° crossing, 500 m apart at the crossing, 85 s away: slowing down (MVP's advice to the
     // later aircraft, held to the envelope's minimum) is predicted to lose separation too.
-    let b = encounter(
-        row(&n, DVec2::new(0.0, -20_000.0), 0.0, v),
-        row(&n, DVec2::new(-19_500.0, 0.0), FRAC_PI_2, v),
-        &n,
-    );
+    let b = crossing(&n, 20_000.0, 19_500.0);
     let shield = Shield::new(Box::new(HoldPolicy), Box::new(MvpPolicy::new(v)));
     let hold = shield.predicted_loss(&b, &n, 0, SpeedAdvisory::Hold).expect("a loss under Hold");
     let slow = shield.predicted_loss(&b, &n, 0, SpeedAdvisory::Decelerate).expect("a loss slowing down");
@@ -185,11 +179,7 @@ fn too_late_to_resolve_only_the_rule_always_and_later_loss_substitute() {
     assert_eq!(shielded_hold_by(&b, &n, Substitution::LaterLoss), (SpeedAdvisory::Decelerate, 1));
     assert_eq!(shielded_hold_by(&b, &n, Substitution::FallbackSafe), (SpeedAdvisory::Hold, 0));
     // The same 190 s away: slowing down keeps separation, and every rule substitutes.
-    let resolvable = encounter(
-        row(&n, DVec2::new(0.0, -40_000.0), 0.0, v),
-        row(&n, DVec2::new(-39_500.0, 0.0), FRAC_PI_2, v),
-        &n,
-    );
+    let resolvable = crossing(&n, 40_000.0, 39_500.0);
     assert_eq!(shield.predicted_loss(&resolvable, &n, 0, SpeedAdvisory::Decelerate), None);
     for (_, rule) in Substitution::ALL {
         assert_eq!(shielded_hold_by(&resolvable, &n, rule), (SpeedAdvisory::Decelerate, 1), "{rule:?}");

@@ -254,6 +254,9 @@ fn pack_panels(b: Strided<'_>, (k, n): (usize, usize), (kp, np): (usize, usize),
     for (p, panel) in out.chunks_exact_mut(kp * PANEL).enumerate() {
         let (j0, width) = (p * PANEL, PANEL.min(n.saturating_sub(p * PANEL)));
         panel[pairs * 2 * PANEL..].fill(0);
+        if b.cs == 1 && width == PANEL {
+            continue; // interleaved above, no padding columns
+        }
         for (r, pair) in panel.chunks_exact_mut(2 * PANEL).enumerate().take(pairs) {
             let (d0, d1) = (2 * r, 2 * r + 1);
             pair[2 * width..].fill(0);
