@@ -25,30 +25,35 @@
 
 use crate::forward::{forward, Input, Layer, Outputs, Pass};
 use crate::kernels::{
-    self, AttentionState, DenseInput, PackedWeight, Precision, PrecisionUnavailable, Segments,
+    self, AttentionState, DenseInput, FrozenWeight, Precision, PrecisionUnavailable, Segments, WeightView,
 };
 use crate::net::{Framework, Network};
 use crate::ops::{Activation, Attention, Weights};
 use agents::ObsRows;
 use dfdx::prelude::*;
 
-/// One layer's weights: `w` (outputs × inputs, row-major) and the bias
-/// (empty: none), and `wᵀ` packed for bf16 tiles when run in bf16.
+/// One layer's weights: `w` (outputs × inputs, row-major), its prepared
+/// forms ([`FrozenWeight`]) and the bias (empty: none).
 #[derive(Debug, Clone)]
 struct FrozenLayer {
     w: Vec<f32>,
     b: Vec<f32>,
     cols: usize,
-    packed: Option<PackedWeight>,
+    frozen: FrozenWeight,
 }
 
 impl FrozenLayer {
-    fn of(weights: Weights) -> Self {
-        Self { w: weights.w, b: weights.b, cols: weights.cols, packed: None }
+    fn of(weights: Weights, precision: Precision) -> Self {
+        let frozen = FrozenWeight::of(&weights.w, weights.cols, precision);
+        Self { w: weights.w, b: weights.b, cols: weights.cols, frozen }
+    }
+
+    fn weight(&self) -> WeightView<'_> {
+        WeightView { w: &self.w, frozen: Some(&self.frozen) }
     }
 
     fn on<'a>(&'a self, x: &'a [f32], rows: usize) -> DenseInput<'a> {
-        DenseInput { x: &x[..rows * self.cols], w: &self.w, cols: self.cols, packed: self.packed.as_ref() }
+        DenseInput { x: &x[..rows * self.cols], w: self.weight(), cols: self.cols }
     }
 }
 
@@ -224,7 +229,7 @@ impl Pass for Frozen<'_> {
         let (net, l) = (self.net, &self.net.layers);
         let seg = Segments { offsets: &self.rows.offsets, d: D, scale: net.attention.scale(D) };
         let [q, k, v] = [Layer::Query, Layer::Key, Layer::Value].map(|x| &l[x as usize]);
-        let weights = net.attention.weights((&q.w, &q.b), &k.w, (&v.w, &v.b));
+        let weights = net.attention.weights((q.weight(), &q.b), &k.w, (v.weight(), &v.b));
         let (own_x, h_x) = (&self.pool.bufs[own.id][..own.rows * D], &self.pool.bufs[h.id][..h.rows * D]);
         kernels::attention(own_x, h_x, seg, weights, self.attention, &mut y);
         self.pool.bufs[id] = y;
@@ -261,7 +266,7 @@ pub struct Inference<'a> {
 impl InferenceNet {
     /// Copies the weights of `net`.
     pub fn new(net: &Network<f32, Cpu>, framework: Framework) -> Self {
-        let layers = Layer::ALL.iter().map(|&l| FrozenLayer::of(net.weights(l))).collect();
+        let layers = Layer::ALL.iter().map(|&l| FrozenLayer::of(net.weights(l), Precision::F32)).collect();
         Self { framework, attention: net.attention(), layers, precision: Precision::F32 }
     }
 
@@ -269,7 +274,7 @@ impl InferenceNet {
     pub fn with_precision(mut self, precision: Precision) -> Result<Self, PrecisionUnavailable> {
         precision.check()?;
         for l in &mut self.layers {
-            l.packed = (precision == Precision::Bf16).then(|| kernels::pack_weight(&l.w, l.cols));
+            l.frozen = FrozenWeight::of(&l.w, l.cols, precision);
         }
         Ok(Self { precision, ..self })
     }

@@ -332,24 +332,73 @@ pub(crate) fn scratch<T: Copy + Default>(buf: &mut Vec<T>, n: usize) -> &mut [T]
 }
 
 /// One input of a dense layer: `x` (rows × `cols`, row-major) and the
-/// weight `w` (outputs × `cols`, row-major) that maps it, with `wᵀ` packed
-/// for the bf16 tiles when the caller keeps it ([`PackedWeight`]).
+/// weight that maps it.
 #[derive(Clone, Copy)]
 pub(crate) struct DenseInput<'a> {
     pub(crate) x: &'a [f32],
-    pub(crate) w: &'a [f32],
+    pub(crate) w: WeightView<'a>,
     pub(crate) cols: usize,
-    pub(crate) packed: Option<&'a PackedWeight>,
 }
 
-/// A weight's transpose packed once for the bf16 tiles (frozen weights
-/// reused by every inference: packing them is most of a small product).
+/// A weight `w` (outputs × inputs, row-major) as products read it, with its
+/// [`FrozenWeight`] forms when the caller keeps them.
+#[derive(Clone, Copy)]
+pub(crate) struct WeightView<'a> {
+    pub(crate) w: &'a [f32],
+    pub(crate) frozen: Option<&'a FrozenWeight>,
+}
+
+impl<'a> WeightView<'a> {
+    /// A weight without prepared forms (one that changes between products).
+    pub(crate) fn plain(w: &'a [f32]) -> Self {
+        Self { w, frozen: None }
+    }
+
+    /// `wᵀ` (`cols` × outputs) as the right operand of `x·wᵀ` over `rows`
+    /// rows. gemm packs a transposed operand at every call, which for the
+    /// few rows of a rollout step is most of the product, but reads a
+    /// row-major one in place: the frozen transpose is used wherever gemm
+    /// would take its packing kernels anyway. Its products of at most
+    /// 16 × 16 outputs and of one row take dot-product kernels instead,
+    /// whose order of summation depends on the layout, so those keep `w`
+    /// and results are bit-identical with or without the frozen form
+    /// (tested below).
+    pub(crate) fn right(&self, rows: usize, cols: usize) -> Mat<'a> {
+        let outputs = self.w.len() / cols.max(1);
+        match self.frozen {
+            Some(f) if rows >= 2 && rows * outputs > 16 * 16 => Mat::rows(&f.wt, outputs),
+            _ => Mat::transposed(self.w, cols),
+        }
+    }
+
+    /// `wᵀ` packed for the bf16 tiles, when frozen in bf16.
+    fn packed(&self) -> Option<&'a PackedWeight> {
+        self.frozen.and_then(|f| f.packed.as_ref())
+    }
+}
+
+/// A weight frozen for many products (inference between two updates),
+/// prepared once: `wᵀ` row-major, and packed for the bf16 tiles when run in
+/// bf16 (packing is most of a small product).
+#[derive(Debug, Clone)]
+pub(crate) struct FrozenWeight {
+    wt: Vec<f32>,
+    packed: Option<PackedWeight>,
+}
+
+impl FrozenWeight {
+    /// The forms of `w` (outputs × `cols`, row-major) for products in `precision`.
+    pub(crate) fn of(w: &[f32], cols: usize, precision: Precision) -> Self {
+        let outputs = w.len() / cols.max(1);
+        let wt = (0..cols * outputs).map(|i| w[(i % outputs) * cols + i / outputs]).collect();
+        let packed = (precision == Precision::Bf16)
+            .then(|| amx::Panels::of(amx::Strided { data: w, rs: 1, cs: cols }, (cols, outputs)));
+        Self { wt, packed }
+    }
+}
+
+/// A weight's transpose packed for the bf16 tiles.
 pub(crate) type PackedWeight = amx::Panels;
-
-/// `wᵀ` of a row-major weight `w` (outputs × `cols`), packed.
-pub(crate) fn pack_weight(w: &[f32], cols: usize) -> PackedWeight {
-    amx::Panels::of(amx::Strided { data: w, rs: 1, cs: cols }, (cols, w.len() / cols.max(1)))
-}
 
 /// `y = act(Σ x·wᵀ + bias)` over `rows` rows, `bias.len()` outputs each
 /// (leaky ReLU of slope `slope`, or none), recording the activation's
@@ -363,20 +412,20 @@ pub(crate) fn dense(
     positive: Option<&mut [u8]>,
 ) {
     let out = bias.len();
-    fn view<'a>(i: &DenseInput<'a>) -> (Mat<'a>, Mat<'a>) {
-        (Mat::rows(i.x, i.cols), Mat::transposed(i.w, i.cols))
+    fn view<'a>(i: &DenseInput<'a>, rows: usize) -> (Mat<'a>, Mat<'a>) {
+        (Mat::rows(i.x, i.cols), i.w.right(rows, i.cols))
     }
     let (first, rest) = inputs.split_first().expect("a dense layer has an input");
     let bf16 = precision() == Precision::Bf16;
-    let (x, w) = view(first);
-    match first.packed.filter(|_| bf16) {
+    let (x, w) = view(first, rows);
+    match first.w.packed().filter(|_| bf16) {
         Some(p) => amx::matmul_panels(scratch(y, rows * out), rows, x.strided(), p, false),
         None => matmul_into(y, (rows, out, first.cols), x, w),
     }
     let y = &mut y[..rows * out];
     for i in rest {
-        let (x, w) = view(i);
-        match i.packed.filter(|_| bf16) {
+        let (x, w) = view(i, rows);
+        match i.w.packed().filter(|_| bf16) {
             Some(p) => amx::matmul_panels(y, rows, x.strided(), p, true),
             None => matmul(y, (rows, out, i.cols), x, w, true),
         }
@@ -388,9 +437,9 @@ pub(crate) fn dense(
 #[derive(Clone, Copy)]
 pub(crate) struct AttentionWeights<'a> {
     /// The query projection `(W_q, b_q)`; `None`: the ownship row is the query.
-    pub(crate) query: Option<(&'a [f32], &'a [f32])>,
+    pub(crate) query: Option<(WeightView<'a>, &'a [f32])>,
     pub(crate) wk: &'a [f32],
-    pub(crate) wv: &'a [f32],
+    pub(crate) wv: WeightView<'a>,
     /// The value bias; `None`: no bias, and a tanh on the pooled output.
     pub(crate) bv: Option<&'a [f32]>,
 }
@@ -423,7 +472,7 @@ pub(crate) fn attention(
     let n = seg.offsets[b] as usize;
     let q = match p.query {
         Some((wq, bq)) => {
-            dense(&mut st.q, b, &[DenseInput { x: own, w: wq, cols: d, packed: None }], bq, None, None);
+            dense(&mut st.q, b, &[DenseInput { x: own, w: wq, cols: d }], bq, None, None);
             &st.q[..b * d]
         }
         None => &own[..b * d],
@@ -431,7 +480,7 @@ pub(crate) fn attention(
     matmul_into(&mut st.qk, (b, d, d), Mat::rows(q, d), Mat::rows(p.wk, d));
     let (w, mean_h) = (scratch(&mut st.w, n), scratch(&mut st.mean_h, b * d));
     attend(seg, &st.qk[..b * d], &h[..n * d], w, mean_h);
-    matmul_into(pooled, (b, d, d), Mat::rows(mean_h, d), Mat::transposed(p.wv, d));
+    matmul_into(pooled, (b, d, d), Mat::rows(mean_h, d), p.wv.right(b, d));
     let pooled = &mut pooled[..b * d];
     match p.bv {
         Some(bv) => {
@@ -455,4 +504,38 @@ pub(crate) fn softmax3(logits: &[f32], out: &mut Vec<[f32; 3]>) {
         let s = e[0] + e[1] + e[2];
         [e[0] / s, e[1] / s, e[2] / s]
     }));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{dense, DenseInput, FrozenWeight, Precision, WeightView};
+
+    /// Deterministic values in [-1, 1).
+    fn values(n: usize, seed: u32) -> Vec<f32> {
+        (0..n as u32).map(|i| ((i.wrapping_mul(2_654_435_761) ^ seed) % 2000) as f32 / 1000.0 - 1.0).collect()
+    }
+
+    #[test]
+    fn frozen_weights_give_the_plain_products_bit_for_bit() {
+        // The layer shapes of the network (inputs, outputs), and batches on
+        // both sides of gemm's small-product and single-row kernels.
+        let shapes = [(8, 128), (10, 128), (128, 128), (128, 3), (3, 128), (128, 256), (256, 256), (256, 1)];
+        for (cols, out) in shapes {
+            let (w, w2, bias) = (values(cols * out, 1), values(cols * out, 2), values(out, 3));
+            let (f, f2) = (FrozenWeight::of(&w, cols, Precision::F32), FrozenWeight::of(&w2, cols, Precision::F32));
+            for rows in [1, 2, 3, 7, 17, 40, 129] {
+                let (x, x2) = (values(rows * cols, 4), values(rows * cols, 5));
+                let run = |frozen: bool| {
+                    let inputs = [
+                        DenseInput { x: &x, w: WeightView { w: &w, frozen: frozen.then_some(&f) }, cols },
+                        DenseInput { x: &x2, w: WeightView { w: &w2, frozen: frozen.then_some(&f2) }, cols },
+                    ];
+                    let mut y = Vec::new();
+                    dense(&mut y, rows, &inputs, &bias, Some(0.2), None);
+                    y.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+                };
+                assert_eq!(run(true), run(false), "{rows} rows of {cols} inputs to {out}");
+            }
+        }
+    }
 }

@@ -28,7 +28,7 @@
 
 use crate::kernels::{
     self, add_column_sums, attend_backward, leaky_backward, matmul, AttentionState, AttentionWeights,
-    DenseInput, Mat, Segments,
+    DenseInput, Mat, Segments, WeightView,
 };
 use dfdx::nn::modules::{Linear, UnbiasedLinear};
 use dfdx::prelude::*;
@@ -216,11 +216,11 @@ pub(crate) fn fused<const O: usize, T: Tape<f32, Cpu>>(
         if l == 0 {
             let inputs: Vec<DenseInput<'_>> = parts
                 .iter()
-                .map(|p| DenseInput { x: &p.x, w: &p.layer.w, cols: p.layer.cols, packed: None })
+                .map(|p| DenseInput { x: &p.x, w: WeightView::plain(&p.layer.w), cols: p.layer.cols })
                 .collect();
             kernels::dense(&mut y, rows, &inputs, &first.b, act.slope(), record);
         } else {
-            let input = [DenseInput { x: &outputs[l - 1], w: &layer.w, cols: layer.cols, packed: None }];
+            let input = [DenseInput { x: &outputs[l - 1], w: WeightView::plain(&layer.w), cols: layer.cols }];
             kernels::dense(&mut y, rows, &input, &layer.b, act.slope(), record);
         }
         outputs.push(y);
@@ -389,9 +389,9 @@ impl Attention {
     /// The kernel's view of the weights of this form.
     pub(crate) fn weights<'a>(
         self,
-        (wq, bq): (&'a [f32], &'a [f32]),
+        (wq, bq): (WeightView<'a>, &'a [f32]),
         wk: &'a [f32],
-        (wv, bv): (&'a [f32], &'a [f32]),
+        (wv, bv): (WeightView<'a>, &'a [f32]),
     ) -> AttentionWeights<'a> {
         match self {
             Attention::Scaled => AttentionWeights { query: Some((wq, bq)), wk, wv, bv: Some(bv) },
@@ -435,7 +435,7 @@ pub(crate) fn attend<const D: usize, T: Tape<f32, Cpu> + Merge<T>>(
         &x_own,
         &x_h,
         seg,
-        form.weights((&q_l.w, &q_l.b), &k_l.w, (&v_l.w, &v_l.b)),
+        form.weights((WeightView::plain(&q_l.w), &q_l.b), &k_l.w, (WeightView::plain(&v_l.w), &v_l.b)),
         &mut st,
         &mut y,
     );
