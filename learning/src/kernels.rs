@@ -522,7 +522,8 @@ mod tests {
         let shapes = [(8, 128), (10, 128), (128, 128), (128, 3), (3, 128), (128, 256), (256, 256), (256, 1)];
         for (cols, out) in shapes {
             let (w, w2, bias) = (values(cols * out, 1), values(cols * out, 2), values(out, 3));
-            let (f, f2) = (FrozenWeight::of(&w, cols, Precision::F32), FrozenWeight::of(&w2, cols, Precision::F32));
+            let (f, f2) =
+                (FrozenWeight::of(&w, cols, Precision::F32), FrozenWeight::of(&w2, cols, Precision::F32));
             for rows in [1, 2, 3, 7, 17, 40, 129] {
                 let (x, x2) = (values(rows * cols, 4), values(rows * cols, 5));
                 let run = |frozen: bool| {
