@@ -43,8 +43,8 @@ struct FrozenLayer {
 }
 
 impl FrozenLayer {
-    fn of(weights: Weights, precision: Precision) -> Self {
-        let frozen = FrozenWeight::of(&weights.w, weights.cols, precision);
+    fn of(weights: Weights) -> Self {
+        let frozen = FrozenWeight::of(&weights.w, weights.cols);
         Self { w: weights.w, b: weights.b, cols: weights.cols, frozen }
     }
 
@@ -266,7 +266,7 @@ pub struct Inference<'a> {
 impl InferenceNet {
     /// Copies the weights of `net`.
     pub fn new(net: &Network<f32, Cpu>, framework: Framework) -> Self {
-        let layers = Layer::ALL.iter().map(|&l| FrozenLayer::of(net.weights(l), Precision::F32)).collect();
+        let layers = Layer::ALL.iter().map(|&l| FrozenLayer::of(net.weights(l))).collect();
         Self { framework, attention: net.attention(), layers, precision: Precision::F32 }
     }
 
@@ -274,7 +274,7 @@ impl InferenceNet {
     pub fn with_precision(mut self, precision: Precision) -> Result<Self, PrecisionUnavailable> {
         precision.check()?;
         for l in &mut self.layers {
-            l.frozen = FrozenWeight::of(&l.w, l.cols, precision);
+            l.frozen.set_precision(&l.w, l.cols, precision);
         }
         Ok(Self { precision, ..self })
     }

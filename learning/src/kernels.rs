@@ -387,13 +387,19 @@ pub(crate) struct FrozenWeight {
 }
 
 impl FrozenWeight {
-    /// The forms of `w` (outputs × `cols`, row-major) for products in `precision`.
-    pub(crate) fn of(w: &[f32], cols: usize, precision: Precision) -> Self {
+    /// The f32 forms of `w` (outputs × `cols`, row-major).
+    pub(crate) fn of(w: &[f32], cols: usize) -> Self {
         let outputs = w.len() / cols.max(1);
         let wt = (0..cols * outputs).map(|i| w[(i % outputs) * cols + i / outputs]).collect();
-        let packed = (precision == Precision::Bf16)
+        Self { wt, packed: None }
+    }
+
+    /// Packs the bf16 panels of `w` (the weight this was made of) for
+    /// products in `precision`, or drops them; the transpose stays.
+    pub(crate) fn set_precision(&mut self, w: &[f32], cols: usize, precision: Precision) {
+        let outputs = w.len() / cols.max(1);
+        self.packed = (precision == Precision::Bf16)
             .then(|| amx::Panels::of(amx::Strided { data: w, rs: 1, cs: cols }, (cols, outputs)));
-        Self { wt, packed }
     }
 }
 
@@ -508,7 +514,7 @@ pub(crate) fn softmax3(logits: &[f32], out: &mut Vec<[f32; 3]>) {
 
 #[cfg(test)]
 mod tests {
-    use super::{dense, DenseInput, FrozenWeight, Precision, WeightView};
+    use super::{dense, DenseInput, FrozenWeight, WeightView};
 
     /// Seeded values in [-1, 1).
     fn values(n: usize, seed: u64) -> Vec<f32> {
@@ -524,8 +530,7 @@ mod tests {
         let shapes = [(8, 128), (10, 128), (128, 128), (128, 3), (3, 128), (128, 256), (256, 256), (256, 1)];
         for (cols, out) in shapes {
             let (w, w2, bias) = (values(cols * out, 1), values(cols * out, 2), values(out, 3));
-            let (f, f2) =
-                (FrozenWeight::of(&w, cols, Precision::F32), FrozenWeight::of(&w2, cols, Precision::F32));
+            let (f, f2) = (FrozenWeight::of(&w, cols), FrozenWeight::of(&w2, cols));
             for rows in [1, 2, 3, 7, 17, 40, 129] {
                 let (x, x2) = (values(rows * cols, 4), values(rows * cols, 5));
                 let run = |frozen: bool| {
