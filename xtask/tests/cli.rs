@@ -205,9 +205,16 @@ fn reproduce_smoke_every_table_and_one_report_apart_or_killed() {
     let (ok, _, err) = xtask(&["reproduce", "--profile", "smoke", "--out", dir.to_str().unwrap(), "--quiet"]);
     assert!(ok, "{err}");
     let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
-    for heading in
-        ["Table IV", "Table V ", "Table VI ", "Table VII", "Tables VIII–IX", "Real time", "Profile **Smoke**"]
-    {
+    for heading in [
+        "Table IV",
+        "Table V ",
+        "Table VI ",
+        "Table VII",
+        "Tables VIII–IX",
+        "Real time",
+        "Stage times",
+        "Profile **Smoke**",
+    ] {
         assert!(report.contains(heading), "report lacks {heading}");
     }
     assert!(!report.contains("not run"), "smoke runs every cell:\n{report}");
@@ -220,6 +227,11 @@ fn reproduce_smoke_every_table_and_one_report_apart_or_killed() {
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["budget"]["profile"], "Smoke");
+    // Every stage keeps its time, so budgets are sized from measured runs.
+    let times = summary["stage_seconds"].as_array().expect("summary has stage times");
+    assert_eq!(times.len(), 120);
+    assert!(times.iter().all(|t| t[1].as_f64().is_some_and(|s| s >= 0.0)), "{times:?}");
+    assert!(report.contains("| train-a-m3-i6-maasa | 2 |"), "{report}");
     // 8 conditions × 2 trainings, + tests under 2 detections: 4 main
     // conditions × (6 policies alone + 5 shielded) and 4 sweeps × 2 frameworks.
     assert_eq!(std::fs::read_dir(dir.join("stages")).unwrap().count(), 16 + 2 * (4 * 11 + 4 * 2));
@@ -315,7 +327,9 @@ fn reproduce_smoke_every_table_and_one_report_apart_or_killed() {
 /// A report with its two measured timings (wall time, real-time latency) blanked.
 fn report_without_timings(dir: &std::path::Path) -> String {
     let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
-    report
+    let (head, times) = report.split_once("\n## Stage times").expect("report has its stage times");
+    let rest = times.find("\n## ").map_or("", |i| &times[i..]);
+    format!("{head}{rest}")
         .lines()
         .map(|l| match (l.find("Wall time"), l.find("Stages run apart")) {
             _ if l.starts_with("Case D at its peak") => "(real time)",

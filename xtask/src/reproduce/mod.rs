@@ -84,6 +84,8 @@ struct Summary<'a> {
     budget: &'a Budget,
     /// Wall time of a single-process run; null when collected from stages run apart.
     seconds: Option<f64>,
+    /// (stage, seconds of the process that finished it; null if not kept).
+    stage_seconds: Vec<(String, Option<f64>)>,
     /// (condition, framework, first convergence episode, training episodes played).
     convergence: Vec<(String, &'static str, Option<usize>, usize)>,
     /// (condition, policy, detection, shielded, result).
@@ -125,18 +127,25 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
         return Ok(());
     }
 
-    let (mut curves, mut cells, mut missing) = (Vec::new(), Vec::new(), Vec::new());
-    for (stage, output) in all.iter().zip(run_waves(&stages, &all, jobs)?) {
-        match (output, *stage) {
-            (Ok(stages::Output::Scores(scores)), Stage::Train(condition, framework)) => {
+    let (mut curves, mut cells, mut missing, mut timings) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for (stage, finished) in all.iter().zip(run_waves(&stages, &all, jobs)?) {
+        let finished = match finished {
+            Ok(f) => f,
+            Err(e) if e.is::<stages::Missing>() => {
+                missing.push(stage.name());
+                continue;
+            }
+            Err(e) => return Err(e),
+        };
+        timings.push((*stage, finished.seconds));
+        match (finished.output, *stage) {
+            (stages::Output::Scores(scores), Stage::Train(condition, framework)) => {
                 curves.push(Curve { condition, framework, scores })
             }
-            (Ok(stages::Output::Test(result)), Stage::Test(condition, tested, detection, guard)) => {
+            (stages::Output::Test(result), Stage::Test(condition, tested, detection, guard)) => {
                 cells.push(Cell { condition, tested, detection, guard, result })
             }
-            (Err(e), _) if e.is::<stages::Missing>() => missing.push(stage.name()),
-            (Err(e), _) => return Err(e),
-            (Ok(_), _) => unreachable!("a stage gives the output of its kind"),
+            _ => unreachable!("a stage gives the output of its kind"),
         }
     }
     if !missing.is_empty() {
@@ -151,7 +160,7 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
     stages.progress.finish();
     let realtime = realtime(&stages, &conditions)?;
     let seconds = (!args.collect).then(|| started.elapsed().as_secs_f64());
-    let results = Results { budget: &budget, curves, cells, realtime, seconds };
+    let results = Results { budget: &budget, curves, cells, realtime, seconds, timings };
 
     let mut md = report::markdown(&results);
     let stems = figures::draw(&args.out.join("figures"), &results)?;
@@ -171,8 +180,8 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
 /// order, each an output or [`stages::Missing`]. A wave with a failed stage
 /// ends the run with the first failure (in `all`'s order) once its other
 /// stages are done.
-fn run_waves(stages: &Stages<'_>, all: &[Stage], jobs: usize) -> Result<Vec<Result<stages::Output>>> {
-    let mut outputs: Vec<Option<Result<stages::Output>>> = all.iter().map(|_| None).collect();
+fn run_waves(stages: &Stages<'_>, all: &[Stage], jobs: usize) -> Result<Vec<Result<stages::Finished>>> {
+    let mut outputs: Vec<Option<Result<stages::Finished>>> = all.iter().map(|_| None).collect();
     let waves = all.iter().map(Stage::wave).max().map_or(0, |w| w + 1);
     for wave in 0..waves {
         let mut order: Vec<usize> = (0..all.len()).filter(|&i| all[i].wave() == wave).collect();
@@ -234,6 +243,7 @@ fn write_data(out: &std::path::Path, r: &Results<'_>) -> Result<()> {
     let summary = Summary {
         budget: r.budget,
         seconds: r.seconds,
+        stage_seconds: r.timings.iter().map(|(s, t)| (s.name(), *t)).collect(),
         convergence: r
             .curves
             .iter()

@@ -3,7 +3,7 @@
 //! could give (LOS under the paper's check and under exact detection).
 
 use super::paper;
-use super::plan::{Budget, Case, Condition, Guard, Tested, FRAMEWORKS};
+use super::plan::{Budget, Case, Condition, Guard, Stage, Tested, FRAMEWORKS};
 use super::stages::{TestResult, TRAIN_SEED};
 use airspace::LosDetection;
 use eval::curves::{first_convergence, rolling_mean, PERFECT_SCORE, ROLLING_WINDOW};
@@ -36,6 +36,8 @@ pub struct Results<'a> {
     pub realtime: Option<(usize, f64, f64)>,
     /// Wall time; `None` when collected from stages run apart.
     pub seconds: Option<f64>,
+    /// Each stage's seconds, in the plan's order (`None`: not kept).
+    pub timings: Vec<(Stage, Option<f64>)>,
 }
 
 impl Results<'_> {
@@ -276,7 +278,36 @@ pub fn markdown(r: &Results<'_>) -> String {
             let _ = writeln!(md, "Not measured.");
         }
     }
+    stage_times(&mut md, r);
     md
+}
+
+/// What each stage cost, so a budget can be sized from a measured run and a
+/// cluster job from its longest stage.
+fn stage_times(md: &mut String, r: &Results<'_>) {
+    let _ = writeln!(md, "\n## Stage times\n");
+    let _ = writeln!(md, "Seconds of the process that finished each stage (a training resumed after a kill counts only its last process; stages run side by side share the machine).\n");
+    let _ = writeln!(md, "| training | episodes played | seconds | s per episode |\n|---|---|---|---|");
+    for curve in &r.curves {
+        let stage = Stage::Train(curve.condition, curve.framework);
+        let episodes = curve.scores.len();
+        let seconds = r.timings.iter().find(|(s, _)| *s == stage).and_then(|(_, s)| *s);
+        let (secs, per) = match seconds {
+            Some(s) => (format!("{s:.1}"), format!("{:.2}", s / episodes.max(1) as f64)),
+            None => ("not kept".into(), "-".into()),
+        };
+        let _ = writeln!(md, "| {} | {episodes} | {secs} | {per} |", stage.name());
+    }
+    let tests: Vec<f64> =
+        r.timings.iter().filter(|(s, _)| matches!(s, Stage::Test(..))).filter_map(|(_, s)| *s).collect();
+    let total: f64 = r.timings.iter().filter_map(|(_, s)| *s).sum();
+    let _ = writeln!(
+        md,
+        "\nTest cells: {} timed, {:.0} s in all (longest {:.0} s). All stages: {total:.0} s of compute.",
+        tests.len(),
+        tests.iter().sum::<f64>(),
+        tests.iter().copied().fold(0.0, f64::max)
+    );
 }
 
 /// Beyond the paper: each policy alone and under the runtime-assurance

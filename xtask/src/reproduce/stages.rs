@@ -101,6 +101,36 @@ pub enum Output {
     Test(TestResult),
 }
 
+/// A finished stage: its output and its compute time.
+pub struct Finished {
+    pub output: Output,
+    /// Seconds the process that finished the stage spent on it (a training
+    /// resumed after a kill counts only its last process); `None` for stage
+    /// files written before they kept their time.
+    pub seconds: Option<f64>,
+}
+
+/// A finished stage's file.
+#[derive(Serialize, Deserialize)]
+#[serde(untagged)]
+enum StageFile<T> {
+    Timed {
+        result: T,
+        seconds: f64,
+    },
+    /// Written before stage files kept their time.
+    Untimed(T),
+}
+
+impl<T> StageFile<T> {
+    fn into_parts(self) -> (T, Option<f64>) {
+        match self {
+            StageFile::Timed { result, seconds } => (result, Some(seconds)),
+            StageFile::Untimed(result) => (result, None),
+        }
+    }
+}
+
 impl Stages<'_> {
     /// A training run's folder.
     pub fn run_dir(&self, c: &Condition, f: Framework) -> PathBuf {
@@ -124,11 +154,18 @@ impl Stages<'_> {
     }
 
     /// Runs (or reads, when finished) one stage.
-    pub fn run(&self, stage: &Stage) -> Result<Output> {
-        match *stage {
-            Stage::Train(c, f) => self.train(&c, f).map(Output::Scores),
-            Stage::Test(c, t, d, g) => self.test(&c, t, d, g).map(Output::Test),
-        }
+    pub fn run(&self, stage: &Stage) -> Result<Finished> {
+        let (output, seconds) = match *stage {
+            Stage::Train(c, f) => {
+                let (scores, seconds) = self.train(&c, f)?;
+                (Output::Scores(scores), seconds)
+            }
+            Stage::Test(c, t, d, g) => {
+                let (result, seconds) = self.test(&c, t, d, g)?;
+                (Output::Test(result), seconds)
+            }
+        };
+        Ok(Finished { output, seconds })
     }
 
     fn read<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<Option<T>> {
@@ -141,30 +178,32 @@ impl Stages<'_> {
         }
     }
 
-    /// A stage's result: read when finished, else computed by `f` under the
-    /// stage's lock (so two processes never run one stage at once) and
-    /// written atomically.
+    /// A stage's result and seconds: read when finished, else computed by
+    /// `f` under the stage's lock (so two processes never run one stage at
+    /// once), timed and written atomically.
     fn cached<T: Serialize + for<'de> Deserialize<'de>>(
         &self,
         stage: &Stage,
         f: impl FnOnce() -> Result<T>,
-    ) -> Result<T> {
+    ) -> Result<(T, Option<f64>)> {
         let name = stage.name();
         self.progress.message(&name);
         let path = self.result_file(stage);
-        let out = match Self::read(&path)? {
-            Some(v) => v,
+        let out = match Self::read::<StageFile<T>>(&path)? {
+            Some(v) => v.into_parts(),
             None if self.collect => return Err(Missing(name).into()),
             None => {
                 let lock = self.out.join("locks").join(format!("{name}.lock"));
                 let _held = write::lock(&lock, &format!("another process running stage {name}"))?;
                 // It may have finished while this process waited to look.
-                match Self::read(&path)? {
-                    Some(v) => v,
+                match Self::read::<StageFile<T>>(&path)? {
+                    Some(v) => v.into_parts(),
                     None => {
-                        let v = f()?;
-                        write::atomic(&path, serde_json::to_string_pretty(&v)?.as_bytes())?;
-                        v
+                        let started = std::time::Instant::now();
+                        let result = f()?;
+                        let file = StageFile::Timed { result, seconds: started.elapsed().as_secs_f64() };
+                        write::atomic(&path, serde_json::to_string_pretty(&file)?.as_bytes())?;
+                        file.into_parts()
                     }
                 }
             }
@@ -173,10 +212,11 @@ impl Stages<'_> {
         Ok(out)
     }
 
-    /// Trains a framework under a condition (once); returns its training scores.
-    pub fn train(&self, c: &Condition, f: Framework) -> Result<Vec<f64>> {
+    /// Trains a framework under a condition (once); returns its training
+    /// scores and seconds.
+    pub fn train(&self, c: &Condition, f: Framework) -> Result<(Vec<f64>, Option<f64>)> {
         let dir = self.run_dir(c, f);
-        self.cached(&Stage::Train(*c, f), || {
+        let (_, seconds) = self.cached(&Stage::Train(*c, f), || {
             let mut config =
                 TrainConfig::preset(self.budget.preset, f, self.budget.episodes(c.case), TRAIN_SEED);
             config.env.reward_functions = RewardParams::first(c.models);
@@ -192,18 +232,18 @@ impl Stages<'_> {
             })?;
             Ok(true)
         })?;
-        train::read_scores(&dir.join(LOG))
+        Ok((train::read_scores(&dir.join(LOG))?, seconds))
     }
 
     /// Tests a policy under a condition and a detection convention, alone
-    /// or shielded (once).
+    /// or shielded (once); returns its result and seconds.
     pub fn test(
         &self,
         c: &Condition,
         tested: Tested,
         detection: LosDetection,
         guard: Guard,
-    ) -> Result<TestResult> {
+    ) -> Result<(TestResult, Option<f64>)> {
         let stage = Stage::Test(*c, tested, detection, guard);
         if let Some(needed) = stage.needs().filter(|n| !self.result_file(n).exists()) {
             if !self.collect {
@@ -235,5 +275,18 @@ impl Stages<'_> {
             let e = evaluate(&scenario, &config, &*make, self.budget.test_episodes, TEST_SEED_BASE);
             Ok(TestResult::of(&e, weights))
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::StageFile;
+
+    #[test]
+    fn stage_files_read_with_and_without_their_time() {
+        let timed: StageFile<bool> = serde_json::from_str(r#"{"result": true, "seconds": 2.5}"#).unwrap();
+        assert_eq!(timed.into_parts(), (true, Some(2.5)));
+        let old: StageFile<Vec<u32>> = serde_json::from_str("[1, 2]").unwrap();
+        assert_eq!(old.into_parts(), (vec![1, 2], None));
     }
 }
