@@ -83,7 +83,7 @@ impl TrainConfig {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Preset {
-    /// Ours: 4 episodes per update, 2 epochs of minibatch 1,024,
+    /// Ours: 4 episodes per update, 2 epochs of minibatch 256,
     /// gradient-norm clip 0.5, orthogonal initialisation, learning rate 1e-3
     /// annealed to 0 over the budget, and a loss of separation paid
     /// [`agents::LOS_REWARD_OURS`] = −5 in training (the paper: −1; tests
@@ -131,7 +131,19 @@ impl Preset {
     /// The PPO settings and episodes per update.
     pub fn ppo(self) -> (PpoConfig, usize) {
         match self {
-            Preset::Ours => (PpoConfig { learning_rate: 1e-3, anneal_lr: true, ..PpoConfig::default() }, 4),
+            // Minibatch 256 (was 1,024): the same compute an epoch in 4× the
+            // gradient steps; on A it reached a rolling mean of 45 / 48 / 49.5
+            // in 237 / 413 / 520 episodes against 644 / 697 / 833 (seed 1,
+            // docs/convergence.md).
+            Preset::Ours => (
+                PpoConfig {
+                    learning_rate: 1e-3,
+                    anneal_lr: true,
+                    minibatch_size: 256,
+                    ..PpoConfig::default()
+                },
+                4,
+            ),
             Preset::Paper => (
                 PpoConfig {
                     learning_rate: 1e-4,
