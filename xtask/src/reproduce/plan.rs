@@ -11,9 +11,10 @@ pub enum Profile {
     /// Every table on tiny budgets (CI): minutes.
     Smoke,
     /// Case A only, MAASA and D2MAV-A trained to the paper's convergence
-    /// (or 1,000 episodes) against the baselines: about 17 minutes on 2 cores.
+    /// (or 1,000 episodes) against the baselines: about 15 minutes on 2 cores.
     Quick,
-    /// Every table in at most 2 hours on 2 cores (B–D far from converged).
+    /// Every table in at most 2 hours on 2 cores: A to convergence (1,000
+    /// episodes), B 3,000, C and D 300 (far from converged, which cells say).
     Default,
     /// Cases A–D (main settings), MAASA and D2MAV-A, each trained to the
     /// paper's convergence or a budget sized from the convergence study
@@ -60,11 +61,21 @@ impl Budget {
         };
         match p {
             Profile::Smoke => Budget { aircraft: Some(6), ..budget(2, 2, all, true, Preset::Ours) },
-            // Measured on this kind of machine (2.0 GHz Xeon, AVX-512): case A
-            // trains at 1.2–1.5 episodes/s, and at preset `ours` MAASA's
-            // rolling mean reaches 50 in 700–950 episodes (docs/convergence.md).
+            // Measured (docs/convergence.md): case A trains at 1.2–1.5
+            // episodes/s on a 2.0 GHz Xeon (AVX-512), 1.2 on an AMD EPYC
+            // (AVX2); at preset `ours` (minibatch 256) MAASA's seed 1 reaches
+            // a rolling mean of 49.5 at episode 520 and 50 at 913.
             Profile::Quick => budget(1_000, 100, vec![Case::A], false, Preset::Ours),
-            Profile::Default => budget(300, 40, all, true, Preset::Ours),
+            // Sized from measured per-episode times (one core each, two side
+            // by side, AMD EPYC): A 0.85 s (quick's Stage times), B 0.61 s
+            // (the study's B runs), C 1.0 s, D 1.4 s (60-episode runs):
+            // about 9,800 core-seconds with the tests, 80 minutes on 2 cores.
+            // A converges (as in quick); B, the cheapest case per episode,
+            // gets the rest of what 2 hours allow.
+            Profile::Default => Budget {
+                per_case: Some([1_000, 3_000, 300, 300]),
+                ..budget(300, 40, all, true, Preset::Ours)
+            },
             // docs/convergence.md: A converged at 938 (seed 1; seed 3 not in
             // 1,000), B at 6,243 and 6,506, C past 49.5 by 5,000.
             Profile::Converge => Budget {
