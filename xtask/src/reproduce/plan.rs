@@ -66,12 +66,10 @@ impl Budget {
             // (AVX2); at preset `ours` (minibatch 256) MAASA's seed 1 reaches
             // a rolling mean of 49.5 at episode 520 and 50 at 913.
             Profile::Quick => budget(1_000, 100, vec![Case::A], false, Preset::Ours),
-            // Sized from measured per-episode times (one core each, two side
-            // by side, AMD EPYC): A 0.85 s (quick's Stage times), B 0.61 s
-            // (the study's B runs), C 1.0 s, D 1.4 s (60-episode runs):
-            // about 9,800 core-seconds with the tests, 80 minutes on 2 cores.
-            // A converges (as in quick); B, the cheapest case per episode,
-            // gets the rest of what 2 hours allow.
+            // Sized from measured per-episode times, then measured end to end
+            // (AMD EPYC, 2026-12-18): 3,399 s on 2 cores. A and B converge
+            // (B at 2,675 and 2,609 episodes); C and D could take ~2× more
+            // inside 2 hours (docs/convergence.md, "Where it stands").
             Profile::Default => Budget {
                 per_case: Some([1_000, 3_000, 300, 300]),
                 ..budget(300, 40, all, true, Preset::Ours)
