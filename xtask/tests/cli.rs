@@ -324,7 +324,7 @@ fn reproduce_smoke_every_table_and_one_report_apart_or_killed() {
     }
 }
 
-/// A report with its two measured timings (wall time, real-time latency) blanked.
+/// A report with its measured timings (wall time, real-time latency, stage times) blanked.
 fn report_without_timings(dir: &std::path::Path) -> String {
     let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
     let (head, times) = report.split_once("\n## Stage times").expect("report has its stage times");
