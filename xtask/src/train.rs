@@ -53,7 +53,9 @@ pub struct TrainArgs {
     /// Training episodes.
     #[arg(long)]
     pub episodes: u64,
-    /// Rollout threads (default: all cores).
+    /// Threads of the run, for its rollouts and its matrix products
+    /// (default: all cores). Two runs side by side on 2 cores: 1 each, or
+    /// their products contend for both cores.
     #[arg(long)]
     pub workers: Option<usize>,
     /// Seed of the run.
@@ -470,11 +472,23 @@ fn keep_log_rows_before(log: &Path, episode: u64) -> Result<Vec<f64>> {
 }
 
 pub fn run(args: TrainArgs) -> Result<()> {
+    let config = config(&args)?;
+    if args.workers.is_none() {
+        return run_with(&args, config);
+    }
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(config.workers)
+        .build()
+        .context("cannot start the run's compute threads")?
+        .install(|| run_with(&args, config))
+}
+
+fn run_with(args: &TrainArgs, config: TrainConfig) -> Result<()> {
     let progress = crate::progress::Progress::new(args.episodes, "episodes", args.quiet);
     let mut los = 0usize;
     let started = std::time::Instant::now();
     let mut steps = 0usize;
-    train(scenario(&args)?, config(&args)?, &args.run_options(), |report, done, rolling| {
+    train(scenario(args)?, config, &args.run_options(), |report, done, rolling| {
         for (_, e) in &report.episodes {
             los += e.los_events;
             steps += e.agent_steps;
