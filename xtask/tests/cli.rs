@@ -185,8 +185,8 @@ fn the_converge_profile_trains_each_case_on_its_own_budget() {
         names.contains(&"train-d-m3-i6-d2mav-a")
             && names.contains(&"test-c-m3-i6-maasa-exact-shield-mvp-later-loss")
     );
-    // The budgets the study measured: A 1,500, B 8,000, C and D 12,000 episodes.
-    for (case, budget) in [("a", 1_500), ("b", 8_000), ("c", 12_000), ("d", 12_000)] {
+    // The budgets sized from the study: A 1,000, B, C and D 3,000 episodes.
+    for (case, budget) in [("a", 1_000), ("b", 3_000), ("c", 3_000), ("d", 3_000)] {
         for framework in ["maasa", "d2mav-a"] {
             let name = format!("train-{case}-m3-i6-{framework}");
             let stage = list.iter().find(|s| s["name"] == name.as_str()).unwrap();

@@ -11,15 +11,17 @@ pub enum Profile {
     /// Every table on tiny budgets (CI): minutes.
     Smoke,
     /// Case A only, MAASA and D2MAV-A trained to the paper's convergence
-    /// (or 1,000 episodes) against the baselines: about 15 minutes on 2 cores.
+    /// (or 600 episodes) against the baselines: about 10 minutes on 2 cores.
     Quick,
-    /// Every table in at most 2 hours on 2 cores: A to convergence (1,000
-    /// episodes), B 3,000, C and D 300 (far from converged, which cells say).
+    /// Every table in at most 2 hours on 2 cores: A 600 episodes, B 3,000
+    /// (both converge), C and its sweeps 1,000, D 1,200 (close to it, not
+    /// there; the cells say how far their budgets are below the paper's).
     Default,
     /// Cases A–D (main settings), MAASA and D2MAV-A, each trained to the
     /// paper's convergence or a budget sized from the convergence study
-    /// (A 1,500, B 8,000, C and D 12,000 episodes), tested on 200 episodes:
-    /// about 8 hours on 2 cores, or its longest stage on a cluster.
+    /// (A 1,000, B 3,000, C and D 3,000 episodes), tested on 200 episodes:
+    /// estimated at 2–3 hours on 2 cores (not yet run end to end), or its
+    /// longest stage on a cluster.
     Converge,
     /// The paper's budget and PPO preset: 150k training episodes, 200 test episodes.
     Paper,
@@ -61,24 +63,30 @@ impl Budget {
         };
         match p {
             Profile::Smoke => Budget { aircraft: Some(6), ..budget(2, 2, all, true, Preset::Ours) },
-            // Measured (docs/convergence.md): case A trains at 1.2–1.5
-            // episodes/s on a 2.0 GHz Xeon (AVX-512), 1.2 on an AMD EPYC
-            // (AVX2); at preset `ours` (minibatch 256) MAASA's seed 1 reaches
-            // a rolling mean of 49.5 at episode 520 and 50 at 913.
-            Profile::Quick => budget(1_000, 100, vec![Case::A], false, Preset::Ours),
-            // Sized from measured per-episode times, then measured end to end
-            // (AMD EPYC, 2026-12-18): 3,399 s on 2 cores. A and B converge
-            // (B at 2,675 and 2,609 episodes); C and D could take ~2× more
-            // inside 2 hours (docs/convergence.md, "Where it stands").
+            // Measured (docs/convergence.md, "The budget is the schedule"): the
+            // learning rate anneals to 0 over the budget, and on a budget of
+            // 600 MAASA's and D2MAV-A's seed 1 reach rolling means of 49.96
+            // and 49.97 and their best weights test at 50.00, 0 aircraft
+            // lost (200 episodes); about 0.85 s an episode a core, side by side.
+            Profile::Quick => budget(600, 100, vec![Case::A], false, Preset::Ours),
+            // Sized from the study's runs at these budgets or near them
+            // (docs/convergence.md, "The budget is the schedule"): the
+            // learning rate anneals to 0 over the budget, and C's MAASA
+            // seed 1 reaches a rolling mean of 49.93 in 1,500 episodes, D's
+            // 46.00 by episode 1,160 of 1,500. Estimated at about 1 h 45
+            // min on 2 cores from per-episode times (0.35 s on B, 0.65–1.1
+            // on C's conditions, 0.85 on A and D); the last measured end to
+            // end (budgets 1,000 / 3,000 / 300 / 300): 3,399 s.
             Profile::Default => Budget {
-                per_case: Some([1_000, 3_000, 300, 300]),
-                ..budget(300, 40, all, true, Preset::Ours)
+                per_case: Some([600, 3_000, 1_000, 1_200]),
+                ..budget(1_000, 40, all, true, Preset::Ours)
             },
-            // docs/convergence.md: A converged at 938 (seed 1; seed 3 not in
-            // 1,000), B at 6,243 and 6,506, C past 49.5 by 5,000.
+            // The study: A converges inside 1,000 (four runs of the two
+            // frameworks, at 913–991), B inside 3,000 (2,675 and 2,609), C
+            // nearly inside 1,500 (49.93); 3,000 leaves C and D room.
             Profile::Converge => Budget {
-                per_case: Some([1_500, 8_000, 12_000, 12_000]),
-                ..budget(12_000, 200, all, false, Preset::Ours)
+                per_case: Some([1_000, 3_000, 3_000, 3_000]),
+                ..budget(3_000, 200, all, false, Preset::Ours)
             },
             Profile::Paper => budget(150_000, 200, all, true, Preset::Paper),
         }
