@@ -40,8 +40,8 @@ pub struct ReproduceArgs {
     /// jobs).
     #[arg(long)]
     workers: Option<usize>,
-    /// Stages of one wave run at once (default: one per core, each on its
-    /// own share of the cores, for its rollouts and its products): two
+    /// Stages of one wave run at once (default: one per core, each with
+    /// one rollout thread, the matrix products sharing the cores): two
     /// trainings side by side beat one on both cores (1 thread: 26.5 s for
     /// what 2 threads do in 18.4 s). Results do not depend on it.
     #[arg(long)]
@@ -128,7 +128,7 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
     }
 
     let (mut curves, mut cells, mut missing, mut timings) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    for (stage, finished) in all.iter().zip(run_waves(&stages, &all, jobs, (cores / jobs).max(1))?) {
+    for (stage, finished) in all.iter().zip(run_waves(&stages, &all, jobs)?) {
         let finished = match finished {
             Ok(f) => f,
             Err(e) if e.is::<stages::Missing>() => {
@@ -180,39 +180,21 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
 /// order, each an output or [`stages::Missing`]. A wave with a failed stage
 /// ends the run with the first failure (in `all`'s order) once its other
 /// stages are done.
-///
-/// Each job computes on its own pool of `threads` threads. On a shared
-/// pool a stage with one model splits its products over every core while
-/// the other stages compute too, and their fine-grained tasks contend:
-/// two one-model C trainings side by side took 10.6–11.3 s for 8 episodes
-/// with 2 threads each, 8.5–9.5 s with 1 (2026-12-18, AMD EPYC; three-model
-/// A trainings: no difference). Results do not depend on the thread count.
-fn run_waves(
-    stages: &Stages<'_>,
-    all: &[Stage],
-    jobs: usize,
-    threads: usize,
-) -> Result<Vec<Result<stages::Finished>>> {
+fn run_waves(stages: &Stages<'_>, all: &[Stage], jobs: usize) -> Result<Vec<Result<stages::Finished>>> {
     let mut outputs: Vec<Option<Result<stages::Finished>>> = all.iter().map(|_| None).collect();
     let waves = all.iter().map(Stage::wave).max().map_or(0, |w| w + 1);
-    let pools = (0..jobs)
-        .map(|_| rayon::ThreadPoolBuilder::new().num_threads(threads).build())
-        .collect::<Result<Vec<_>, _>>()
-        .context("cannot start the stages' compute threads")?;
     for wave in 0..waves {
         let mut order: Vec<usize> = (0..all.len()).filter(|&i| all[i].wave() == wave).collect();
         order.sort_by_key(|&i| !matches!(all[i], Stage::Train(..)));
         let next = std::sync::atomic::AtomicUsize::new(0);
         let done = std::sync::Mutex::new(Vec::new());
         std::thread::scope(|scope| {
-            for pool in pools.iter().take(order.len()) {
-                scope.spawn(|| {
-                    pool.install(|| loop {
-                        let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                        let Some(&i) = order.get(k) else { break };
-                        let output = stages.run(&all[i]);
-                        done.lock().unwrap_or_else(|e| e.into_inner()).push((i, output));
-                    })
+            for _ in 0..jobs.min(order.len()) {
+                scope.spawn(|| loop {
+                    let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    let Some(&i) = order.get(k) else { break };
+                    let output = stages.run(&all[i]);
+                    done.lock().unwrap_or_else(|e| e.into_inner()).push((i, output));
                 });
             }
         });
