@@ -11,7 +11,7 @@ pub enum Profile {
     /// Every table on tiny budgets (CI): minutes.
     Smoke,
     /// Case A only, MAASA and D2MAV-A trained to the paper's convergence
-    /// (or 600 episodes) against the baselines: about 10 minutes on 2 cores.
+    /// (or 500 episodes) against the baselines: about 10 minutes on 2 cores.
     Quick,
     /// Every table in at most 2 hours on 2 cores: A 600 episodes, B 3,000
     /// (both converge), C and its sweeps 1,000, D 1,200 (close to it, not
@@ -65,10 +65,10 @@ impl Budget {
             Profile::Smoke => Budget { aircraft: Some(6), ..budget(2, 2, all, true, Preset::Ours) },
             // Measured (docs/convergence.md, "The budget is the schedule"): the
             // learning rate anneals to 0 over the budget, and on a budget of
-            // 600 MAASA's and D2MAV-A's seed 1 reach rolling means of 49.96
-            // and 49.97 and their best weights test at 50.00, 0 aircraft
-            // lost (200 episodes); about 0.85 s an episode a core, side by side.
-            Profile::Quick => budget(600, 100, vec![Case::A], false, Preset::Ours),
+            // 500 MAASA's and D2MAV-A's seed 1 reach rolling means of 49.80
+            // and 49.96 and their best weights test at 50.00, 0 aircraft
+            // lost (200 episodes); on 600, all three MAASA seeds ≥ 49.96.
+            Profile::Quick => budget(500, 100, vec![Case::A], false, Preset::Ours),
             // Sized from the study's runs at these budgets or near them
             // (docs/convergence.md, "The budget is the schedule"): the
             // learning rate anneals to 0 over the budget, and C's MAASA
