@@ -13,9 +13,10 @@ pub enum Profile {
     /// Case A only, MAASA and D2MAV-A trained to the paper's convergence
     /// (or 500 episodes) against the baselines: about 10 minutes on 2 cores.
     Quick,
-    /// Every table in at most 2 hours on 2 cores: A 600 episodes, B 3,000
-    /// (both converge), C and its sweeps 1,000, D 1,200 (close to it, not
-    /// there; the cells say how far their budgets are below the paper's).
+    /// Every table in at most 2 hours on 2 cores: A 600 episodes (rolling
+    /// means ≥ 49.96 in the study), B 3,000 (converges), C and its sweeps
+    /// 1,000, D 1,200 (short of it; the cells say how far their budgets are
+    /// below the paper's).
     Default,
     /// Cases A–D (main settings), MAASA and D2MAV-A, each trained to the
     /// paper's convergence or a budget sized from the convergence study
