@@ -472,15 +472,20 @@ fn keep_log_rows_before(log: &Path, episode: u64) -> Result<Vec<f64>> {
 }
 
 pub fn run(args: TrainArgs) -> Result<()> {
+    // `config` checks --workers before any thread starts.
     let config = config(&args)?;
-    if args.workers.is_none() {
-        return run_with(&args, config);
-    }
+    on_threads(args.workers, || run_with(&args, config))
+}
+
+/// Runs `f` on a pool of `threads` threads (every rayon task it starts
+/// stays there), or on the global pool when `None`.
+fn on_threads<R: Send>(threads: Option<usize>, f: impl FnOnce() -> Result<R> + Send) -> Result<R> {
+    let Some(n) = threads else { return f() };
     rayon::ThreadPoolBuilder::new()
-        .num_threads(config.workers)
+        .num_threads(n)
         .build()
         .context("cannot start the run's compute threads")?
-        .install(|| run_with(&args, config))
+        .install(f)
 }
 
 fn run_with(args: &TrainArgs, config: TrainConfig) -> Result<()> {
@@ -507,4 +512,19 @@ fn run_with(args: &TrainArgs, config: TrainConfig) -> Result<()> {
         args.out.join(BEST).display()
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::on_threads;
+
+    #[test]
+    fn a_run_computes_on_the_threads_it_was_given() {
+        for n in [1, 3] {
+            let inside = on_threads(Some(n), || Ok(rayon::current_num_threads())).unwrap();
+            assert_eq!(inside, n);
+        }
+        let global = on_threads(None, || Ok(rayon::current_num_threads())).unwrap();
+        assert_eq!(global, rayon::current_num_threads());
+    }
 }
