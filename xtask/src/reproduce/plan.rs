@@ -13,10 +13,9 @@ pub enum Profile {
     /// Case A only, MAASA and D2MAV-A trained to the paper's convergence
     /// (or 500 episodes) against the baselines: about 10 minutes on 2 cores.
     Quick,
-    /// Every table in at most 2 hours on 2 cores: A 600 episodes (rolling
-    /// means ≥ 49.96 in the study), B 3,000 (converges), C and its sweeps
-    /// 1,000, D 1,200 (short of it; the cells say how far their budgets are
-    /// below the paper's).
+    /// Every table in at most 2 hours on 2 cores: A 600 episodes, B and D
+    /// 1,500, C and its sweeps 1,000 (short of the paper's convergence on
+    /// C and D; the cells say how far their budgets are below the paper's).
     Default,
     /// Cases A–D (main settings), MAASA and D2MAV-A, each trained to the
     /// paper's convergence or a budget sized from the convergence study
@@ -70,16 +69,15 @@ impl Budget {
             // and 49.96 and their best weights test at 50.00, 0 aircraft
             // lost (200 episodes); on 600, all three MAASA seeds ≥ 49.96.
             Profile::Quick => budget(500, 100, vec![Case::A], false, Preset::Ours),
-            // Sized from the study's runs at these budgets or near them
-            // (docs/convergence.md, "The budget is the schedule"): the
-            // learning rate anneals to 0 over the budget, and C's MAASA
-            // seed 1 reaches a rolling mean of 49.93 in 1,500 episodes, D's
-            // 46.00 by episode 1,160 of 1,500. Estimated at about 1 h 45
-            // min on 2 cores from per-episode times (0.35 s on B, 0.65–1.1
-            // on C's conditions, 0.85 on A and D); the last measured end to
-            // end (budgets 1,000 / 3,000 / 300 / 300): 3,399 s.
+            // Sized from measured runs (docs/convergence.md, "The budget is
+            // the schedule"; the learning rate anneals to 0 over the
+            // budget): MAASA's seed 1 reaches rolling means of 49.96 on A's
+            // 600 and B's 1,500, 49.71 on C's 1,000 (D2MAV-A 43.40) and
+            // 49.39 on D's 1,500, where D's 1,200 gave 39.60. Measured end
+            // to end with B 3,000 and D 1,200: 6,437 s (B's training 887 s
+            // of it, D's 904 s); these budgets take about 170 s less.
             Profile::Default => Budget {
-                per_case: Some([600, 3_000, 1_000, 1_200]),
+                per_case: Some([600, 1_500, 1_000, 1_500]),
                 ..budget(1_000, 40, all, true, Preset::Ours)
             },
             // The study: A converges inside 1,000 (four runs of the two
