@@ -75,7 +75,8 @@ impl Budget {
             // 600 and B's 1,500, 49.71 on C's 1,000 (D2MAV-A 43.40) and
             // 49.39 on D's 1,500, where D's 1,200 gave 39.60. Measured end
             // to end with B 3,000 and D 1,200: 6,437 s (B's training 887 s
-            // of it, D's 904 s); these budgets take about 170 s less.
+            // of it, D's 904 s), from which these budgets are estimated
+            // at about 170 s less (not measured end to end).
             Profile::Default => Budget {
                 per_case: Some([600, 1_500, 1_000, 1_500]),
                 ..budget(1_000, 40, all, true, Preset::Ours)
