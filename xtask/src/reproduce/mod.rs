@@ -220,7 +220,7 @@ fn list(all: &[Stage], budget: &Budget, json: bool) -> Result<()> {
             wave: s.wave(),
             needs: s.needs().iter().map(Stage::name).collect(),
             episodes: match s {
-                Stage::Train(c, _) => Some(budget.episodes(c.case)),
+                Stage::Train(c, _) => Some(budget.episodes(c)),
                 Stage::Test(..) => None,
             },
         })

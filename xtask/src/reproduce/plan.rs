@@ -14,8 +14,8 @@ pub enum Profile {
     /// (or 500 episodes) against the baselines: about 10 minutes on 2 cores.
     Quick,
     /// Every table in at most 2 hours on 2 cores: A 600 episodes, B and D
-    /// 1,500, C and its sweeps 1,000 (short of the paper's convergence on
-    /// C and D; the cells say how far their budgets are below the paper's).
+    /// 1,500, C 1,000 and its sweeps 700 (short of the paper's convergence
+    /// on C and D; the cells say how far their budgets are below the paper's).
     Default,
     /// Cases A–D (main settings), MAASA and D2MAV-A, each trained to the
     /// paper's convergence or a budget sized from the convergence study
@@ -35,6 +35,8 @@ pub struct Budget {
     pub train_episodes: u64,
     /// Per case (A–D), instead of `train_episodes`.
     pub per_case: Option<[u64; 4]>,
+    /// For the sweep conditions on C (Tables VI–VII), instead of C's.
+    pub sweep_episodes: Option<u64>,
     pub test_episodes: usize,
     /// Aircraft per episode, when the profile shrinks episodes.
     pub aircraft: Option<usize>,
@@ -54,6 +56,7 @@ impl Budget {
             profile: p,
             train_episodes,
             per_case: None,
+            sweep_episodes: None,
             test_episodes,
             aircraft: None,
             cases,
@@ -73,12 +76,15 @@ impl Budget {
             // the schedule"; the learning rate anneals to 0 over the
             // budget): MAASA's seed 1 reaches rolling means of 49.96 on A's
             // 600 and B's 1,500, 49.71 on C's 1,000 (D2MAV-A 43.40) and
-            // 49.39 on D's 1,500, where D's 1,200 gave 39.60. Measured end
-            // to end with B 3,000 and D 1,200: 6,437 s (B's training 887 s
-            // of it, D's 904 s), from which these budgets are estimated
-            // at about 170 s less (not measured end to end).
+            // 49.39 on D's 1,500, where D's 1,200 gave 39.60. The eight
+            // sweep runs are over half the training on C's 1,000: with
+            // them there, a run on these budgets still had five trainings
+            // to go at 1 h 34 min, projected at 1 h 58 min to 2 h 2 min
+            // (docs/convergence.md, "The default profile end to end"), so
+            // the sweeps get 700.
             Profile::Default => Budget {
                 per_case: Some([600, 1_500, 1_000, 1_500]),
+                sweep_episodes: Some(700),
                 ..budget(1_000, 40, all, true, Preset::Ours)
             },
             // The study: A converges inside 1,000 (four runs of the two
@@ -94,24 +100,29 @@ impl Budget {
 }
 
 impl Budget {
-    /// Training episodes for a run on `case`.
-    pub fn episodes(&self, case: Case) -> u64 {
-        self.per_case.map_or(self.train_episodes, |p| p[case as usize])
+    /// Training episodes for a run under `c`.
+    pub fn episodes(&self, c: &Condition) -> u64 {
+        match self.sweep_episodes {
+            Some(e) if !c.is_main() => e,
+            _ => self.per_case.map_or(self.train_episodes, |p| p[c.case as usize]),
+        }
     }
 
     /// The training budget, for the report.
     pub fn describe(&self) -> String {
-        match self.per_case {
-            None => format!("up to {} training episodes per run", self.train_episodes),
-            Some(p) => format!(
-                "up to {} training episodes per run",
-                self.cases
-                    .iter()
-                    .map(|&c| format!("{} on {}", p[c as usize], c.label()))
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            ),
+        let mut per_run = match self.per_case {
+            None => self.train_episodes.to_string(),
+            Some(p) => self
+                .cases
+                .iter()
+                .map(|&c| format!("{} on {}", p[c as usize], c.label()))
+                .collect::<Vec<_>>()
+                .join(", "),
+        };
+        if let Some(e) = self.sweep_episodes.filter(|_| self.sweeps) {
+            per_run.push_str(&format!(", {e} on C's sweeps (Tables VI–VII)"));
         }
+        format!("up to {per_run} training episodes per run")
     }
 }
 
@@ -300,4 +311,24 @@ pub fn stages(budget: &Budget) -> Vec<Stage> {
     }
     out.sort_by_key(Stage::wave);
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sweeps_take_their_own_budget_or_else_cs() {
+        let mut b = Budget { per_case: Some([10, 20, 30, 40]), ..Budget::of(Profile::Smoke) };
+        let sweeps: Vec<Condition> = conditions(&b).into_iter().filter(|c| !c.is_main()).collect();
+        assert_eq!(sweeps.len(), 4);
+        assert!(sweeps.iter().all(|c| b.episodes(c) == 30));
+        b.sweep_episodes = Some(7);
+        assert!(sweeps.iter().all(|c| b.episodes(c) == 7));
+        let main: Vec<u64> = Case::ALL.iter().map(|&c| b.episodes(&Condition::main(c))).collect();
+        assert_eq!(main, [10, 20, 30, 40]);
+        assert!(b
+            .describe()
+            .ends_with("30 on C, 40 on D, 7 on C's sweeps (Tables VI–VII) training episodes per run"));
+    }
 }

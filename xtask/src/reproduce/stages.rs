@@ -217,8 +217,7 @@ impl Stages<'_> {
     pub fn train(&self, c: &Condition, f: Framework) -> Result<(Vec<f64>, Option<f64>)> {
         let dir = self.run_dir(c, f);
         let (_, seconds) = self.cached(&Stage::Train(*c, f), || {
-            let mut config =
-                TrainConfig::preset(self.budget.preset, f, self.budget.episodes(c.case), TRAIN_SEED);
+            let mut config = TrainConfig::preset(self.budget.preset, f, self.budget.episodes(c), TRAIN_SEED);
             config.env.reward_functions = RewardParams::first(c.models);
             config.ppo.precision = self.budget.precision;
             if let Some(w) = self.workers {
