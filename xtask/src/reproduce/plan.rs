@@ -80,7 +80,7 @@ impl Budget {
             // sweep runs are over half the training on C's 1,000: with
             // them there, a run on these budgets still had five trainings
             // to go at 1 h 34 min, projected at 1 h 58 min to 2 h 2 min
-            // (docs/convergence.md, "The default profile end to end"), so
+            // (docs/convergence.md, "At B and D 1,500"), so
             // the sweeps get 700.
             Profile::Default => Budget {
                 per_case: Some([600, 1_500, 1_000, 1_500]),
