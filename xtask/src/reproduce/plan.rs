@@ -299,6 +299,40 @@ impl Stage {
     }
 }
 
+/// What a stage's result depends on beyond its name (which holds the
+/// condition, the policy, the detection and the shield): the budget's
+/// settings it ran under. Kept in the stage's file, so that a rerun into a
+/// folder written under another budget stops instead of reusing its results.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StageSettings {
+    /// The training run's episodes (a learned policy's test: those of the
+    /// run it tests); `None` for a baseline's test.
+    pub train_episodes: Option<u64>,
+    /// `None` for a training run.
+    pub test_episodes: Option<usize>,
+    pub aircraft: Option<usize>,
+    /// `None` for a baseline's test, which no PPO setting touches.
+    pub preset: Option<Preset>,
+    pub precision: Option<Precision>,
+}
+
+impl Budget {
+    /// The settings `stage` runs under.
+    pub fn settings(&self, stage: &Stage) -> StageSettings {
+        let (c, learned, test) = match *stage {
+            Stage::Train(c, _) => (c, true, false),
+            Stage::Test(c, t, _, _) => (c, matches!(t, Tested::Learned(_)), true),
+        };
+        StageSettings {
+            train_episodes: learned.then(|| self.episodes(&c)),
+            test_episodes: test.then_some(self.test_episodes),
+            aircraft: self.aircraft,
+            preset: learned.then_some(self.preset),
+            precision: learned.then_some(self.precision),
+        }
+    }
+}
+
 /// Every stage of a budget, in the order a single process runs them: wave
 /// 0 first, so that each wave is one range of indices (a job array's).
 pub fn stages(budget: &Budget) -> Vec<Stage> {
@@ -316,6 +350,29 @@ pub fn stages(budget: &Budget) -> Vec<Stage> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_stage_settings_follow_its_budget() {
+        let mut b = Budget::of(Profile::Default);
+        let c = Condition::main(Case::B);
+        let train = Stage::Train(c, Framework::Maasa);
+        let learned = Stage::Test(c, Tested::Learned(Framework::Maasa), LosDetection::Exact, Guard::Bare);
+        let rule = Stage::Test(c, Tested::Rule, LosDetection::Exact, Guard::Bare);
+        let s = b.settings(&learned);
+        assert_eq!(
+            (s.train_episodes, s.test_episodes, s.preset),
+            (Some(1_500), Some(40), Some(Preset::Ours))
+        );
+        assert_eq!(b.settings(&train).test_episodes, None);
+        let baseline = b.settings(&rule);
+        assert_eq!((baseline.train_episodes, baseline.preset, baseline.precision), (None, None, None));
+        // A budget change reaches the training and its tests, not a baseline's test.
+        let before = (b.settings(&train), b.settings(&learned));
+        b.per_case = Some([600, 3_000, 1_000, 1_500]);
+        assert_ne!(b.settings(&train), before.0);
+        assert_ne!(b.settings(&learned), before.1);
+        assert_eq!(b.settings(&rule), baseline);
+    }
 
     #[test]
     fn sweeps_take_their_own_budget_or_else_cs() {

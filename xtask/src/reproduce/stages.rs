@@ -3,7 +3,7 @@
 //! what is missing. Training runs call `learning` through the training
 //! command's run loop; test cells call `eval` directly.
 
-use super::plan::{Budget, Condition, Guard, Stage, Tested};
+use super::plan::{Budget, Condition, Guard, Stage, StageSettings, Tested};
 use crate::progress::Progress;
 use crate::train::{self, RunOptions, LOG};
 use crate::write;
@@ -14,6 +14,7 @@ use eval::{evaluate, Evaluation, Stats, TEST_SEED_BASE};
 use learning::{Framework, TrainConfig};
 use scenarios::Scenario;
 use serde::{Deserialize, Serialize};
+use serde_json::Value;
 use std::path::{Path, PathBuf};
 
 /// The seed of every training run of a profile.
@@ -117,16 +118,37 @@ enum StageFile<T> {
     Timed {
         result: T,
         seconds: f64,
+        /// `None` in files written before they kept their settings.
+        #[serde(default)]
+        settings: Option<StageSettings>,
     },
     /// Written before stage files kept their time.
     Untimed(T),
 }
 
 impl<T> StageFile<T> {
-    fn into_parts(self) -> (T, Option<f64>) {
+    /// The result and seconds of the file at `path`, if it was written
+    /// under `now` (or before files kept their settings).
+    fn checked(self, path: &Path, now: &StageSettings) -> Result<(T, Option<f64>)> {
         match self {
-            StageFile::Timed { result, seconds } => (result, Some(seconds)),
-            StageFile::Untimed(result) => (result, None),
+            StageFile::Timed { settings: Some(then), .. } if then != *now => {
+                let (then, now) = (serde_json::to_value(then)?, serde_json::to_value(now)?);
+                let differ: Vec<String> = then
+                    .as_object()
+                    .into_iter()
+                    .flatten()
+                    .filter(|&(k, v)| now.get(k) != Some(v))
+                    .map(|(k, v)| format!("{k} = {v}, this budget's {}", now.get(k).unwrap_or(&Value::Null)))
+                    .collect();
+                bail!(
+                    "{} was written under other settings ({}): give another --out, or delete the file \
+                     (and a training's run folder, OUT/runs/…) to redo the stage",
+                    path.display(),
+                    differ.join("; ")
+                )
+            }
+            StageFile::Timed { result, seconds, .. } => Ok((result, Some(seconds))),
+            StageFile::Untimed(result) => Ok((result, None)),
         }
     }
 }
@@ -189,21 +211,23 @@ impl Stages<'_> {
         let name = stage.name();
         self.progress.message(&name);
         let path = self.result_file(stage);
+        let settings = self.budget.settings(stage);
         let out = match Self::read::<StageFile<T>>(&path)? {
-            Some(v) => v.into_parts(),
+            Some(v) => v.checked(&path, &settings)?,
             None if self.collect => return Err(Missing(name).into()),
             None => {
                 let lock = self.out.join("locks").join(format!("{name}.lock"));
                 let _held = write::lock(&lock, &format!("another process running stage {name}"))?;
                 // It may have finished while this process waited to look.
                 match Self::read::<StageFile<T>>(&path)? {
-                    Some(v) => v.into_parts(),
+                    Some(v) => v.checked(&path, &settings)?,
                     None => {
                         let started = std::time::Instant::now();
                         let result = f()?;
-                        let file = StageFile::Timed { result, seconds: started.elapsed().as_secs_f64() };
+                        let seconds = started.elapsed().as_secs_f64();
+                        let file = StageFile::Timed { result: &result, seconds, settings: Some(settings) };
                         write::atomic(&path, serde_json::to_string_pretty(&file)?.as_bytes())?;
-                        file.into_parts()
+                        (result, Some(seconds))
                     }
                 }
             }
@@ -279,13 +303,40 @@ impl Stages<'_> {
 
 #[cfg(test)]
 mod tests {
-    use super::StageFile;
+    use super::{StageFile, StageSettings};
+    use learning::Preset;
+    use std::path::Path;
+
+    fn settings(train_episodes: u64) -> StageSettings {
+        StageSettings {
+            train_episodes: Some(train_episodes),
+            test_episodes: None,
+            aircraft: None,
+            preset: Some(Preset::Ours),
+            precision: None,
+        }
+    }
 
     #[test]
-    fn stage_files_read_with_and_without_their_time() {
+    fn stage_files_read_with_and_without_their_time_or_settings() {
+        let now = settings(1_500);
+        let path = Path::new("s.json");
         let timed: StageFile<bool> = serde_json::from_str(r#"{"result": true, "seconds": 2.5}"#).unwrap();
-        assert_eq!(timed.into_parts(), (true, Some(2.5)));
+        assert_eq!(timed.checked(path, &now).unwrap(), (true, Some(2.5)));
         let old: StageFile<Vec<u32>> = serde_json::from_str("[1, 2]").unwrap();
-        assert_eq!(old.into_parts(), (vec![1, 2], None));
+        assert_eq!(old.checked(path, &now).unwrap(), (vec![1, 2], None));
+        let same = StageFile::Timed { result: 3, seconds: 1.0, settings: Some(now.clone()) };
+        let text = serde_json::to_string(&same).unwrap();
+        let read: StageFile<i32> = serde_json::from_str(&text).unwrap();
+        assert_eq!(read.checked(path, &now).unwrap(), (3, Some(1.0)));
+    }
+
+    #[test]
+    fn a_stage_file_of_another_budget_is_refused_naming_the_setting() {
+        let file = StageFile::Timed { result: true, seconds: 1.0, settings: Some(settings(1_000)) };
+        let e = file.checked(Path::new("out/stages/train-b.json"), &settings(1_500)).unwrap_err().to_string();
+        assert!(e.starts_with("out/stages/train-b.json was written under other settings"), "{e}");
+        assert!(e.contains("train_episodes = 1000, this budget's 1500"), "{e}");
+        assert!(!e.contains("preset"), "only what differs is named: {e}");
     }
 }
