@@ -84,6 +84,36 @@ impl Precision {
     }
 }
 
+/// The vector instructions this machine's f32 kernels run on, as they
+/// pick them at run time (gemm's products with its `x86-v4` kernels, and
+/// the element-wise kernels' `multiversion` targets): `"AVX-512"`,
+/// `"AVX2+FMA"` or `"scalar"` on x86-64, the architecture's name elsewhere.
+/// A seeded run is bit for bit the same on machines of one CPU kind; where
+/// this (or the caches, which set gemm's blocking) differs, the products
+/// can sum in another order and the run is another run.
+///
+/// ```
+/// let isa = learning::vector_isa();
+/// assert!(["AVX-512", "AVX2+FMA", "scalar"].contains(&isa) || !cfg!(target_arch = "x86_64"));
+/// ```
+pub fn vector_isa() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::is_x86_feature_detected as has;
+        if has!("avx512f") && has!("avx512bw") && has!("avx512vl") {
+            "AVX-512"
+        } else if has!("avx2") && has!("fma") {
+            "AVX2+FMA"
+        } else {
+            "scalar"
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        std::env::consts::ARCH
+    }
+}
+
 thread_local! {
     static PRECISION: Cell<Precision> = const { Cell::new(Precision::F32) };
 }

@@ -35,7 +35,7 @@ pub mod rollout;
 mod train;
 
 pub use checkpoint::CheckpointError;
-pub use kernels::{with_precision, Precision, PrecisionUnavailable};
+pub use kernels::{vector_isa, with_precision, Precision, PrecisionUnavailable};
 pub use net::{Framework, Network};
 pub use ops::Attention;
 pub use policy::LearnedPolicy;

@@ -5,6 +5,7 @@
 mod bench;
 mod eval;
 mod fuzz;
+mod machine;
 mod policies;
 mod precision;
 mod progress;

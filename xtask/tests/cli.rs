@@ -232,6 +232,11 @@ fn reproduce_smoke_every_table_and_one_report_apart_or_killed() {
     assert_eq!(times.len(), 120);
     assert!(times.iter().all(|t| t[1].as_f64().is_some_and(|s| s >= 0.0)), "{times:?}");
     assert!(report.contains("| train-a-m3-i6-maasa | 2 |"), "{report}");
+    // ... and the machine it computed on: one here, named once in the header.
+    let machines = summary["stage_machines"].as_array().expect("summary has stage machines");
+    let machine = machines[0][1].as_str().expect("a stage names its machine");
+    assert!(machines.iter().all(|m| m[1] == machine), "{machines:?}");
+    assert!(report.contains(&format!("Computed on {machine} (a seeded run")), "{report}");
     // 8 conditions × 2 trainings, + tests under 2 detections: 4 main
     // conditions × (6 policies alone + 5 shielded) and 4 sweeps × 2 frameworks.
     assert_eq!(std::fs::read_dir(dir.join("stages")).unwrap().count(), 16 + 2 * (4 * 11 + 4 * 2));

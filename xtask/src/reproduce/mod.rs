@@ -86,6 +86,8 @@ struct Summary<'a> {
     seconds: Option<f64>,
     /// (stage, seconds of the process that finished it; null if not kept).
     stage_seconds: Vec<(String, Option<f64>)>,
+    /// (stage, the machine it computed on; null if not kept).
+    stage_machines: Vec<(String, Option<String>)>,
     /// (condition, framework, first convergence episode, training episodes played).
     convergence: Vec<(String, &'static str, Option<usize>, usize)>,
     /// (condition, policy, detection, shielded, result).
@@ -137,7 +139,7 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
             }
             Err(e) => return Err(e),
         };
-        timings.push((*stage, finished.seconds));
+        timings.push((*stage, finished.cost));
         match (finished.output, *stage) {
             (stages::Output::Scores(scores), Stage::Train(condition, framework)) => {
                 curves.push(Curve { condition, framework, scores })
@@ -243,7 +245,12 @@ fn write_data(out: &std::path::Path, r: &Results<'_>) -> Result<()> {
     let summary = Summary {
         budget: r.budget,
         seconds: r.seconds,
-        stage_seconds: r.timings.iter().map(|(s, t)| (s.name(), *t)).collect(),
+        stage_seconds: r.timings.iter().map(|(s, c)| (s.name(), c.as_ref().map(|c| c.seconds))).collect(),
+        stage_machines: r
+            .timings
+            .iter()
+            .map(|(s, c)| (s.name(), c.as_ref().and_then(|c| c.machine.clone())))
+            .collect(),
         convergence: r
             .curves
             .iter()

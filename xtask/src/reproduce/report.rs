@@ -4,7 +4,7 @@
 
 use super::paper;
 use super::plan::{Budget, Case, Condition, Guard, Stage, Tested, FRAMEWORKS};
-use super::stages::{TestResult, TRAIN_SEED};
+use super::stages::{Cost, TestResult, TRAIN_SEED};
 use airspace::LosDetection;
 use eval::curves::{first_convergence, rolling_mean, PERFECT_SCORE, ROLLING_WINDOW};
 use eval::TEST_SEED_BASE;
@@ -36,8 +36,8 @@ pub struct Results<'a> {
     pub realtime: Option<(usize, f64, f64)>,
     /// Wall time; `None` when collected from stages run apart.
     pub seconds: Option<f64>,
-    /// Each stage's seconds, in the plan's order (`None`: not kept).
-    pub timings: Vec<(Stage, Option<f64>)>,
+    /// Each stage's cost, in the plan's order (`None`: not kept).
+    pub timings: Vec<(Stage, Option<Cost>)>,
 }
 
 impl Results<'_> {
@@ -98,7 +98,8 @@ pub fn markdown(r: &Results<'_>) -> String {
     let _ = writeln!(md, "# Reproduction report\n");
     let _ = writeln!(
         md,
-        "Profile **{:?}**: {} (stopping at convergence), PPO preset `{}`, products in {}, {} test episodes per cell{}, seeds: training {TRAIN_SEED}, test base {TEST_SEED_BASE:#x}. {}. \
+        "Profile **{:?}**: {} (stopping at convergence), PPO preset `{}`, products in {}, {} test episodes per cell{}, seeds: training {TRAIN_SEED}, test base {TEST_SEED_BASE:#x}. {}. {} \
+         (a seeded run is bit for bit the same on one CPU kind, another run on another). \
          The paper trained up to 150,000 episodes and tested 200: a smaller budget is not a result to compare as equal, and cells say so.\n",
         b.profile,
         b.describe(),
@@ -106,7 +107,8 @@ pub fn markdown(r: &Results<'_>) -> String {
         b.precision.name(),
         b.test_episodes,
         b.aircraft.map_or(String::new(), |n| format!(", **{n} aircraft an episode instead of 50**")),
-        r.seconds.map_or("Stages run apart, then collected (`--collect`): no single wall time".to_owned(), |s| format!("Wall time {s:.0} s"))
+        r.seconds.map_or("Stages run apart, then collected (`--collect`): no single wall time".to_owned(), |s| format!("Wall time {s:.0} s")),
+        machines(r)
     );
     let _ = writeln!(md, "## Conventions\n");
     let _ = writeln!(md, "| what | this report | the paper |\n|---|---|---|");
@@ -282,6 +284,27 @@ pub fn markdown(r: &Results<'_>) -> String {
     md
 }
 
+/// The machines the stages computed on, each with its count of stages when
+/// there is more than one.
+fn machines(r: &Results<'_>) -> String {
+    let mut seen: Vec<(&str, usize)> = Vec::new();
+    for (_, cost) in &r.timings {
+        let m = cost.as_ref().and_then(|c| c.machine.as_deref()).unwrap_or("a machine not kept");
+        match seen.iter_mut().find(|(x, _)| *x == m) {
+            Some((_, n)) => *n += 1,
+            None => seen.push((m, 1)),
+        }
+    }
+    match seen.as_slice() {
+        [] => "Computed on no stage".to_owned(),
+        [(m, _)] => format!("Computed on {m}"),
+        _ => format!(
+            "Computed on {}",
+            seen.iter().map(|(m, n)| format!("{m} ({n} stages)")).collect::<Vec<_>>().join("; ")
+        ),
+    }
+}
+
 /// What each stage cost, so a budget can be sized from a measured run and a
 /// cluster job from its longest stage.
 fn stage_times(md: &mut String, r: &Results<'_>) {
@@ -291,16 +314,22 @@ fn stage_times(md: &mut String, r: &Results<'_>) {
     for curve in &r.curves {
         let stage = Stage::Train(curve.condition, curve.framework);
         let episodes = curve.scores.len();
-        let seconds = r.timings.iter().find(|(s, _)| *s == stage).and_then(|(_, s)| *s);
+        let seconds =
+            r.timings.iter().find(|(s, _)| *s == stage).and_then(|(_, c)| c.as_ref()).map(|c| c.seconds);
         let (secs, per) = match seconds {
             Some(s) => (format!("{s:.1}"), format!("{:.2}", s / episodes.max(1) as f64)),
             None => ("not kept".into(), "-".into()),
         };
         let _ = writeln!(md, "| {} | {episodes} | {secs} | {per} |", stage.name());
     }
-    let tests: Vec<f64> =
-        r.timings.iter().filter(|(s, _)| matches!(s, Stage::Test(..))).filter_map(|(_, s)| *s).collect();
-    let total: f64 = r.timings.iter().filter_map(|(_, s)| *s).sum();
+    let tests: Vec<f64> = r
+        .timings
+        .iter()
+        .filter(|(s, _)| matches!(s, Stage::Test(..)))
+        .filter_map(|(_, c)| c.as_ref())
+        .map(|c| c.seconds)
+        .collect();
+    let total: f64 = r.timings.iter().filter_map(|(_, c)| c.as_ref()).map(|c| c.seconds).sum();
     let _ = writeln!(
         md,
         "\nTest cells: {} timed, {:.0} s in all (longest {:.0} s). All stages: {total:.0} s of compute.",

@@ -102,13 +102,22 @@ pub enum Output {
     Test(TestResult),
 }
 
-/// A finished stage: its output and its compute time.
+/// A finished stage: its output and what it cost.
 pub struct Finished {
     pub output: Output,
+    /// `None` for stage files written before they kept their time.
+    pub cost: Option<Cost>,
+}
+
+/// What a finished stage cost, and where.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Cost {
     /// Seconds the process that finished the stage spent on it (a training
-    /// resumed after a kill counts only its last process); `None` for stage
-    /// files written before they kept their time.
-    pub seconds: Option<f64>,
+    /// resumed after a kill counts only its last process).
+    pub seconds: f64,
+    /// The machine it computed on ([`crate::machine::describe`]); `None` in
+    /// stage files written before they kept it.
+    pub machine: Option<String>,
 }
 
 /// A finished stage's file.
@@ -121,15 +130,18 @@ enum StageFile<T> {
         /// `None` in files written before they kept their settings.
         #[serde(default)]
         settings: Option<StageSettings>,
+        /// `None` in files written before they kept it.
+        #[serde(default)]
+        machine: Option<String>,
     },
     /// Written before stage files kept their time.
     Untimed(T),
 }
 
 impl<T> StageFile<T> {
-    /// The result and seconds of the file at `path`, if it was written
-    /// under `now` (or before files kept their settings).
-    fn checked(self, path: &Path, now: &StageSettings) -> Result<(T, Option<f64>)> {
+    /// The result and cost of the file at `path`, if it was written under
+    /// `now` (or before files kept their settings).
+    fn checked(self, path: &Path, now: &StageSettings) -> Result<(T, Option<Cost>)> {
         match self {
             StageFile::Timed { settings: Some(then), .. } if then != *now => {
                 let (then, now) = (serde_json::to_value(then)?, serde_json::to_value(now)?);
@@ -147,7 +159,9 @@ impl<T> StageFile<T> {
                     differ.join("; ")
                 )
             }
-            StageFile::Timed { result, seconds, .. } => Ok((result, Some(seconds))),
+            StageFile::Timed { result, seconds, machine, .. } => {
+                Ok((result, Some(Cost { seconds, machine })))
+            }
             StageFile::Untimed(result) => Ok((result, None)),
         }
     }
@@ -177,17 +191,17 @@ impl Stages<'_> {
 
     /// Runs (or reads, when finished) one stage.
     pub fn run(&self, stage: &Stage) -> Result<Finished> {
-        let (output, seconds) = match *stage {
+        let (output, cost) = match *stage {
             Stage::Train(c, f) => {
-                let (scores, seconds) = self.train(&c, f)?;
-                (Output::Scores(scores), seconds)
+                let (scores, cost) = self.train(&c, f)?;
+                (Output::Scores(scores), cost)
             }
             Stage::Test(c, t, d, g) => {
-                let (result, seconds) = self.test(&c, t, d, g)?;
-                (Output::Test(result), seconds)
+                let (result, cost) = self.test(&c, t, d, g)?;
+                (Output::Test(result), cost)
             }
         };
-        Ok(Finished { output, seconds })
+        Ok(Finished { output, cost })
     }
 
     fn read<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<Option<T>> {
@@ -200,14 +214,14 @@ impl Stages<'_> {
         }
     }
 
-    /// A stage's result and seconds: read when finished, else computed by
+    /// A stage's result and cost: read when finished, else computed by
     /// `f` under the stage's lock (so two processes never run one stage at
     /// once), timed and written atomically.
     fn cached<T: Serialize + for<'de> Deserialize<'de>>(
         &self,
         stage: &Stage,
         f: impl FnOnce() -> Result<T>,
-    ) -> Result<(T, Option<f64>)> {
+    ) -> Result<(T, Option<Cost>)> {
         let name = stage.name();
         self.progress.message(&name);
         let path = self.result_file(stage);
@@ -224,10 +238,18 @@ impl Stages<'_> {
                     None => {
                         let started = std::time::Instant::now();
                         let result = f()?;
-                        let seconds = started.elapsed().as_secs_f64();
-                        let file = StageFile::Timed { result: &result, seconds, settings: Some(settings) };
+                        let cost = Cost {
+                            seconds: started.elapsed().as_secs_f64(),
+                            machine: Some(crate::machine::describe()),
+                        };
+                        let file = StageFile::Timed {
+                            result: &result,
+                            seconds: cost.seconds,
+                            settings: Some(settings),
+                            machine: cost.machine.clone(),
+                        };
                         write::atomic(&path, serde_json::to_string_pretty(&file)?.as_bytes())?;
-                        (result, Some(seconds))
+                        (result, Some(cost))
                     }
                 }
             }
@@ -237,10 +259,10 @@ impl Stages<'_> {
     }
 
     /// Trains a framework under a condition (once); returns its training
-    /// scores and seconds.
-    pub fn train(&self, c: &Condition, f: Framework) -> Result<(Vec<f64>, Option<f64>)> {
+    /// scores and cost.
+    pub fn train(&self, c: &Condition, f: Framework) -> Result<(Vec<f64>, Option<Cost>)> {
         let dir = self.run_dir(c, f);
-        let (_, seconds) = self.cached(&Stage::Train(*c, f), || {
+        let (_, cost) = self.cached(&Stage::Train(*c, f), || {
             let mut config = TrainConfig::preset(self.budget.preset, f, self.budget.episodes(c), TRAIN_SEED);
             config.env.reward_functions = RewardParams::first(c.models);
             config.ppo.precision = self.budget.precision;
@@ -255,18 +277,18 @@ impl Stages<'_> {
             })?;
             Ok(true)
         })?;
-        Ok((train::read_scores(&dir.join(LOG))?, seconds))
+        Ok((train::read_scores(&dir.join(LOG))?, cost))
     }
 
     /// Tests a policy under a condition and a detection convention, alone
-    /// or shielded (once); returns its result and seconds.
+    /// or shielded (once); returns its result and cost.
     pub fn test(
         &self,
         c: &Condition,
         tested: Tested,
         detection: LosDetection,
         guard: Guard,
-    ) -> Result<(TestResult, Option<f64>)> {
+    ) -> Result<(TestResult, Option<Cost>)> {
         let stage = Stage::Test(*c, tested, detection, guard);
         if let Some(needed) = stage.needs().filter(|n| !self.result_file(n).exists()) {
             if !self.collect {
@@ -303,7 +325,7 @@ impl Stages<'_> {
 
 #[cfg(test)]
 mod tests {
-    use super::{StageFile, StageSettings};
+    use super::{Cost, StageFile, StageSettings};
     use learning::Preset;
     use std::path::Path;
 
@@ -318,22 +340,29 @@ mod tests {
     }
 
     #[test]
-    fn stage_files_read_with_and_without_their_time_or_settings() {
+    fn stage_files_read_with_and_without_their_time_settings_or_machine() {
         let now = settings(1_500);
         let path = Path::new("s.json");
         let timed: StageFile<bool> = serde_json::from_str(r#"{"result": true, "seconds": 2.5}"#).unwrap();
-        assert_eq!(timed.checked(path, &now).unwrap(), (true, Some(2.5)));
+        assert_eq!(timed.checked(path, &now).unwrap(), (true, Some(Cost { seconds: 2.5, machine: None })));
         let old: StageFile<Vec<u32>> = serde_json::from_str("[1, 2]").unwrap();
         assert_eq!(old.checked(path, &now).unwrap(), (vec![1, 2], None));
-        let same = StageFile::Timed { result: 3, seconds: 1.0, settings: Some(now.clone()) };
+        let machine = Some("Some CPU, 2 threads, AVX2+FMA".to_owned());
+        let same = StageFile::Timed {
+            result: 3,
+            seconds: 1.0,
+            settings: Some(now.clone()),
+            machine: machine.clone(),
+        };
         let text = serde_json::to_string(&same).unwrap();
         let read: StageFile<i32> = serde_json::from_str(&text).unwrap();
-        assert_eq!(read.checked(path, &now).unwrap(), (3, Some(1.0)));
+        assert_eq!(read.checked(path, &now).unwrap(), (3, Some(Cost { seconds: 1.0, machine })));
     }
 
     #[test]
     fn a_stage_file_of_another_budget_is_refused_naming_the_setting() {
-        let file = StageFile::Timed { result: true, seconds: 1.0, settings: Some(settings(1_000)) };
+        let file =
+            StageFile::Timed { result: true, seconds: 1.0, settings: Some(settings(1_000)), machine: None };
         let e = file.checked(Path::new("out/stages/train-b.json"), &settings(1_500)).unwrap_err().to_string();
         assert!(e.starts_with("out/stages/train-b.json was written under other settings"), "{e}");
         assert!(e.contains("train_episodes = 1000, this budget's 1500"), "{e}");

@@ -1,0 +1,35 @@
+//! The machine a stage computed on, for reports and stage files: a seeded
+//! run is bit for bit the same on one CPU kind, and another run on another
+//! (ARCHITECTURE.md, "Determinism"), so a figure names where it was made.
+
+/// `CPU, N threads, vector ISA[, AMX-BF16]`, e.g.
+/// `Intel(R) Xeon(R) Processor, 2 threads, AVX-512, AMX-BF16`.
+pub fn describe() -> String {
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let amx = if learning::Precision::Bf16.supported() { ", AMX-BF16" } else { "" };
+    format!("{}, {threads} threads, {}{amx}", cpu(), learning::vector_isa())
+}
+
+#[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
+fn cpu() -> String {
+    raw_cpuid::CpuId::new()
+        .get_processor_brand_string()
+        .map(|b| b.as_str().trim().to_owned())
+        .filter(|b| !b.is_empty())
+        .unwrap_or_else(|| "x86 CPU without a brand string".to_owned())
+}
+
+#[cfg(not(any(target_arch = "x86", target_arch = "x86_64")))]
+fn cpu() -> String {
+    format!("{} CPU", std::env::consts::ARCH)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn a_machine_names_its_threads_and_vector_isa() {
+        let m = super::describe();
+        assert!(m.contains(" threads, "), "{m}");
+        assert!(m.contains(learning::vector_isa()), "{m}");
+    }
+}
