@@ -20,8 +20,8 @@ pub enum Profile {
     /// Cases A–D (main settings), MAASA and D2MAV-A, each trained to the
     /// paper's convergence or a budget sized from the convergence study
     /// (A 1,000, B 3,000, C and D 3,000 episodes), tested on 200 episodes:
-    /// over 1 h 30 min on 2 cores (A–C took about 1 h 10 min on an Intel
-    /// Xeon; not yet run end to end), or its longest stage on a cluster.
+    /// 1 h 28 min on 2 cores of an Intel Xeon (AVX-512), about 2 h 30 min
+    /// expected on an AMD EPYC (AVX2), or its longest stage on a cluster.
     Converge,
     /// The paper's budget and PPO preset: 150k training episodes, 200 test episodes.
     Paper,
