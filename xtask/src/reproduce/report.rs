@@ -287,9 +287,14 @@ pub fn markdown(r: &Results<'_>) -> String {
 /// The machines the stages computed on, each with its count of stages when
 /// there is more than one.
 fn machines(r: &Results<'_>) -> String {
+    machines_line(r.timings.iter().map(|(_, cost)| cost.as_ref().and_then(|c| c.machine.as_deref())))
+}
+
+/// [`machines`] over each stage's machine (`None`: not kept).
+fn machines_line<'a>(stages: impl Iterator<Item = Option<&'a str>>) -> String {
     let mut seen: Vec<(&str, usize)> = Vec::new();
-    for (_, cost) in &r.timings {
-        let m = cost.as_ref().and_then(|c| c.machine.as_deref()).unwrap_or("a machine not kept");
+    for m in stages {
+        let m = m.unwrap_or("a machine not kept");
         match seen.iter_mut().find(|(x, _)| *x == m) {
             Some((_, n)) => *n += 1,
             None => seen.push((m, 1)),
@@ -371,5 +376,22 @@ fn shield_table(md: &mut String, r: &Results<'_>) {
                 delay(s)
             );
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::machines_line;
+
+    #[test]
+    fn one_machine_is_named_once_and_several_with_their_stage_counts() {
+        assert_eq!(
+            machines_line([Some("X, 2 threads, AVX2+FMA"); 3].into_iter()),
+            "Computed on X, 2 threads, AVX2+FMA"
+        );
+        assert_eq!(
+            machines_line([Some("X"), None, Some("Y"), Some("X")].into_iter()),
+            "Computed on X (2 stages); a machine not kept (1 stages); Y (1 stages)"
+        );
     }
 }
