@@ -183,9 +183,33 @@ pub enum TrainError {
     /// The configured precision does not run on this machine.
     #[error(transparent)]
     Precision(#[from] PrecisionUnavailable),
+    /// [`Trainer::learn`] was given a batch the trainer did not just play.
+    #[error("a batch played from episode {played_from} cannot update a trainer at episode {trainer_at}")]
+    StaleBatch {
+        /// The batch's first episode.
+        played_from: u64,
+        /// The trainer's episode count.
+        trainer_at: u64,
+    },
 }
 
-/// What one update did.
+/// A batch of episodes played by [`Trainer::play`], waiting for
+/// [`Trainer::learn`].
+#[derive(Debug, Clone)]
+pub struct Played {
+    first: u64,
+    episodes: Vec<(u64, EpisodeSummary)>,
+    rollouts: Vec<EpisodeRollout>,
+}
+
+impl Played {
+    /// The episodes played, in episode order: (index, outcome).
+    pub fn episodes(&self) -> &[(u64, EpisodeSummary)] {
+        &self.episodes
+    }
+}
+
+/// One update's outcome: the episodes it learned from and its statistics.
 #[derive(Debug, Clone)]
 pub struct UpdateReport {
     /// The episodes played, in episode order: (index, rollout without its samples).
@@ -333,8 +357,18 @@ impl Trainer {
         checkpoint::save(path, &meta, &mut self.nets, &mut self.opts)
     }
 
-    /// Plays the next batch of episodes and updates every model.
+    /// Plays the next batch of episodes and updates every model:
+    /// [`play`](Self::play) then [`learn`](Self::learn).
     pub fn step(&mut self) -> Result<UpdateReport, TrainError> {
+        let played = self.play()?;
+        self.learn(played)
+    }
+
+    /// Plays the next batch of episodes with the current weights; weights,
+    /// counters and the learner's generator are left as they were. Between this and [`learn`](Self::learn) the trainer's state
+    /// (weights, counters, generator) is the one that played them: saved
+    /// then, a checkpoint holds the weights of these episodes.
+    pub fn play(&mut self) -> Result<Played, TrainError> {
         let left = self.config.episodes.saturating_sub(self.episode).max(1);
         let count = self.config.episodes_per_update.min(usize::try_from(left).unwrap_or(usize::MAX));
         let first = self.episode;
@@ -389,6 +423,31 @@ impl Trainer {
         });
         let rollouts: Vec<EpisodeRollout> =
             results.into_iter().map(|r| r.expect("every episode played")).collect();
+        let episodes = rollouts
+            .iter()
+            .enumerate()
+            .map(|(i, r)| {
+                let summary = EpisodeSummary {
+                    seed: r.seed,
+                    score: r.score,
+                    los_events: r.los_events,
+                    agent_steps: r.samples.iter().map(Samples::len).sum(),
+                    mean_reward: r.mean_reward.clone(),
+                };
+                (first + i as u64, summary)
+            })
+            .collect();
+        Ok(Played { first, episodes, rollouts })
+    }
+
+    /// Updates every model on the samples of `played` (the batch the last
+    /// [`play`](Self::play) returned).
+    pub fn learn(&mut self, played: Played) -> Result<UpdateReport, TrainError> {
+        let Played { first, episodes, rollouts } = played;
+        if first != self.episode {
+            return Err(TrainError::StaleBatch { played_from: first, trainer_at: self.episode });
+        }
+        let framework = self.config.framework;
 
         if self.config.ppo.anneal_lr {
             let frac = 1.0 - self.episode as f64 / self.config.episodes.max(1) as f64;
@@ -421,22 +480,8 @@ impl Trainer {
             .enumerate()
             .map(|(m, s)| s.map_err(|source| TrainError::NonFinite { model: m, source }))
             .collect::<Result<Vec<_>, _>>()?;
-        self.episode += count as u64;
+        self.episode += rollouts.len() as u64;
         self.updates += 1;
-        let episodes = rollouts
-            .iter()
-            .enumerate()
-            .map(|(i, r)| {
-                let summary = EpisodeSummary {
-                    seed: r.seed,
-                    score: r.score,
-                    los_events: r.los_events,
-                    agent_steps: r.samples.iter().map(Samples::len).sum(),
-                    mean_reward: r.mean_reward.clone(),
-                };
-                (first + i as u64, summary)
-            })
-            .collect();
         Ok(UpdateReport { episodes, stats })
     }
 }

@@ -345,16 +345,32 @@ pub fn train(
     }
     let mut last_saved = trainer.episode();
     while trainer.episode() < episodes && !(run.until_converged && best.converged()) {
-        let report = match trainer.step() {
+        let stopped = || format!("training stopped; the last good checkpoint is {}", ckpt.display());
+        let played = trainer.play().with_context(stopped)?;
+        let mut new_best = None;
+        for (episode, e) in played.episodes() {
+            if let Some(mean) = best.push(e.score as f64) {
+                new_best = Some(BestInfo {
+                    episode: usize::try_from(*episode)?,
+                    rolling_mean: mean,
+                    window: ROLLING_WINDOW,
+                });
+            }
+        }
+        // The best window ends in this batch: save the weights that played
+        // it, before the update changes them (the paper tests "the best model
+        // weights from training").
+        if let Some(info) = new_best {
+            trainer.save(&run.out.join(BEST))?;
+            crate::write::atomic(&run.out.join(BEST_INFO), serde_json::to_string_pretty(&info)?.as_bytes())?;
+        }
+        let report = match trainer.learn(played) {
             Ok(r) => r,
             Err(e) => {
                 csv.flush()?;
-                return Err(e).with_context(|| {
-                    format!("training stopped; the last good checkpoint is {}", ckpt.display())
-                });
+                return Err(e).with_context(stopped);
             }
         };
-        let mut new_best = None;
         for (episode, e) in &report.episodes {
             let mut row = vec![
                 episode.to_string(),
@@ -378,23 +394,9 @@ pub fn train(
                 }
             }
             csv.write_record(&row)?;
-            if let Some(mean) = best.push(e.score as f64) {
-                new_best = Some(BestInfo {
-                    episode: usize::try_from(*episode)?,
-                    rolling_mean: mean,
-                    window: ROLLING_WINDOW,
-                });
-            }
         }
         csv.flush()?;
         progress(&report, trainer.episode(), best.current());
-        // The best window can only end at an update's last episode's weights:
-        // weights change between updates, so the window ending mid-update was
-        // played by the weights saved now.
-        if let Some(info) = new_best {
-            trainer.save(&run.out.join(BEST))?;
-            crate::write::atomic(&run.out.join(BEST_INFO), serde_json::to_string_pretty(&info)?.as_bytes())?;
-        }
         let done = trainer.episode() >= episodes || (run.until_converged && best.converged());
         if trainer.episode() - last_saved >= run.checkpoint_every || done {
             trainer.save(&ckpt)?;
@@ -506,11 +508,15 @@ fn run_with(args: &TrainArgs, config: TrainConfig) -> Result<()> {
         );
     })?;
     progress.finish();
-    println!(
-        "checkpoints: {} (latest), {} (best)",
-        args.out.join(CHECKPOINT).display(),
-        args.out.join(BEST).display()
-    );
+    let best = args.out.join(BEST);
+    if best.exists() {
+        println!("checkpoints: {} (latest), {} (best)", args.out.join(CHECKPOINT).display(), best.display());
+    } else {
+        println!(
+            "checkpoint: {} (latest; no best weights: fewer than {ROLLING_WINDOW} episodes played)",
+            args.out.join(CHECKPOINT).display()
+        );
+    }
     Ok(())
 }
 

@@ -162,6 +162,46 @@ fn best_weights_are_those_of_the_best_rolling_window() {
     assert_eq!(info["window"], 150);
     assert!(run.join("best.safetensors").exists() && run.join("checkpoint.safetensors").exists());
 
+    // The best weights are those that played the best window's last
+    // episode: the learner's state before the update after its batch, which
+    // is byte for byte the latest checkpoint of the same run stopped at that
+    // batch's first episode (the learning rate held, so the budget does not
+    // change the updates).
+    let held = |run: &std::path::Path, episodes: &str| {
+        let (sector, run) = (sector.to_str().unwrap(), run.to_str().unwrap());
+        let args = [
+            "train",
+            "--scenario",
+            sector,
+            "--episodes",
+            episodes,
+            "--models",
+            "1",
+            "--out",
+            run,
+            "--episodes-per-update",
+            "10",
+            "--minibatch",
+            "256",
+            "--anneal-lr",
+            "false",
+            "--quiet",
+        ];
+        let (ok, _, err) = xtask(&args);
+        assert!(ok, "{err}");
+    };
+    let (full, stopped) = (dir.join("held-170"), dir.join("held-stopped"));
+    held(&full, "170");
+    let info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(full.join("best.json")).unwrap()).unwrap();
+    let batch_start = info["episode"].as_u64().unwrap() / 10 * 10;
+    held(&stopped, &batch_start.to_string());
+    let best = std::fs::read(full.join("best.safetensors")).unwrap();
+    assert!(
+        best == std::fs::read(stopped.join("checkpoint.safetensors")).unwrap(),
+        "best.safetensors is not the state that played episodes {batch_start}.."
+    );
+
     // Resumed, the progress line (plain: stderr is not a terminal here) shows
     // the rolling mean of the whole log at once, not "-" until 150 new episodes.
     let err = train("180", "--resume");
