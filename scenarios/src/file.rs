@@ -28,7 +28,8 @@
 //! ```
 //!
 //! Unknown fields are rejected. Waypoints are WGS-84 degrees, entry first;
-//! a waypoint may also be written as a `[lat, lon]` pair.
+//! a waypoint may also be written as a `[lat, lon]` pair, and may carry a
+//! `name` (a fix's name, for readers: `{ lat = 41.0, lon = -93.0, name = "DSM" }`).
 //!
 //! Limits, each refused with the field named: at most
 //! [`airspace::arrivals::MAX_AIRCRAFT`] aircraft an episode, [`MAX_ROUTES`]
@@ -101,6 +102,9 @@ struct RouteFile {
 struct WaypointFile {
     lat: f64,
     lon: f64,
+    /// The fix's name, for readers only.
+    #[serde(default, rename = "name")]
+    _name: Option<String>,
 }
 
 /// Collects problems with their place in the text.

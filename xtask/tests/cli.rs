@@ -565,3 +565,61 @@ fn hostile_command_lines_are_clear_errors() {
     assert!(!ok && err.contains("held by another training run"), "{err}");
     std::fs::remove_dir_all(dir).ok();
 }
+
+#[test]
+fn import_airways_lists_then_writes_a_sector_that_loads() {
+    let dir = std::env::temp_dir().join(format!("xtask-awy-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let awy = dir.join("awy.dat");
+    // Two high airways crossing at MID (J1 west–east, J2 south–north), and a low one.
+    std::fs::write(
+        &awy,
+        "I\n640 Version - test data, GPL\n\
+         WEST 41.0 -95.0 MID 41.0 -93.0 2 180 450 J1\n\
+         MID 41.0 -93.0 EAST 41.0 -91.0 2 180 450 J1\n\
+         SOUTH 40.0 -93.0 MID 41.0 -93.0 2 180 450 J2\n\
+         MID 41.0 -93.0 NORTH 42.0 -93.0 2 180 450 J2\n\
+         WEST 41.0 -95.0 NORTH 42.0 -93.0 1 050 180 V9\n99\n",
+    )
+    .unwrap();
+    let (a, out) = (awy.to_str().unwrap(), dir.join("x.toml"));
+    let (ok, list, err) = xtask(&["scenario", "import-airways", a, "--box", "39,43,-96,-90"]);
+    assert!(ok, "{err}");
+    assert!(list.contains("J1") && list.contains("J2") && !list.contains("V9"), "{list}");
+    let (ok, said, err) = xtask(&[
+        "scenario",
+        "import-airways",
+        a,
+        "--box",
+        "39,43,-96,-90",
+        "--airways",
+        "J1,J2:reverse",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    assert!(said.contains("2 routes, 1 crossings"), "{said}");
+    let (ok, info, err) = xtask(&["scenario", "info", out.to_str().unwrap(), "--json"]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&info).unwrap();
+    assert_eq!(v["intersections"], 1);
+    // Bad flags and files are refused, naming what is wrong.
+    let (ok, _, err) = xtask(&["scenario", "import-airways", a, "--box", "43,39,-96,-90"]);
+    assert!(!ok && err.contains("--box"), "{err}");
+    let (ok, _, err) = xtask(&[
+        "scenario",
+        "import-airways",
+        a,
+        "--box",
+        "39,43,-96,-90",
+        "--airways",
+        "J7",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!ok && err.contains("airway J7 has no high-altitude segment"), "{err}");
+    std::fs::write(&awy, "I\n640 v\nWEST 41.0 -95.0 MID\n").unwrap();
+    let (ok, _, err) = xtask(&["scenario", "import-airways", a, "--box", "39,43,-96,-90"]);
+    assert!(!ok && err.contains("awy.dat:3: expected 10 fields"), "{err}");
+    std::fs::remove_dir_all(dir).ok();
+}

@@ -115,7 +115,7 @@ pub fn markdown(r: &Results<'_>) -> String {
     let _ = writeln!(md, "| LOS detection (Tables V–VII) | `exact`: every pair, inside the step | `intruders-at-steps`: intruders only, at the 12 s instants (table \"What the paper's check misses\") |");
     let _ =
         writeln!(md, "| LOS unit | aircraft lost (did not reach their goal), pairs beside | aircraft lost |");
-    let _ = writeln!(md, "| tested weights | best {ROLLING_WINDOW}-episode rolling mean of training (`best.safetensors`; the latest while no full window was played) | the same |");
+    let _ = writeln!(md, "| tested weights | those that played the last episode of the best {ROLLING_WINDOW}-episode rolling mean of training, before the update after it (`best.safetensors`; the latest while no full window was played) | the best model weights from training |");
     let _ = writeln!(
         md,
         "| rolling window (Table IV, figures, best weights) | {ROLLING_WINDOW} episodes | 150 |"

@@ -1,0 +1,31 @@
+//! The real-airspace suite in `data/real/`: every sector loads, carries its
+//! data's license, and is the kind of airspace it is there for.
+
+use scenarios::Scenario;
+use std::path::Path;
+
+fn suite() -> Vec<(String, String)> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/real");
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    files.sort();
+    files.into_iter().map(|p| (p.display().to_string(), std::fs::read_to_string(&p).unwrap())).collect()
+}
+
+#[test]
+fn every_suite_sector_loads_and_names_its_source_and_license() {
+    let suite = suite();
+    assert!(suite.len() >= 12, "{} sectors", suite.len());
+    let mut crossings = 0;
+    for (path, text) in &suite {
+        assert!(text.contains("GNU General Public License") && text.contains("Robin A. Peel"), "{path}");
+        assert!(text.contains("import-airways awy.dat --box"), "{path}");
+        let s = Scenario::from_toml(text, path).unwrap_or_else(|e| panic!("{e}"));
+        assert!(s.sector.routes().len() >= 6, "{path}");
+        crossings += s.sector.intersections().len();
+    }
+    assert!(crossings >= 12 * 6);
+}
