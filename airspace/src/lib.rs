@@ -46,6 +46,7 @@ pub mod sector;
 pub mod separation;
 pub mod sim;
 pub mod units;
+pub mod zones;
 
 pub use arrivals::{Arrival, TrafficConfig};
 pub use broadphase::BroadPhase;

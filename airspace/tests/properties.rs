@@ -221,3 +221,46 @@ fn same_seed_same_run() {
     assert_eq!(created, 50);
     assert_eq!(ended, 50);
 }
+
+/// Distance from a point to a polyline, by its segments.
+fn distance_to_route(p: DVec2, r: &Route) -> f64 {
+    r.waypoints()
+        .windows(2)
+        .map(|w| {
+            let (a, b) = (w[0], w[1]);
+            let t = ((p - a).dot(b - a) / (b - a).length_squared()).clamp(0.0, 1.0);
+            p.distance(a + (b - a) * t)
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(200))]
+
+    /// A point of route a lies in one of the pair's zones exactly when it is
+    /// within the zone distance of route b (sampled every 100 m; points
+    /// within 1 m of the distance are not judged), on both orientations.
+    #[test]
+    fn conflict_zones_are_where_the_routes_are_near(
+        ra in route_strategy(), rb in route_strategy(), distance in 2_000.0..20_000.0f64,
+    ) {
+        let routes = [build_route(0, &ra), build_route(1, &rb)];
+        let zones = airspace::zones::ConflictZones::new(&routes, distance);
+        for (a, b) in [(0, 1), (1, 0)] {
+            let (route, other) = (&routes[a], &routes[b]);
+            let z = zones.between(a, b);
+            for w in z.windows(2) {
+                prop_assert!(w[0].along[0][0] <= w[1].along[0][0]);
+            }
+            let mut s = 0.0;
+            while s <= route.length() {
+                let d = distance_to_route(route.position_at(s), other);
+                let inside = z.iter().any(|z| (z.along[0][0] - 1e-6..=z.along[0][1] + 1e-6).contains(&s));
+                if (d - distance).abs() > 1.0 {
+                    prop_assert_eq!(inside, d < distance, "s = {} m, distance {} m, zones {:?}", s, d, z);
+                }
+                s += 100.0;
+            }
+        }
+    }
+}
