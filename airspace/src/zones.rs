@@ -152,11 +152,8 @@ fn pair_zones(a: &Route, b: &Route, distance: f64) -> Vec<[[f64; 2]; 2]> {
     let mut zones: Vec<[[f64; 2]; 2]> = Vec::new();
     for p in pieces {
         let mut merged = p;
-        loop {
-            let Some(k) = zones.iter().position(|z| overlaps(z[0], merged[0]) && overlaps(z[1], merged[1]))
-            else {
-                break;
-            };
+        while let Some(k) = zones.iter().position(|z| overlaps(z[0], merged[0]) && overlaps(z[1], merged[1]))
+        {
             let z = zones.swap_remove(k);
             merged = [
                 [z[0][0].min(merged[0][0]), z[0][1].max(merged[0][1])],
