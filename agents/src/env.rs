@@ -4,7 +4,7 @@
 //! observation. Agents are aircraft: they join as they enter and leave at
 //! their goal or at a loss of separation.
 
-use crate::obs::{to_f32, Encoder, IntruderRule, Normalisation, Observation, INTRUDER_RADIUS};
+use crate::obs::{to_f32, Encoder, IntruderRule, Normalisation, Observation, Visibility, INTRUDER_RADIUS};
 use crate::reward::RewardParams;
 use airspace::{AircraftId, Simulator, SpeedAdvisory};
 use rand::{Rng, SeedableRng};
@@ -168,6 +168,7 @@ pub struct Env {
     /// Model of each aircraft, by id (ids run from 0 in an episode).
     model_of: Vec<u8>,
     rng: ChaCha8Rng,
+    visibility: Visibility,
     encoder: Encoder,
     obs: Observation,
     prev: Observation,
@@ -194,10 +195,18 @@ impl Env {
             config.reward_functions.len(),
         );
         let sim = scenario.simulator();
+        let visibility = Visibility::new(
+            config.intruders,
+            &scenario.sector,
+            scenario.sim.separation,
+            scenario.sim.decision_step,
+            scenario.performance.speed_max,
+        );
         Ok(Self {
             scenario,
             config,
             norm,
+            visibility,
             sim,
             model_of: Vec::new(),
             rng: ChaCha8Rng::seed_from_u64(0),
@@ -218,6 +227,11 @@ impl Env {
     /// The settings.
     pub fn config(&self) -> &EnvConfig {
         &self.config
+    }
+
+    /// Who sees whom (the intruder rule on this sector).
+    pub fn visibility(&self) -> &Visibility {
+        &self.visibility
     }
 
     /// The feature constants.
@@ -279,7 +293,7 @@ impl Env {
             &self.sim,
             &self.norm,
             self.config.max_intruders,
-            self.config.intruders,
+            &self.visibility,
             |id| model_of[id.0 as usize] as usize,
             &mut self.obs,
         );

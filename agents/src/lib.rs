@@ -31,7 +31,7 @@ pub use env::{
 };
 pub use mvp::MvpPolicy;
 pub use obs::{
-    feature, IntruderRule, Kinematics, ModelBatch, Normalisation, Observation, INTRUDER_FEATURES,
+    feature, IntruderRule, Kinematics, ModelBatch, Normalisation, Observation, Visibility, INTRUDER_FEATURES,
     OWNSHIP_FEATURES,
 };
 pub use policy::{HoldPolicy, Policy, RandomPolicy, RulePolicy};

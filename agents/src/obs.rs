@@ -37,12 +37,24 @@
 //! passed), or 1 when their routes never meet. Nearest first, at most
 //! [`crate::EnvConfig::max_intruders`].
 //!
-//! With the reachable rule no loss of separation (exact detection) can
-//! happen between two aircraft that were not each other's intruders at the
-//! last decision: they were farther apart than the separation plus the most
-//! the pair can close in a step.
+//! Under the zones rule ([`IntruderRule::Zones`]) the meeting *point* gives
+//! way to the pair's **conflict zone** ([`airspace::zones`], built at the
+//! reach `S + 2·v_max·Δt`): an aircraft within `R` is an intruder when it
+//! flies the same route or when the routes have a zone that neither aircraft
+//! has passed the end of. Features 8 and 9 then say, for each aircraft, how
+//! far it is from entering the zone (`(z₀ − s) / L`, positive) or, once in
+//! it, how far it still has to fly to leave it (`−(z₁ − s) / L`, negative);
+//! on the same route the zone is the rest of the route (`−remaining / L`).
+//!
+//! With the reachable and the zones rules no loss of separation (exact
+//! detection) can happen between two aircraft that were not each other's
+//! intruders at the last decision: they were farther apart than the
+//! separation plus the most the pair can close in a step (two aircraft that
+//! close are inside one zone together: each is within the reach of the
+//! other's route).
 
 use crate::rows::ObsRows;
+use airspace::zones::ConflictZones;
 use airspace::{Aircraft, AircraftId, Performance, Relation, Sector, Simulator};
 use glam::DVec2;
 use serde::{Deserialize, Serialize};
@@ -125,20 +137,29 @@ pub enum IntruderRule {
     /// ownship before the next decision. Ours.
     #[default]
     Reachable,
+    /// Conflict zones ([`airspace::zones`]): the same route, or a zone of
+    /// the two routes (where they are within the reach of each other) that
+    /// neither aircraft has passed the end of. For real route networks:
+    /// shallow convergences, corridors side by side, shared fixes.
+    Zones,
 }
 
 impl IntruderRule {
+    /// Every rule.
+    pub const ALL: [IntruderRule; 3] = [IntruderRule::Paper, IntruderRule::Reachable, IntruderRule::Zones];
+
     /// The name used in flags and reports.
     pub fn name(self) -> &'static str {
         match self {
             IntruderRule::Paper => "paper",
             IntruderRule::Reachable => "reachable",
+            IntruderRule::Zones => "zones",
         }
     }
 
     /// Parses [`IntruderRule::name`].
     pub fn from_name(name: &str) -> Option<Self> {
-        [IntruderRule::Paper, IntruderRule::Reachable].into_iter().find(|r| r.name() == name)
+        IntruderRule::ALL.into_iter().find(|r| r.name() == name)
     }
 }
 
@@ -306,6 +327,67 @@ impl Observation {
     }
 }
 
+/// Who sees whom: an [`IntruderRule`] with the constants it needs for one
+/// sector (the reach, and the conflict zones under the zones rule). The one
+/// place the rule is decided, for observations and for `eval`'s warning times.
+#[derive(Debug, Clone)]
+pub struct Visibility {
+    rule: IntruderRule,
+    /// The separation plus the most a pair can close in one decision step, m.
+    reach: f64,
+    zones: Option<ConflictZones>,
+}
+
+impl Visibility {
+    /// The rule on a sector flown at `separation` (m) with decisions every
+    /// `decision_step` (s) by aircraft of at most `speed_max` (m/s).
+    pub fn new(
+        rule: IntruderRule,
+        sector: &Sector,
+        separation: f64,
+        decision_step: f64,
+        speed_max: f64,
+    ) -> Self {
+        let reach = separation + 2.0 * speed_max * decision_step;
+        let zones = (rule == IntruderRule::Zones).then(|| ConflictZones::new(sector.routes(), reach));
+        Self { rule, reach, zones }
+    }
+
+    /// The rule.
+    pub fn rule(&self) -> IntruderRule {
+        self.rule
+    }
+
+    /// Whether `other`, at squared distance `d2` (m²) from `own` and within
+    /// the intruder radius, is `own`'s intruder, with its features 8 and 9
+    /// (the module docs; `longest` is the longest route, m).
+    pub fn features(
+        &self,
+        sector: &Sector,
+        own: &Aircraft,
+        other: &Aircraft,
+        d2: f64,
+        longest: f64,
+    ) -> Option<(f32, f32)> {
+        if let Some(zones) = &self.zones {
+            return zone_features(sector, zones, own, other, longest);
+        }
+        let scaled =
+            |m: &airspace::Meeting| (to_f32(m.distance[0] / longest), to_f32(m.distance[1] / longest));
+        match sector.relation(own.route, own.along, other.route, other.along) {
+            Relation::SamePath => Some((SAME_PATH, SAME_PATH)),
+            Relation::Ahead(m) => Some(scaled(&m)),
+            // Only pairs within reach pay for the search of a passed meeting point.
+            Relation::Apart if self.rule == IntruderRule::Paper || d2 >= self.reach * self.reach => None,
+            Relation::Apart => Some(
+                sector
+                    .nearest_meeting(own.route, own.along, other.route, other.along)
+                    .map_or((NEVER_MEET, NEVER_MEET), |m| scaled(&m)),
+            ),
+        }
+    }
+}
+
 /// Reused scratch for encoding.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Encoder {
@@ -320,7 +402,7 @@ impl Encoder {
         sim: &Simulator,
         norm: &Normalisation,
         max_intruders: usize,
-        rule: IntruderRule,
+        visibility: &Visibility,
         model_of: impl Fn(AircraftId) -> usize,
         obs: &mut Observation,
     ) {
@@ -333,14 +415,6 @@ impl Encoder {
         obs.norm = Some(*norm);
         obs.time = sim.time();
         obs.closest.clear();
-        // The most a pair can close in one step, plus the separation.
-        let reach = match rule {
-            IntruderRule::Paper => 0.0,
-            IntruderRule::Reachable => {
-                sim.config().separation + 2.0 * norm.performance.speed_max * sim.config().decision_step
-            }
-        };
-        let reach2 = reach * reach;
         self.positions.clear();
         self.positions.extend((0..aircraft.len()).map(|i| sim.position(i)));
         let radius2 = norm.intruder_radius * norm.intruder_radius;
@@ -363,20 +437,9 @@ impl Encoder {
                 if d2 > radius2 {
                     continue;
                 }
-                let scaled = |m: &airspace::Meeting| {
-                    (
-                        to_f32(m.distance[0] / norm.max_route_length),
-                        to_f32(m.distance[1] / norm.max_route_length),
-                    )
-                };
-                let (d_own, d_int) = match sector.relation(own.route, own.along, other.route, other.along) {
-                    Relation::SamePath => (SAME_PATH, SAME_PATH),
-                    Relation::Ahead(m) => scaled(&m),
-                    // Only pairs within reach pay for the search of a passed meeting point.
-                    Relation::Apart if d2 >= reach2 => continue,
-                    Relation::Apart => sector
-                        .nearest_meeting(own.route, own.along, other.route, other.along)
-                        .map_or((NEVER_MEET, NEVER_MEET), |m| scaled(&m)),
+                let Some((d_own, d_int)) = visibility.features(sector, own, other, d2, norm.max_route_length)
+                else {
+                    continue;
                 };
                 self.candidates.push((d2.sqrt(), index(j), d_own, d_int));
             }
@@ -398,6 +461,26 @@ impl Encoder {
             g.rows.end_ownship();
         }
     }
+}
+
+/// Features 8 and 9 of `other` seen from `own` under the zones rule, or
+/// `None` when it is not an intruder (see the module docs).
+fn zone_features(
+    sector: &Sector,
+    zones: &ConflictZones,
+    own: &Aircraft,
+    other: &Aircraft,
+    longest: f64,
+) -> Option<(f32, f32)> {
+    if own.route == other.route {
+        let remaining = |a: &Aircraft| to_f32(-sector.route(a.route).remaining(a.along) / longest);
+        return Some((remaining(own), remaining(other)));
+    }
+    let z = zones.ahead(own.route, own.along, other.route, other.along)?;
+    let enter_or_leave = |[start, end]: [f64; 2], s: f64| {
+        to_f32(if s < start { (start - s) / longest } else { -(end - s) / longest })
+    };
+    Some((enter_or_leave(z.along[0], own.along), enter_or_leave(z.along[1], other.along)))
 }
 
 /// A feature or reward value as the networks take it: f64 → f32 rounds to

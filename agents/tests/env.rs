@@ -267,7 +267,13 @@ proptest! {
 /// other's intruders at the last decision, under Hold over `episodes` of `case`.
 fn unseen_losses(case: &str, rule: agents::IntruderRule, episodes: u64) -> (usize, usize) {
     let config = EnvConfig { intruders: rule, ..EnvConfig::default() };
-    let mut env = Env::new(Scenario::builtin(case).unwrap(), config).unwrap();
+    let scenario = if case.len() == 1 {
+        Scenario::builtin(case).unwrap()
+    } else {
+        let path = format!("{}/../scenarios/data/real/{case}.toml", env!("CARGO_MANIFEST_DIR"));
+        Scenario::load(&path).unwrap()
+    };
+    let mut env = Env::new(scenario, config).unwrap();
     let (mut unseen, mut all) = (0, 0);
     let mut d = Decisions::default();
     for seed in 0..episodes {
@@ -298,16 +304,22 @@ fn unseen_losses(case: &str, rule: agents::IntruderRule, episodes: u64) -> (usiz
 
 #[test]
 fn no_loss_of_separation_between_aircraft_that_did_not_see_each_other() {
+    use agents::IntruderRule::{Reachable, Zones};
     // Under the paper's rule an aircraft just past a crossing drops out of
     // the intruder set while the pair still close: such losses happen on C.
     let (unseen, all) = unseen_losses("c", agents::IntruderRule::Paper, 6);
     assert!(all > 0 && unseen > 0, "paper's rule: {unseen} of {all} losses unseen");
-    for case in ["b", "c", "d"] {
-        let (unseen, all) = unseen_losses(case, agents::IntruderRule::Reachable, 6);
+    // Real airways (shared fixes, shallow convergences) under the zones rule too.
+    let cases = ["b", "c", "d", "us-midwest-shared", "de-south"];
+    for (case, rule) in cases.iter().flat_map(|c| [(c, Reachable), (c, Zones)]) {
+        if case.len() > 1 && rule == Reachable {
+            continue;
+        }
+        let (unseen, all) = unseen_losses(case, rule, 6);
         assert!(all > 0);
         assert_eq!(
             unseen, 0,
-            "case {case}: {unseen} of {all} losses between aircraft that did not see each other"
+            "case {case}, {rule:?}: {unseen} of {all} losses between aircraft that did not see each other"
         );
     }
 }

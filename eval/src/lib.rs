@@ -21,6 +21,7 @@ pub mod intent;
 pub mod plots;
 pub mod replay;
 mod stats;
+pub mod warning;
 
 pub use episode::{measure, EpisodeMetrics};
 pub use intent::IntentStats;
@@ -31,6 +32,7 @@ use intent::IntentObserver;
 use rayon::prelude::*;
 use scenarios::Scenario;
 use serde::Serialize;
+use warning::{WarningObserver, WarningSummary};
 
 /// The base seed of test episodes. Training draws episode seeds from its own
 /// base through [`agents::episode_seed`]; test seeds come from this one, so the
@@ -64,6 +66,8 @@ pub struct Evaluation {
     pub intent: Option<IntentStats>,
     /// For shielded policies: decisions and overrides over all episodes.
     pub shield: Option<(u64, u64)>,
+    /// Warning times of the losses of separation ([`warning`]), over all episodes.
+    pub warnings: WarningSummary,
 }
 
 /// Runs `episodes` test episodes (in parallel; results do not depend on the
@@ -77,7 +81,7 @@ pub fn evaluate(
 ) -> Evaluation {
     let env = Env::new(scenario.clone(), config.clone()).expect("a valid environment config");
     let mut names = Vec::new();
-    let results: Vec<(EpisodeMetrics, IntentObserver)> = (0..episodes as u64)
+    let results: Vec<(EpisodeMetrics, IntentObserver, WarningObserver)> = (0..episodes as u64)
         .into_par_iter()
         .map_init(
             || {
@@ -87,23 +91,27 @@ pub fn evaluate(
             },
             |(env, policies), i| {
                 let seed = episode_seed(seed, i);
-                let mut observers = (EpisodeRecorder::default(), IntentObserver::default());
+                let mut observers =
+                    (EpisodeRecorder::default(), (IntentObserver::default(), WarningObserver::default()));
                 observe_episode(env, policies, seed, &mut observers);
-                let record = observers.0.finish(env, policies.iter().map(|p| p.name()).collect(), seed);
+                let (recorder, (intent, warnings)) = observers;
+                let record = recorder.finish(env, policies.iter().map(|p| p.name()).collect(), seed);
                 let mut metrics = measure(&record, scenario);
                 metrics.shield = policies
                     .iter_mut()
                     .filter_map(|p| p.take_shield_counts())
                     .reduce(|a, b| (a.0 + b.0, a.1 + b.1));
-                (metrics, observers.1)
+                (metrics, intent, warnings)
             },
         )
         .collect();
     let mut intent = IntentObserver::default();
     let mut metrics = Vec::with_capacity(results.len());
-    for (m, i) in results {
+    let mut warnings = Vec::new();
+    for (m, i, w) in results {
         metrics.push(m);
         intent.merge(i);
+        warnings.extend(w.warnings);
     }
     names.extend((0..config.reward_functions.len()).map(|m| make_policy(m).name()));
     Evaluation {
@@ -117,6 +125,7 @@ pub fn evaluate(
         delay_s: Stats::of(metrics.iter().map(|m| m.mean_delay_s).filter(|d| d.is_finite())),
         intent: intent.stats(),
         shield: metrics.iter().filter_map(|m| m.shield).reduce(|a, b| (a.0 + b.0, a.1 + b.1)),
+        warnings: WarningSummary::of(&warnings),
         episodes: metrics,
     }
 }

@@ -382,7 +382,7 @@ impl VecEnv {
             reward_functions: RewardParams::first(models),
             max_intruders: max_intruders.unwrap_or(defaults.max_intruders),
             intruders: IntruderRule::from_name(intruders).ok_or_else(|| {
-                value_error(format!("unknown intruders `{intruders}`: expected reachable or paper"))
+                value_error(format!("unknown intruders `{intruders}`: expected reachable, zones or paper"))
             })?,
             los_reward: los_reward.unwrap_or(defaults.los_reward),
             max_steps: max_steps.unwrap_or(defaults.max_steps),

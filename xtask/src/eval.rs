@@ -22,7 +22,7 @@ pub struct EvalArgs {
     /// (the paper's check), instead of the sector file's.
     #[arg(long)]
     los_detection: Option<String>,
-    /// Intruders an agent sees: reachable (ours) or paper; a learned policy
+    /// Intruders an agent sees: reachable (ours), zones or paper; a learned policy
     /// should be tested as it was trained.
     #[arg(long, default_value = "reachable")]
     intruders: String,
@@ -77,9 +77,17 @@ struct Output<'a> {
     mean_delay_s: f64,
     /// Under --shield: the share of decisions the shield overrode.
     override_rate: Option<f64>,
+    /// The intruder rule the agents (and the warning times) used.
+    intruders: &'static str,
+    /// Warning times of the losses (`eval::warning`): losses, those whose
+    /// aircraft had both flown ≥ 3 min, and of those the ones seen < 3 min.
+    warnings: eval::warning::WarningSummary,
 }
 
 pub fn run(args: EvalArgs) -> Result<()> {
+    if args.episodes == 0 {
+        anyhow::bail!("--episodes 0: at least one test episode is needed");
+    }
     let mut scenario = Scenario::load(&args.scenario)?;
     if let Some(d) = &args.los_detection {
         scenario.sim.los_detection = LosDetection::from_name(d).with_context(|| {
@@ -127,6 +135,8 @@ pub fn run(args: EvalArgs) -> Result<()> {
         mean_advisories: e.advisories.mean,
         mean_delay_s: e.delay_s.mean,
         override_rate: e.shield.map(|(decisions, overrides)| overrides as f64 / decisions.max(1) as f64),
+        intruders: config.intruders.name(),
+        warnings: e.warnings,
     };
     if args.json {
         println!("{}", serde_json::to_string_pretty(&out)?);
@@ -140,6 +150,11 @@ pub fn run(args: EvalArgs) -> Result<()> {
             out.policy, out.scenario, out.episodes, out.mean_score, out.std_score, out.median_score,
             out.los_detection, out.aircraft_lost, out.los_pairs, out.min_separation_nmi,
             out.mean_episode_min_separation_nmi, out.mean_advisories, out.mean_delay_s
+        );
+        let w = out.warnings;
+        println!(
+            "warning ({} rule): of {} LOS pairs, {} between aircraft both airborne ≥ 3 min; {} of those seen < 3 min before",
+            out.intruders, w.losses, w.airborne_long, w.late
         );
         if let Some(rate) = out.override_rate {
             println!("shield: {:.3} % of decisions overridden", 100.0 * rate);

@@ -107,7 +107,7 @@ pub struct TrainArgs {
     /// projection, tanh output).
     #[arg(long)]
     pub attention: Option<String>,
-    /// Intruders an agent sees: reachable (ours) or paper.
+    /// Intruders an agent sees: reachable (ours), zones (conflict zones, for real route networks) or paper.
     #[arg(long, default_value = "reachable")]
     pub intruders: String,
     /// Stop once the 150-episode rolling mean of the score is 50 (the paper's convergence).
@@ -120,7 +120,7 @@ pub struct TrainArgs {
 
 pub fn intruder_rule(name: &str) -> Result<IntruderRule> {
     IntruderRule::from_name(name)
-        .with_context(|| format!("unknown intruder rule `{name}`: expected reachable or paper"))
+        .with_context(|| format!("unknown intruder rule `{name}`: expected reachable, zones or paper"))
 }
 
 pub fn framework(name: &str) -> Result<Framework> {
