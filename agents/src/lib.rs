@@ -19,6 +19,7 @@
 mod env;
 mod mvp;
 pub mod obs;
+pub mod planner;
 mod policy;
 mod record;
 pub mod reward;

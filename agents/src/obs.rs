@@ -44,7 +44,7 @@
 //! has passed the end of. Features 8 and 9 then say, for each aircraft, how
 //! far it is from entering the zone (`(z₀ − s) / L`, positive) or, once in
 //! it, how far it still has to fly to leave it (`−(z₁ − s) / L`, negative);
-//! on the same route the zone is the rest of the route (`−remaining / L`).
+//! on the same route both are −1, as under the paper's rule.
 //!
 //! With the reachable and the zones rules no loss of separation (exact
 //! detection) can happen between two aircraft that were not each other's
@@ -370,7 +370,7 @@ impl Visibility {
         longest: f64,
     ) -> Option<(f32, f32)> {
         if let Some(zones) = &self.zones {
-            return zone_features(sector, zones, own, other, longest);
+            return zone_features(zones, own, other, longest);
         }
         let scaled =
             |m: &airspace::Meeting| (to_f32(m.distance[0] / longest), to_f32(m.distance[1] / longest));
@@ -466,15 +466,17 @@ impl Encoder {
 /// Features 8 and 9 of `other` seen from `own` under the zones rule, or
 /// `None` when it is not an intruder (see the module docs).
 fn zone_features(
-    sector: &Sector,
     zones: &ConflictZones,
     own: &Aircraft,
     other: &Aircraft,
     longest: f64,
 ) -> Option<(f32, f32)> {
+    // In trail on one route: the paper's marker, which no zone distance takes
+    // (a trail and a crossing call for different actions; with the rest of
+    // the route as the zone instead, seed 1 on `us-midwest-shared`
+    // collapsed: `docs/real-airspace.md`).
     if own.route == other.route {
-        let remaining = |a: &Aircraft| to_f32(-sector.route(a.route).remaining(a.along) / longest);
-        return Some((remaining(own), remaining(other)));
+        return Some((SAME_PATH, SAME_PATH));
     }
     let z = zones.ahead(own.route, own.along, other.route, other.along)?;
     let enter_or_leave = |[start, end]: [f64; 2], s: f64| {

@@ -69,7 +69,7 @@ mod tests {
         let (t, p) = temperature_pressure(feet(25_000.0));
         assert_relative_eq!(t, 238.62, epsilon = 0.01);
         assert_relative_eq!(p, 37_600.0, max_relative = 2e-3);
-        // DESIGN.md: 156–346 kt CAS at FL250 is about 118.6–253.4 m/s TAS.
+        // docs/conventions.md: 156–346 kt CAS at FL250 is about 118.6–253.4 m/s TAS.
         assert_relative_eq!(cas_to_tas(knots(156.0), feet(25_000.0)), 118.6, epsilon = 0.2);
         assert_relative_eq!(cas_to_tas(knots(346.0), feet(25_000.0)), 253.4, epsilon = 0.2);
     }

@@ -51,7 +51,7 @@ pub struct SimConfig {
 /// Which losses of separation the simulator counts (and ends aircraft for).
 ///
 /// A counting convention, named so that every figure can say which one it
-/// uses (see DESIGN.md, "The paper's terms, and ours").
+/// uses (see `docs/conventions.md`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum LosDetection {

@@ -14,18 +14,19 @@ pub struct EvalArgs {
     /// A built-in name (a, b, c, d) or a sector file.
     #[arg(long)]
     scenario: String,
-    /// random, hold, rule, mvp, a run folder of `cargo xtask train` (its best
-    /// weights; its latest when none were kept) or a checkpoint file.
+    /// random, hold, rule, mvp, planner (the centralised speed planner that
+    /// knows the episode's traffic: `agents::planner`), a run folder of
+    /// `cargo xtask train` (its best weights; its latest when none were
+    /// kept) or a checkpoint file.
     #[arg(long)]
     policy: String,
     /// Which losses of separation count: exact (ours) or intruders-at-steps
     /// (the paper's check), instead of the sector file's.
     #[arg(long)]
     los_detection: Option<String>,
-    /// Intruders an agent sees: reachable (ours), zones or paper; a learned policy
-    /// should be tested as it was trained.
-    #[arg(long, default_value = "reachable")]
-    intruders: String,
+    /// What an agent sees; a learned policy should be tested as it was trained.
+    #[command(flatten)]
+    sight: crate::sight::SightFlags,
     /// A learned policy takes its most likely advisory instead of sampling one.
     #[arg(long)]
     greedy: bool,
@@ -94,17 +95,20 @@ pub fn run(args: EvalArgs) -> Result<()> {
             format!("unknown --los-detection `{d}`: expected exact or intruders-at-steps")
         })?;
     }
+    if args.policy == "planner" {
+        return planner(&args, &scenario);
+    }
     let make =
         crate::policies::factory(&args.policy, &scenario, args.models, (args.greedy, args.precision.value))?;
     let make = match &args.shield {
         None => make,
         Some(name) => crate::policies::shielded(make, name, &scenario)?,
     };
-    let config = EnvConfig {
+    let mut config = EnvConfig {
         reward_functions: crate::policies::reward_functions(args.models)?,
-        intruders: crate::train::intruder_rule(&args.intruders)?,
         ..EnvConfig::default()
     };
+    args.sight.apply(&mut config)?;
     let e = eval::evaluate(&scenario, &config, &*make, args.episodes, args.seed);
     if let Some(dir) = &args.save_records {
         // Episodes are deterministic in their seed: replaying them gives the evaluated episodes.
@@ -159,6 +163,65 @@ pub fn run(args: EvalArgs) -> Result<()> {
         if let Some(rate) = out.override_rate {
             println!("shield: {:.3} % of decisions overridden", 100.0 * rate);
         }
+    }
+    Ok(())
+}
+
+/// The planner over the test episodes (the same seeds as any policy's).
+#[derive(Serialize)]
+struct PlannerOutput<'a> {
+    scenario: &'a str,
+    policy: &'static str,
+    episodes: usize,
+    mean_score: f64,
+    std_score: f64,
+    median_score: f64,
+    los_detection: &'static str,
+    aircraft_lost: usize,
+    /// Arrivals for which the planner found no single target speed adding no loss.
+    unresolved: usize,
+    mean_delay_s: f64,
+}
+
+fn planner(args: &EvalArgs, scenario: &Scenario) -> Result<()> {
+    use rayon::prelude::*;
+    if args.shield.is_some() {
+        anyhow::bail!("--shield: the planner flies its own plan; a shield cannot override it");
+    }
+    let plans: Vec<agents::planner::Plan> = (0..args.episodes as u64)
+        .into_par_iter()
+        .map(|i| agents::planner::plan_episode(scenario, agents::episode_seed(args.seed, i)))
+        .collect();
+    let score = eval::Stats::of(plans.iter().map(|p| p.score as f64));
+    let delay = eval::Stats::of(plans.iter().map(|p| p.mean_delay_s).filter(|d| d.is_finite()));
+    let out = PlannerOutput {
+        scenario: &scenario.name,
+        policy: "planner",
+        episodes: args.episodes,
+        mean_score: score.mean,
+        std_score: score.std,
+        median_score: score.median,
+        los_detection: scenario.sim.los_detection.name(),
+        aircraft_lost: plans.iter().map(|p| p.lost).sum(),
+        unresolved: plans.iter().map(|p| p.unresolved).sum(),
+        mean_delay_s: delay.mean,
+    };
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else {
+        println!(
+            "planner on {} over {} episodes: score {:.2} ± {:.2} (median {}); LOS ({}): {} aircraft lost; \
+             {} arrivals unresolved; delay {:.0} s",
+            out.scenario,
+            out.episodes,
+            out.mean_score,
+            out.std_score,
+            out.median_score,
+            out.los_detection,
+            out.aircraft_lost,
+            out.unresolved,
+            out.mean_delay_s
+        );
     }
     Ok(())
 }

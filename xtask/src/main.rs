@@ -12,6 +12,7 @@ mod progress;
 mod replay;
 mod reproduce;
 mod scenario;
+mod sight;
 mod stress;
 mod study;
 mod train;

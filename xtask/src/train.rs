@@ -4,7 +4,6 @@
 //! 150-episode rolling mean of the training score, the weights the paper
 //! tests; `best.json` says which episode).
 
-use agents::IntruderRule;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use eval::curves::{RollingBest, ROLLING_WINDOW};
@@ -107,20 +106,14 @@ pub struct TrainArgs {
     /// projection, tanh output).
     #[arg(long)]
     pub attention: Option<String>,
-    /// Intruders an agent sees: reachable (ours), zones (conflict zones, for real route networks) or paper.
-    #[arg(long, default_value = "reachable")]
-    pub intruders: String,
+    #[command(flatten)]
+    pub sight: crate::sight::SightFlags,
     /// Stop once the 150-episode rolling mean of the score is 50 (the paper's convergence).
     #[arg(long)]
     pub until_converged: bool,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
-}
-
-pub fn intruder_rule(name: &str) -> Result<IntruderRule> {
-    IntruderRule::from_name(name)
-        .with_context(|| format!("unknown intruder rule `{name}`: expected reachable, zones or paper"))
 }
 
 pub fn framework(name: &str) -> Result<Framework> {
@@ -153,7 +146,7 @@ pub fn config(args: &TrainArgs) -> Result<TrainConfig> {
         .with_context(|| format!("unknown --preset `{}`: expected ours or paper", args.preset))?;
     let mut c = TrainConfig::preset(preset, framework(&args.framework)?, args.episodes, args.seed);
     c.env.reward_functions = crate::policies::reward_functions(args.models)?;
-    c.env.intruders = intruder_rule(&args.intruders)?;
+    args.sight.apply(&mut c.env)?;
     c.ppo.precision = args.precision.value;
     if let Some(name) = &args.attention {
         c.attention = Attention::from_name(name)

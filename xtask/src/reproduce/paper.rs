@@ -1,6 +1,6 @@
 //! The paper's reported numbers, as data, for the report to print beside ours.
 //!
-//! Their conventions (DESIGN.md, "The paper's terms, and ours"): LOS checked
+//! Their conventions (`docs/conventions.md`): LOS checked
 //! between intruders at the 12 s decision instants, LOS figures in aircraft,
 //! the best 150-episode rolling mean's weights tested over 200 episodes, W1
 //! with the probability values as samples.

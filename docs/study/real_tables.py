@@ -1,0 +1,44 @@
+#!/usr/bin/env python3
+"""The real-airspace tables of docs/real-airspace.md, from the committed
+records in docs/study/runs/real-*/ (eval --json outputs). Prints Markdown."""
+import collections, glob, json, os
+
+here = os.path.dirname(os.path.abspath(__file__))
+runs = os.path.join(here, "runs")
+
+def load(folder):
+    out = collections.defaultdict(dict)
+    for f in sorted(glob.glob(os.path.join(runs, folder, "*.json"))):
+        name = os.path.basename(f)[:-5]
+        out[name] = json.load(open(f))
+    return out
+
+base = load("real-baselines")
+warn = load("real-warnings")
+plan = load("real-planner")
+sectors = sorted({k.rsplit("-", 2)[0] for k in warn})
+
+print("| sector | Hold | Random | rule | MVP | planner | MVP lost | planner lost (unresolved) | MVP / planner delay, s |")
+print("|---|---|---|---|---|---|---|---|---|")
+for s in sectors:
+    h, m = warn[f"{s}-hold-reachable"], warn[f"{s}-mvp-reachable"]
+    r, u = base[f"{s}-random"], base[f"{s}-rule"]
+    p = plan.get(f"{s}-planner")
+    ps = f"{p['mean_score']:.2f}" if p else "—"
+    pl = f"{p['aircraft_lost']} ({p['unresolved']})" if p else "—"
+    pd = f"{p['mean_delay_s']:.0f}" if p else "—"
+    print(f"| {s} | {h['mean_score']:.2f} | {r['mean_score']:.2f} | {u['mean_score']:.2f} | {m['mean_score']:.2f} | {ps} | {m['aircraft_lost']} | {pl} | {m['mean_delay_s']:.0f} / {pd} |")
+
+print()
+print("| sector | LOS pairs under Hold | both airborne ≥ 3 min | late, paper | late, reachable | late, zones | MVP paper / reachable / zones |")
+print("|---|---|---|---|---|---|---|")
+tot = collections.Counter()
+for s in sectors:
+    w = {r: warn[f"{s}-hold-{r}"]["warnings"] for r in ("paper", "reachable", "zones")}
+    mvp = " / ".join(f"{warn[f'{s}-mvp-{r}']['mean_score']:.2f}" for r in ("paper", "reachable", "zones"))
+    for r in w:
+        tot[r] += w[r]["late"]
+    tot["long"] += w["zones"]["airborne_long"]
+    tot["all"] += w["zones"]["losses"]
+    print(f"| {s} | {w['zones']['losses']} | {w['zones']['airborne_long']} | {w['paper']['late']} | {w['reachable']['late']} | {w['zones']['late']} | {mvp} |")
+print(f"| all | {tot['all']} | {tot['long']} | {tot['paper']} | {tot['reachable']} | {tot['zones']} | |")

@@ -1,0 +1,53 @@
+//! The documents cite only what the repository has: every path in
+//! backticks that names a file or folder of the workspace exists.
+
+use std::path::Path;
+
+const TOP: [&str; 9] =
+    ["docs/", "scenarios/", "airspace/", "agents/", "learning/", "eval/", "xtask/", "python/", ".ci/"];
+
+fn documents(root: &Path) -> Vec<std::path::PathBuf> {
+    let mut out = vec![root.join("README.md"), root.join("ARCHITECTURE.md")];
+    let mut dirs = vec![root.join("docs")];
+    while let Some(d) = dirs.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                dirs.push(p);
+            } else if p.extension().is_some_and(|x| x == "md") {
+                out.push(p);
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn every_cited_path_exists() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let mut missing = Vec::new();
+    for doc in documents(root) {
+        // Reports written by a run name its own output folder; they are records, not citations.
+        if doc.starts_with(root.join("docs/study/reports")) {
+            continue;
+        }
+        let text = std::fs::read_to_string(&doc).unwrap();
+        assert!(
+            !text.contains("DESIGN.md"),
+            "{} cites DESIGN.md, which the project does not have",
+            doc.display()
+        );
+        for (i, quoted) in text.split('`').enumerate() {
+            let path = quoted.trim_end_matches(['.', ',', ':', ')']);
+            let placeholder =
+                path.contains(['*', '<', '{', ' ', '$']) || path.contains("NAME") || path.contains("..");
+            if i % 2 == 1 && !placeholder && TOP.iter().any(|t| path.starts_with(t)) {
+                let p = path.split_once("::").map_or(path, |(file, _)| file);
+                if !root.join(p).exists() {
+                    missing.push(format!("{}: `{path}`", doc.strip_prefix(root).unwrap().display()));
+                }
+            }
+        }
+    }
+    assert!(missing.is_empty(), "paths cited but not in the repository:\n{}", missing.join("\n"));
+}
