@@ -124,9 +124,9 @@ pub fn run(args: EvalArgs) -> Result<()> {
     let out = Output {
         scenario: &scenario.name,
         policy: &args.policy,
-        weights: std::path::Path::new(&args.policy)
-            .exists()
-            .then(|| crate::policies::weights_file(std::path::Path::new(&args.policy)).display().to_string()),
+        weights: (!crate::policies::BASELINES.contains(&args.policy.as_str())
+            && std::path::Path::new(&args.policy).exists())
+        .then(|| crate::policies::weights_file(std::path::Path::new(&args.policy)).display().to_string()),
         episodes: args.episodes,
         mean_score: e.score.mean,
         std_score: e.score.std,

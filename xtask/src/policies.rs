@@ -15,6 +15,10 @@ pub fn reward_functions(models: usize) -> Result<Vec<agents::RewardParams>> {
     Ok(agents::RewardParams::first(models))
 }
 
+/// The baselines' names: a name here is the baseline, even where a file or
+/// folder of that name exists.
+pub const BASELINES: [&str; 4] = ["random", "hold", "rule", "mvp"];
+
 /// Makes one policy per model.
 pub type Factory = Box<dyn Fn(usize) -> Box<dyn Policy> + Sync>;
 
@@ -48,7 +52,7 @@ pub fn factory(
             }
             Box::new(move |m| Box::new(learned[m].clone()))
         }
-        other => bail!("unknown policy `{other}`: expected random, hold, rule, mvp, a training run folder or a checkpoint file"),
+        other => bail!("unknown policy `{other}`: expected random, hold, rule, mvp, planner (eval), a training run folder or a checkpoint file"),
     })
 }
 

@@ -623,3 +623,20 @@ fn import_airways_lists_then_writes_a_sector_that_loads() {
     assert!(!ok && err.contains("awy.dat:3: expected 10 fields"), "{err}");
     std::fs::remove_dir_all(dir).ok();
 }
+
+#[test]
+fn a_folder_named_like_a_baseline_is_not_taken_for_weights() {
+    let dir = std::env::temp_dir().join(format!("xtask-hold-{}", std::process::id()));
+    std::fs::create_dir_all(dir.join("hold")).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .current_dir(&dir)
+        .args(["eval", "--scenario", "a", "--policy", "hold", "--episodes", "1"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success() && text.contains("hold on A") && !text.contains("weights:"), "{text}");
+    // No test episode at all is refused, not reported as NaN.
+    let (ok, _, err) = xtask(&["eval", "--scenario", "a", "--policy", "hold", "--episodes", "0"]);
+    assert!(!ok && err.contains("--episodes 0"), "{err}");
+    std::fs::remove_dir_all(dir).ok();
+}
