@@ -42,3 +42,19 @@ for s in sectors:
     tot["all"] += w["zones"]["losses"]
     print(f"| {s} | {w['zones']['losses']} | {w['zones']['airborne_long']} | {w['paper']['late']} | {w['reachable']['late']} | {w['zones']['late']} | {mvp} |")
 print(f"| all | {tot['all']} | {tot['long']} | {tot['paper']} | {tot['reachable']} | {tot['zones']} | |")
+
+import gzip, csv, io
+print()
+print("| run | training score per 100 episodes | best 150-ep. rolling mean (episode) | test: score, aircraft lost, delay s |")
+print("|---|---|---|---|")
+for d in sorted(glob.glob(os.path.join(runs, "real-learning", "*"))):
+    rows = list(csv.DictReader(io.TextIOWrapper(gzip.open(os.path.join(d, "episodes.csv.gz")))))
+    s = [float(r["score"]) for r in rows]
+    blocks = " ".join(f"{sum(s[i:i + 100]) / len(s[i:i + 100]):.1f}" for i in range(0, len(s), 100))
+    b = json.load(open(os.path.join(d, "best.json")))
+    t = os.path.join(d, "test.json")
+    test = "—"
+    if os.path.exists(t):
+        v = json.load(open(t))
+        test = f"{v['mean_score']:.2f}, {v['aircraft_lost']}, {v['mean_delay_s']:.0f}"
+    print(f"| {os.path.basename(d)} | {blocks} | {b['rolling_mean']:.2f} ({b['episode'] + 1}) | {test} |")
