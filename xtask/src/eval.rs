@@ -108,7 +108,11 @@ pub fn run(args: EvalArgs) -> Result<()> {
         reward_functions: crate::policies::reward_functions(args.models)?,
         ..EnvConfig::default()
     };
-    args.sight.apply(&mut config)?;
+    if crate::policies::BASELINES.contains(&args.policy.as_str()) {
+        args.sight.apply(&mut config)?;
+    } else {
+        args.sight.apply_for(&mut config, std::path::Path::new(&args.policy))?;
+    }
     let e = eval::evaluate(&scenario, &config, &*make, args.episodes, args.seed);
     if let Some(dir) = &args.save_records {
         // Episodes are deterministic in their seed: replaying them gives the evaluated episodes.

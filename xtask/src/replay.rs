@@ -61,10 +61,15 @@ pub fn run(args: ReplayArgs) -> Result<()> {
                 None => make,
                 Some(name) => crate::policies::shielded(make, name, &scenario)?,
             };
-            let config = EnvConfig {
+            let mut config = EnvConfig {
                 reward_functions: crate::policies::reward_functions(args.models)?,
                 ..EnvConfig::default()
             };
+            // A run folder is flown with the sight it was trained with.
+            if !crate::policies::BASELINES.contains(&args.policy.as_str()) {
+                crate::sight::SightFlags::default()
+                    .apply_for(&mut config, std::path::Path::new(&args.policy))?;
+            }
             let mut env = Env::new(scenario.clone(), config)?;
             let mut policies: Vec<_> = (0..args.models).map(&make).collect();
             record_episode(&mut env, &mut policies, args.seed)

@@ -10,16 +10,19 @@ use clap::Args;
 /// The most intruders an observation may hold (the encoding stores indices in u32 rows).
 const MAX_INTRUDERS_LIMIT: usize = 256;
 
-#[derive(Args, Clone, Debug)]
+#[derive(Args, Clone, Debug, Default)]
 pub struct SightFlags {
-    /// Intruders an agent sees: reachable (ours), zones (conflict zones, for
-    /// real route networks) or paper.
-    #[arg(long, default_value = "reachable")]
-    pub intruders: String,
-    /// Most intruders an agent sees, nearest first (default 32).
+    /// Intruders an agent sees: reachable (ours, the default), zones
+    /// (conflict zones, for real route networks) or paper. `eval` of a run
+    /// folder takes the run's own.
+    #[arg(long)]
+    pub intruders: Option<String>,
+    /// Most intruders an agent sees, nearest first (default 32; `eval` of a
+    /// run folder: the run's own).
     #[arg(long)]
     pub max_intruders: Option<usize>,
-    /// Radius within which an agent sees intruders, nmi (the paper: 50).
+    /// Radius within which an agent sees intruders, nmi (default, and the
+    /// paper's, 50; `eval` of a run folder: the run's own).
     #[arg(long)]
     pub intruder_radius_nmi: Option<f64>,
 }
@@ -27,9 +30,11 @@ pub struct SightFlags {
 impl SightFlags {
     /// Sets the environment's sight settings from the flags, checked.
     pub fn apply(&self, env: &mut EnvConfig) -> Result<()> {
-        env.intruders = IntruderRule::from_name(&self.intruders).with_context(|| {
-            format!("unknown --intruders `{}`: expected reachable, zones or paper", self.intruders)
-        })?;
+        if let Some(name) = &self.intruders {
+            env.intruders = IntruderRule::from_name(name).with_context(|| {
+                format!("unknown --intruders `{name}`: expected reachable, zones or paper")
+            })?;
+        }
         if let Some(k) = self.max_intruders {
             if k == 0 || k > MAX_INTRUDERS_LIMIT {
                 bail!("--max-intruders must be 1 to {MAX_INTRUDERS_LIMIT}, got {k}");
@@ -42,6 +47,60 @@ impl SightFlags {
             }
             env.intruder_radius = airspace::units::nmi(r);
         }
+        Ok(())
+    }
+}
+
+/// What a run folder's `config.json` says an agent saw in training.
+#[derive(serde::Deserialize)]
+struct RunSight {
+    config: RunConfig,
+}
+
+#[derive(serde::Deserialize)]
+struct RunConfig {
+    env: EnvConfig,
+}
+
+impl SightFlags {
+    /// The sight settings to test `policy` under: a run folder's own (its
+    /// `config.json`) where the flags leave them out; a flag that differs
+    /// from the run's is refused, naming the file and the field, since a
+    /// policy tested under another sight than it learned is another policy.
+    pub fn apply_for(&self, env: &mut EnvConfig, policy: &std::path::Path) -> Result<()> {
+        self.apply(env)?;
+        let file = policy.join("config.json");
+        if !policy.is_dir() || !file.exists() {
+            return Ok(());
+        }
+        let text =
+            std::fs::read_to_string(&file).with_context(|| format!("cannot read {}", file.display()))?;
+        let run: RunSight = serde_json::from_str(&text)
+            .with_context(|| format!("{}: not a training run's config", file.display()))?;
+        let trained = run.config.env;
+        let given = [
+            ("intruders", self.intruders.is_some(), env.intruders != trained.intruders),
+            ("max_intruders", self.max_intruders.is_some(), env.max_intruders != trained.max_intruders),
+            (
+                "intruder_radius",
+                self.intruder_radius_nmi.is_some(),
+                env.intruder_radius != trained.intruder_radius,
+            ),
+        ];
+        if let Some((field, _, _)) = given.iter().find(|(_, flag, differs)| *flag && *differs) {
+            bail!(
+                "{}: the run was trained with config.env.{field} = {}; test it as it was trained (leave the flag out)",
+                file.display(),
+                match *field {
+                    "intruders" => trained.intruders.name().to_string(),
+                    "max_intruders" => trained.max_intruders.to_string(),
+                    _ => format!("{} m", trained.intruder_radius),
+                }
+            );
+        }
+        env.intruders = trained.intruders;
+        env.max_intruders = trained.max_intruders;
+        env.intruder_radius = trained.intruder_radius;
         Ok(())
     }
 }

@@ -640,3 +640,70 @@ fn a_folder_named_like_a_baseline_is_not_taken_for_weights() {
     assert!(!ok && err.contains("--episodes 0"), "{err}");
     std::fs::remove_dir_all(dir).ok();
 }
+
+#[test]
+fn a_run_is_tested_with_the_sight_it_was_trained_with() {
+    let dir = std::env::temp_dir().join(format!("xtask-sight-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let sector = dir.join("x.toml");
+    std::fs::write(
+        &sector,
+        "name = \"x\"\n[traffic]\naircraft = 3\n[[routes]]\nid = \"e\"\nwaypoints = [[41.0, -93.2], [41.0, -92.8]]\n[[routes]]\nid = \"n\"\nwaypoints = [[40.85, -93.0], [41.15, -93.0]]\n",
+    )
+    .unwrap();
+    let (s, run) = (sector.to_str().unwrap(), dir.join("run"));
+    let r = run.to_str().unwrap();
+    let (ok, _, err) = xtask(&[
+        "train",
+        "--scenario",
+        s,
+        "--episodes",
+        "2",
+        "--models",
+        "1",
+        "--out",
+        r,
+        "--intruders",
+        "zones",
+        "--max-intruders",
+        "4",
+        "--quiet",
+    ]);
+    assert!(ok, "{err}");
+    // Without sight flags the run's own are used...
+    let (ok, out, err) =
+        xtask(&["eval", "--scenario", s, "--policy", r, "--models", "1", "--episodes", "1", "--json"]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["intruders"], "zones");
+    // ... and another is refused, naming the file and the field.
+    let (ok, _, err) = xtask(&[
+        "eval",
+        "--scenario",
+        s,
+        "--policy",
+        r,
+        "--models",
+        "1",
+        "--episodes",
+        "1",
+        "--intruders",
+        "reachable",
+    ]);
+    assert!(!ok && err.contains("config.json") && err.contains("config.env.intruders = zones"), "{err}");
+    let (ok, _, err) = xtask(&[
+        "eval",
+        "--scenario",
+        s,
+        "--policy",
+        r,
+        "--models",
+        "1",
+        "--episodes",
+        "1",
+        "--max-intruders",
+        "8",
+    ]);
+    assert!(!ok && err.contains("config.env.max_intruders = 4"), "{err}");
+    std::fs::remove_dir_all(dir).ok();
+}
