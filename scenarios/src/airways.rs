@@ -52,6 +52,10 @@ use thiserror::Error;
 /// The most nodes an airway's graph inside one box may have (the longest
 /// chain is searched exhaustively; real airways have a few dozen).
 const MAX_GRAPH_NODES: usize = 400;
+/// The most chain extensions the longest-chain search may try: it is
+/// exhaustive, so a file whose airway meshes into a grid is refused
+/// instead of searched for ever (real airways take a few hundred).
+const MAX_SEARCH_STEPS: u64 = 2_000_000;
 /// Points closer than this, degrees (about 1 m), are the same fix.
 const SAME_POINT_DEG: f64 = 1e-5;
 
@@ -87,6 +91,11 @@ pub enum AirwayError {
         /// The limit.
         max: usize,
     },
+    /// The airway's segments in the box mesh into too many chains to search.
+    #[error(
+        "airway {0}: its segments in the box form too many chains to search (not a route); use a smaller box"
+    )]
+    TooManyChains(String),
     /// The airway's graph in the box is too large to search.
     #[error("airway {name}: {nodes} fixes in the box, more than {max}; use a smaller box")]
     TooLarge {
@@ -330,7 +339,8 @@ impl AirwayFile {
                 max: MAX_GRAPH_NODES,
             });
         }
-        let (length, chain) = graph.longest_chain();
+        let (length, chain) =
+            graph.longest_chain().ok_or_else(|| AirwayError::TooManyChains(request.name.clone()))?;
         let mut waypoints: Vec<NamedPoint> = chain.into_iter().map(|n| graph.nodes[n].clone()).collect();
         let (first, last) = (waypoints[0].position, waypoints[waypoints.len() - 1].position);
         let west_to_east = (first.lon, first.lat) <= (last.lon, last.lat);
@@ -402,38 +412,48 @@ impl Graph {
     }
 
     /// The longest simple path by length (ties: the first found, nodes in
-    /// file order), by depth-first search from every node.
-    fn longest_chain(&self) -> (f64, Vec<usize>) {
-        let mut best = (0.0, Vec::new());
-        let mut on_path = vec![false; self.nodes.len()];
-        let mut path = Vec::new();
+    /// file order), by depth-first search from every node; `None` past
+    /// [`MAX_SEARCH_STEPS`].
+    fn longest_chain(&self) -> Option<(f64, Vec<usize>)> {
+        let mut search =
+            Search { best: (0.0, Vec::new()), on: vec![false; self.nodes.len()], path: Vec::new(), steps: 0 };
         for &start in self.edges.keys() {
-            self.extend(start, 0.0, &mut on_path, &mut path, &mut best);
-        }
-        best
-    }
-
-    fn extend(
-        &self,
-        n: usize,
-        length: f64,
-        on: &mut [bool],
-        path: &mut Vec<usize>,
-        best: &mut (f64, Vec<usize>),
-    ) {
-        on[n] = true;
-        path.push(n);
-        if length > best.0 + 1e-6 {
-            *best = (length, path.clone());
-        }
-        for &(m, l) in self.edges.get(&n).into_iter().flatten() {
-            if !on[m] {
-                self.extend(m, length + l, on, path, best);
+            if !self.extend(start, 0.0, &mut search) {
+                return None;
             }
         }
-        path.pop();
-        on[n] = false;
+        Some(search.best)
     }
+
+    /// Extends the search's path by `n`; false once the step budget is spent.
+    fn extend(&self, n: usize, length: f64, s: &mut Search) -> bool {
+        s.steps += 1;
+        if s.steps > MAX_SEARCH_STEPS {
+            return false;
+        }
+        s.on[n] = true;
+        s.path.push(n);
+        if length > s.best.0 + 1e-6 {
+            s.best = (length, s.path.clone());
+        }
+        let mut within = true;
+        for &(m, l) in self.edges.get(&n).into_iter().flatten() {
+            if within && !s.on[m] {
+                within = self.extend(m, length + l, s);
+            }
+        }
+        s.path.pop();
+        s.on[n] = false;
+        within
+    }
+}
+
+/// The state of the longest-chain search.
+struct Search {
+    best: (f64, Vec<usize>),
+    on: Vec<bool>,
+    path: Vec<usize>,
+    steps: u64,
 }
 
 fn geodesic(a: LatLon, b: LatLon) -> f64 {
@@ -540,6 +560,26 @@ mod tests {
         assert!(GeoBox::parse("41,40,-95,-90").is_err());
         assert!(GeoBox::parse("40,41,-95").is_err());
         assert!(AirwayRequest::parse("J1:backwards").is_err());
+    }
+
+    #[test]
+    fn an_airway_meshed_into_a_grid_is_refused_not_searched_for_ever() {
+        // A 12 × 12 grid of fixes all on "J9": more simple chains than any search can try.
+        let mut text = String::from("I\n640 v\n");
+        for i in 0..12 {
+            for j in 0..12 {
+                let (lat, lon) = (40.0 + 0.1 * i as f64, -95.0 + 0.1 * j as f64);
+                if j < 11 {
+                    text += &format!("F{i}_{j} {lat} {lon} F{i}_{} {lat} {} 2 1 2 J9\n", j + 1, lon + 0.1);
+                }
+                if i < 11 {
+                    text += &format!("F{i}_{j} {lat} {lon} F{}_{j} {} {lon} 2 1 2 J9\n", i + 1, lat + 0.1);
+                }
+            }
+        }
+        let f = AirwayFile::parse("grid.dat", &text).unwrap();
+        let err = f.route(&AirwayRequest::parse("J9").unwrap(), &all()).unwrap_err();
+        assert_eq!(err, AirwayError::TooManyChains("J9".into()));
     }
 
     #[test]
