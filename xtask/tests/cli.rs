@@ -11,6 +11,18 @@ fn xtask(args: &[&str]) -> (bool, String, String) {
     )
 }
 
+/// Writes a tiny sector (two 20 nmi routes crossing at 90°, 3 aircraft)
+/// into `dir`: training on it takes seconds.
+fn tiny_sector(dir: &std::path::Path) -> std::path::PathBuf {
+    let sector = dir.join("tiny.toml");
+    std::fs::write(
+        &sector,
+        "name = \"tiny\"\n[traffic]\naircraft = 3\ninterarrival_minutes = [1.0, 2.0]\n[[routes]]\nid = \"e\"\nwaypoints = [{ lat = 41.0, lon = -93.2 }, { lat = 41.0, lon = -92.8 }]\n[[routes]]\nid = \"n\"\nwaypoints = [{ lat = 40.85, lon = -93.0 }, { lat = 41.15, lon = -93.0 }]\n",
+    )
+    .unwrap();
+    sector
+}
+
 #[test]
 fn scenario_list_and_info() {
     let (ok, out, _) = xtask(&["scenario", "list"]);
@@ -127,12 +139,7 @@ fn train_resume_and_evaluate_a_run() {
 fn best_weights_are_those_of_the_best_rolling_window() {
     let dir = std::env::temp_dir().join(format!("xtask-best-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let sector = dir.join("tiny.toml");
-    std::fs::write(
-        &sector,
-        "name = \"tiny\"\n[traffic]\naircraft = 3\ninterarrival_minutes = [1.0, 2.0]\n[[routes]]\nid = \"e\"\nwaypoints = [{ lat = 41.0, lon = -93.2 }, { lat = 41.0, lon = -92.8 }]\n[[routes]]\nid = \"n\"\nwaypoints = [{ lat = 40.85, lon = -93.0 }, { lat = 41.15, lon = -93.0 }]\n",
-    )
-    .unwrap();
+    let sector = tiny_sector(&dir);
     let run = dir.join("run");
     // Training on the tiny sector to `episodes`, with `extra` flags.
     let train = |episodes: &str, extra: &str| {
@@ -645,12 +652,7 @@ fn a_folder_named_like_a_baseline_is_not_taken_for_weights() {
 fn a_run_is_tested_with_the_sight_it_was_trained_with() {
     let dir = std::env::temp_dir().join(format!("xtask-sight-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let sector = dir.join("x.toml");
-    std::fs::write(
-        &sector,
-        "name = \"x\"\n[traffic]\naircraft = 3\n[[routes]]\nid = \"e\"\nwaypoints = [[41.0, -93.2], [41.0, -92.8]]\n[[routes]]\nid = \"n\"\nwaypoints = [[40.85, -93.0], [41.15, -93.0]]\n",
-    )
-    .unwrap();
+    let sector = tiny_sector(&dir);
     let (s, run) = (sector.to_str().unwrap(), dir.join("run"));
     let r = run.to_str().unwrap();
     let (ok, _, err) = xtask(&[
