@@ -1,7 +1,8 @@
 //! MAASA and D2MAV-A in dfdx: the networks ([`net`]) on fused operations of
 //! dfdx's tape ([`ops`], with their own forward and backward passes on gemm
 //! and SIMD kernels), tape-free inference ([`infer`]), heterogeneous PPO
-//! with GAE and the joint intent loss ([`ppo`]), parallel lockstep rollouts
+//! with GAE and the joint intent loss ([`ppo`]), kickstarting towards a
+//! non-learned teacher ([`kickstart`]), parallel lockstep rollouts
 //! ([`rollout`], [`Trainer`]), checkpoints ([`checkpoint`]) and a trained
 //! model as an `agents::Policy` ([`LearnedPolicy`]).
 //!
@@ -26,6 +27,7 @@ pub mod checkpoint;
 mod forward;
 pub mod infer;
 mod kernels;
+pub mod kickstart;
 pub mod net;
 pub mod ops;
 pub mod params;

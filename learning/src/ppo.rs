@@ -44,6 +44,11 @@ pub struct PpoConfig {
     pub max_grad_norm: Option<f32>,
     /// Stop an update's epochs early once the approximate KL exceeds this.
     pub target_kl: Option<f32>,
+    /// Weight of the cross-entropy towards a kickstarting teacher's
+    /// advisories (0: none). The trainer sets it each update from its
+    /// [`crate::kickstart::Kickstart`] schedule.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub teacher_coef: f32,
     /// How the weights start.
     #[serde(default)]
     pub init: Init,
@@ -82,6 +87,7 @@ impl Default for PpoConfig {
             minibatch_size: 1024,
             max_grad_norm: Some(0.5),
             target_kl: None,
+            teacher_coef: 0.0,
             init: Init::Orthogonal,
             precision: Precision::F32,
         }
@@ -111,6 +117,10 @@ pub struct UpdateStats {
     pub explained_variance: f32,
     /// Mean global gradient norm before clipping.
     pub grad_norm: f32,
+    /// Mean cross-entropy to the kickstarting teacher's advisories, when
+    /// the update had one ([`crate::kickstart`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub teacher_ce: Option<f32>,
 }
 
 /// A loss that is not a finite number.
@@ -126,7 +136,9 @@ pub struct NonFiniteLoss {
 }
 
 /// One PPO update of `net` on `samples`, its products in `cfg.precision`.
-/// `grads` is the reusable gradient buffer of `net`.
+/// `grads` is the reusable gradient buffer of `net`. With
+/// `cfg.teacher_coef > 0` and teacher labels in `samples`, the loss gains
+/// `teacher_coef · −E[ln π(a*)]` ([`crate::kickstart`]).
 ///
 /// # Panics
 /// If `cfg.precision` is not [`Precision::supported`] here.
@@ -152,6 +164,8 @@ fn update_in_scope(
     rng: &mut impl Rng,
 ) -> Result<UpdateStats, NonFiniteLoss> {
     let n = samples.len();
+    let (teacher_coef, taught) =
+        (cfg.teacher_coef, cfg.teacher_coef > 0.0 && samples.teacher_actions.len() == n);
     let mut stats =
         UpdateStats { samples: n, explained_variance: explained_variance(samples), ..Default::default() };
     if n == 0 {
@@ -159,7 +173,7 @@ fn update_in_scope(
     }
     let dev = Cpu::default();
     let mut order: Vec<usize> = (0..n).collect();
-    let mut sums = [0.0f64; 7];
+    let mut sums = [0.0f64; 8];
     for _ in 0..cfg.update_epochs {
         order.shuffle(rng);
         let mut epoch_kl = (0.0f64, 0usize);
@@ -187,6 +201,10 @@ fn update_in_scope(
                 * logp_all.retaped::<OwnedTape<f32, Cpu>>())
             .sum::<(usize,), Axis<1>>()
             .mean();
+            let teacher_ce = taught.then(|| {
+                let labels: Vec<usize> = chunk.iter().map(|&i| samples.teacher_actions[i] as usize).collect();
+                -logp_all.retaped::<OwnedTape<f32, Cpu>>().select(dev.tensor_from_vec(labels, (m,))).mean()
+            });
             let logp = logp_all.select(dev.tensor_from_vec(actions, (m,)));
             let log_ratio = logp - dev.tensor_from_vec(old_logp, (m,));
             let lr: Vec<f32> = log_ratio.as_vec();
@@ -213,6 +231,11 @@ fn update_in_scope(
             let (pl, vl, ent) = (policy_loss.array(), value_loss.array(), entropy.array());
             let mut loss = policy_loss + value_loss * cfg.vf_coef - entropy * cfg.ent_coef;
             let mut ce_value = 0.0;
+            let mut teacher_value = 0.0;
+            if let Some(ce) = teacher_ce {
+                teacher_value = ce.array();
+                loss = loss + ce * teacher_coef;
+            }
             if let Some(intent) = out.intent.filter(|_| !labels.is_empty()) {
                 let rows = labels.len();
                 let picked = intent.log_softmax::<Axis<1>>().select(dev.tensor_from_vec(labels, (rows,)));
@@ -220,7 +243,13 @@ fn update_in_scope(
                 ce_value = ce.array();
                 loss = loss + ce * cfg.intent_coef;
             }
-            for (which, value) in [("policy", pl), ("value", vl), ("entropy", ent), ("intent", ce_value)] {
+            for (which, value) in [
+                ("policy", pl),
+                ("value", vl),
+                ("entropy", ent),
+                ("intent", ce_value),
+                ("teacher", teacher_value),
+            ] {
                 if !value.is_finite() {
                     return Err(NonFiniteLoss { which, value, minibatch: stats.minibatches });
                 }
@@ -233,7 +262,7 @@ fn update_in_scope(
             let kl = lr.iter().map(|l| (l.exp() - 1.0) - l).sum::<f32>() / m as f32;
             let clipped =
                 lr.iter().filter(|l| (l.exp() - 1.0).abs() > cfg.clip_coef).count() as f32 / m as f32;
-            for (s, v) in sums.iter_mut().zip([pl, vl, ce_value, ent, kl, clipped, norm]) {
+            for (s, v) in sums.iter_mut().zip([pl, vl, ce_value, ent, kl, clipped, norm, teacher_value]) {
                 *s += v as f64;
             }
             stats.minibatches += 1;
@@ -256,7 +285,12 @@ fn update_in_scope(
     stats.approx_kl = mean(4);
     stats.clip_frac = mean(5);
     stats.grad_norm = mean(6);
+    stats.teacher_ce = taught.then(|| mean(7));
     Ok(stats)
+}
+
+fn is_zero(x: &f32) -> bool {
+    *x == 0.0
 }
 
 fn explained_variance(s: &Samples) -> f32 {

@@ -4,9 +4,9 @@
 //! advantages (GAE) and returns.
 
 use crate::infer::{InferenceNet, Workspace};
-use agents::{Decisions, Env, ObsRows, Outcome, INTRUDER_FEATURES, OWNSHIP_FEATURES};
+use agents::{Decisions, Env, ObsRows, Outcome, Policy, INTRUDER_FEATURES, OWNSHIP_FEATURES};
 use airspace::SpeedAdvisory;
-use rand::Rng;
+use rand::{Rng, SeedableRng};
 
 /// Transitions of one model, flat (the PPO learner's input).
 #[derive(Debug, Clone, Default)]
@@ -17,6 +17,9 @@ pub struct Samples {
     pub intruder_actions: Vec<u8>,
     /// The advisory taken.
     pub actions: Vec<u8>,
+    /// The advisory a kickstarting teacher would have taken in each
+    /// sample's state (empty without a teacher: [`crate::kickstart`]).
+    pub teacher_actions: Vec<u8>,
     /// Its log-probability under the acting policy.
     pub logp: Vec<f32>,
     /// The acting value estimate.
@@ -49,7 +52,6 @@ impl Samples {
     /// in [-1, 1] (for benchmarks: the network's cost does not depend on
     /// the values).
     pub fn synthetic(n: usize, k: usize, seed: u64) -> Samples {
-        use rand::SeedableRng;
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let mut uniform = |n: usize| (0..n).map(|_| rng.gen_range(-1.0f32..1.0)).collect::<Vec<_>>();
         let (own, intruders) = (uniform(n * OWNSHIP_FEATURES), uniform(n * k * INTRUDER_FEATURES));
@@ -58,6 +60,7 @@ impl Samples {
             rows: ObsRows { own, intruders, offsets: (0..=n).map(|i| row_index(i * k)).collect() },
             intruder_actions: (0..n * k).map(|i| SpeedAdvisory::ALL[i % 3].code()).collect(),
             actions: (0..n).map(|i| SpeedAdvisory::ALL[i % 3].code()).collect(),
+            teacher_actions: Vec::new(),
             logp: vec![-(3f32.ln()); n],
             values,
             rewards,
@@ -71,6 +74,7 @@ impl Samples {
         self.rows.append(&other.rows);
         self.intruder_actions.extend_from_slice(&other.intruder_actions);
         self.actions.extend_from_slice(&other.actions);
+        self.teacher_actions.extend_from_slice(&other.teacher_actions);
         self.logp.extend_from_slice(&other.logp);
         self.values.extend_from_slice(&other.values);
         self.rewards.extend_from_slice(&other.rewards);
@@ -128,17 +132,23 @@ struct Episode {
 /// of every unfinished episode (batches several times larger than one
 /// episode's, which run closer to the matrix kernels' peak). Episode `e` is
 /// reset with `seeds[e]` and samples its actions from `rngs[e]`, in the same
-/// order as if it were played alone.
+/// order as if it were played alone. With a `teacher`, every sample also
+/// records the advisory the teacher would take in its state.
 pub fn play_lockstep<R: Rng>(
     envs: &mut [Env],
     nets: &[InferenceNet],
     seeds: &[u64],
     gae: Gae,
     rngs: &mut [R],
+    mut teacher: Option<&mut dyn Policy>,
 ) -> Vec<EpisodeRollout> {
     assert!(envs.len() == seeds.len() && envs.len() == rngs.len(), "one seed and one rng per environment");
     let models = nets.len();
     let (mut rows, mut ws) = (ObsRows::default(), Workspace::default());
+    let mut taught: Vec<SpeedAdvisory> = Vec::new();
+    // Teachers are deterministic ([`crate::kickstart::Teacher`]): this
+    // generator is never drawn from, and the learner's draws are unchanged.
+    let mut teacher_rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
     let mut eps: Vec<Episode> = envs
         .iter_mut()
         .zip(seeds)
@@ -188,6 +198,12 @@ pub fn play_lockstep<R: Rng>(
                 }
                 ep.decisions.probs[m].clear();
                 ep.decisions.probs[m].extend_from_slice(probs);
+                if let Some(t) = teacher.as_deref_mut() {
+                    taught.clear();
+                    taught.resize(batch.len(), SpeedAdvisory::Hold);
+                    t.act(batch, envs[e].normalisation(), &mut teacher_rng, &mut taught, None);
+                    s.teacher_actions.extend(taught.iter().map(|a| a.code()));
+                }
                 s.rows.append(&batch.rows);
                 row += batch.len();
             }

@@ -8,6 +8,7 @@
 use crate::checkpoint::{self, CheckpointError, Meta};
 use crate::infer::InferenceNet;
 use crate::kernels::PrecisionUnavailable;
+use crate::kickstart::Kickstart;
 use crate::net::{Framework, Network};
 use crate::ops::Attention;
 use crate::params::{glorot_init, orthogonal_init, Adam, CpuGrads, CpuNet};
@@ -52,6 +53,10 @@ pub struct TrainConfig {
     pub lockstep: usize,
     /// Seed of everything.
     pub seed: u64,
+    /// Pull the policy towards a teacher's advisories early in the run
+    /// ([`crate::kickstart`]); none by default.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kickstart: Option<Kickstart>,
 }
 
 impl TrainConfig {
@@ -73,6 +78,7 @@ impl TrainConfig {
             workers: std::thread::available_parallelism().map_or(1, |n| n.get()),
             lockstep: default_lockstep(),
             seed,
+            kickstart: None,
         }
     }
 }
@@ -381,6 +387,7 @@ impl Trainer {
             .map(|n| InferenceNet::new(n, framework).with_precision(precision))
             .collect::<Result<_, _>>()?;
         let nets = &frozen;
+        let (scenario, kickstart) = (&self.scenario, self.config.kickstart);
         let lockstep = self.config.lockstep.max(1);
         let groups: Vec<std::ops::Range<usize>> =
             (0..count).step_by(lockstep).map(|g| g..(g + lockstep).min(count)).collect();
@@ -396,6 +403,7 @@ impl Trainer {
                 .map(|(w, envs)| {
                     scope.spawn(move || {
                         let mut played = Vec::new();
+                        let mut teacher = kickstart.map(|k| k.teacher.policy(scenario));
                         for g in groups.iter().skip(w).step_by(workers) {
                             let seeds: Vec<u64> =
                                 g.clone().map(|i| episode_seed(base, first + i as u64)).collect();
@@ -408,7 +416,14 @@ impl Trainer {
                                 })
                                 .collect();
                             let n = g.len();
-                            let r = play_lockstep(&mut envs[..n], nets, &seeds, gae, &mut rngs);
+                            let r = play_lockstep(
+                                &mut envs[..n],
+                                nets,
+                                &seeds,
+                                gae,
+                                &mut rngs,
+                                teacher.as_deref_mut().map(|t| -> &mut dyn agents::Policy { t }),
+                            );
                             played.extend(g.clone().zip(r));
                         }
                         played
@@ -458,7 +473,10 @@ impl Trainer {
         // Models are independent: update them in parallel, each shuffling
         // with its own stream drawn from the learner's generator.
         let seeds: Vec<u64> = (0..self.nets.len()).map(|_| self.rng.gen()).collect();
-        let ppo = &self.config.ppo;
+        let ppo = &PpoConfig {
+            teacher_coef: self.config.kickstart.map_or(0.0, |k| k.coef_at(self.episode)),
+            ..self.config.ppo
+        };
         let stats: Vec<Result<UpdateStats, NonFiniteLoss>> = self
             .nets
             .par_iter_mut()

@@ -28,6 +28,7 @@ fn the_reported_loss_terms_are_the_formulas_by_hand() {
     s.logp = (0..4).map(|i| ((probs[i][s.actions[i] as usize] as f64).ln() - shift[i]) as f32).collect();
     s.advantages = vec![1.0, -2.0, 0.5, 3.0];
     s.returns = vec![0.5, -1.0, 2.0, 0.0];
+    s.teacher_actions = vec![2, 0, 1, 2];
     let eps = 0.2;
     let cfg = PpoConfig {
         update_epochs: 1,
@@ -39,8 +40,16 @@ fn the_reported_loss_terms_are_the_formulas_by_hand() {
     };
     let mut opt = learning::params::Adam::new(Default::default(), cfg.max_grad_norm);
     let mut rng = ChaCha8Rng::seed_from_u64(23);
-    let stats =
-        learning::ppo::update(&mut net, &mut opt, &mut None, Framework::Maasa, &s, &cfg, &mut rng).unwrap();
+    let stats = learning::ppo::update(
+        &mut net,
+        &mut opt,
+        &mut None,
+        Framework::Maasa,
+        &s,
+        &PpoConfig { teacher_coef: 0.5, ..cfg },
+        &mut rng,
+    )
+    .unwrap();
     assert_eq!(stats.minibatches, 1);
 
     // Advantages normalised with the unbiased standard deviation.
@@ -59,6 +68,8 @@ fn the_reported_loss_terms_are_the_formulas_by_hand() {
         labels.iter().zip(&intent).map(|(&l, q)| -(q[l] as f64).ln()).sum::<f64>() / labels.len() as f64;
     let approx_kl = ratio.iter().map(|r| (r - 1.0) - r.ln()).sum::<f64>() / 4.0;
     let clip_frac = ratio.iter().filter(|r| (*r - 1.0).abs() > eps).count() as f64 / 4.0;
+    let teacher_ce =
+        (0..4).map(|i| -(probs[i][s.teacher_actions[i] as usize] as f64).ln()).sum::<f64>() / 4.0;
 
     // The clip binds on samples 2 and 3 (ratios 0.74 and 1.65, one with a
     // negative advantage after normalisation): the hand loss differs from the
@@ -72,10 +83,73 @@ fn the_reported_loss_terms_are_the_formulas_by_hand() {
         ("intent cross entropy", stats.intent_ce, intent_ce),
         ("approximate KL", stats.approx_kl, approx_kl),
         ("clip fraction", stats.clip_frac, clip_frac),
+        ("teacher cross entropy", stats.teacher_ce.expect("a teacher term"), teacher_ce),
     ] {
         assert!(
             (got as f64 - want).abs() <= 1e-4 * (1.0 + want.abs()),
             "{what}: update reports {got}, by hand {want}"
         );
     }
+}
+
+/// Kickstarting alone (no advantage, value or intent signal): updates pull
+/// the policy towards the teacher's advisories, and a weight of 0 leaves
+/// the update exactly as without teacher labels.
+#[test]
+fn the_teacher_term_pulls_the_policy_towards_the_teacher() {
+    let dev = Cpu::seed_from_u64(31);
+    let start = Network::<f32, Cpu>::new(&dev);
+    let mut s = learning::rollout::Samples::synthetic(64, 3, 32);
+    s.advantages.fill(0.0);
+    s.teacher_actions = (0..64).map(|i| if i % 2 == 0 { 0 } else { 2 }).collect();
+    let cfg = PpoConfig {
+        update_epochs: 1,
+        minibatch_size: 64,
+        vf_coef: 0.0,
+        ent_coef: 0.0,
+        intent_coef: 0.0,
+        ..PpoConfig::default()
+    };
+    let teacher_probability = |net: &Network<f32, Cpu>| {
+        let mut ws = Workspace::default();
+        let out = InferenceNet::new(net, Framework::Maasa).infer(&s.rows, &mut ws).probs.to_vec();
+        out.iter().zip(&s.teacher_actions).map(|(p, &a)| p[a as usize] as f64).sum::<f64>() / 64.0
+    };
+    let train = |coef: f32, samples: &learning::rollout::Samples| {
+        let mut net = start.clone();
+        let mut opt = learning::params::Adam::new(Default::default(), cfg.max_grad_norm);
+        let mut rng = ChaCha8Rng::seed_from_u64(33);
+        let mut last = None;
+        for _ in 0..30 {
+            last = learning::ppo::update(
+                &mut net,
+                &mut opt,
+                &mut None,
+                Framework::Maasa,
+                samples,
+                &PpoConfig { teacher_coef: coef, ..cfg },
+                &mut rng,
+            )
+            .unwrap()
+            .teacher_ce;
+        }
+        (net, last)
+    };
+    let before = teacher_probability(&start);
+    let (taught, ce) = train(1.0, &s);
+    let after = teacher_probability(&taught);
+    assert!(after > before + 0.3, "teacher's advisories' mean probability {before} -> {after}");
+    assert!(ce.is_some_and(|ce| ce < 1.0), "{ce:?}");
+
+    let (off, ce) = train(0.0, &s);
+    assert_eq!(ce, None);
+    let mut unlabelled = s.clone();
+    unlabelled.teacher_actions.clear();
+    let (plain, _) = train(0.0, &unlabelled);
+    let outputs = |net: &Network<f32, Cpu>| {
+        let mut ws = Workspace::default();
+        let out = InferenceNet::new(net, Framework::Maasa).infer(&s.rows, &mut ws);
+        (out.probs.to_vec(), out.values.to_vec())
+    };
+    assert_eq!(outputs(&off), outputs(&plain));
 }

@@ -7,6 +7,7 @@
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use eval::curves::{RollingBest, ROLLING_WINDOW};
+use learning::kickstart::{Kickstart, Teacher};
 use learning::{Attention, Framework, Preset, TrainConfig, Trainer, UpdateReport};
 use scenarios::Scenario;
 use serde::{Deserialize, Serialize};
@@ -108,6 +109,17 @@ pub struct TrainArgs {
     pub attention: Option<String>,
     #[command(flatten)]
     pub sight: crate::sight::SightFlags,
+    /// Kickstart from a teacher (rule or mvp): the loss gains a
+    /// cross-entropy towards its advisories, weighted --kickstart-coef at the
+    /// start and falling linearly to 0 at --kickstart-episodes.
+    #[arg(long)]
+    pub kickstart: Option<String>,
+    /// The teacher cross-entropy's weight at the first update.
+    #[arg(long, default_value_t = 1.0, requires = "kickstart")]
+    pub kickstart_coef: f32,
+    /// Training episodes over which the teacher's weight falls to 0.
+    #[arg(long, default_value_t = 500, requires = "kickstart")]
+    pub kickstart_episodes: u64,
     /// Stop once the 150-episode rolling mean of the score is 50 (the paper's convergence).
     #[arg(long)]
     pub until_converged: bool,
@@ -191,6 +203,18 @@ pub fn config(args: &TrainArgs) -> Result<TrainConfig> {
     if let Some(n) = args.minibatch {
         c.ppo.minibatch_size = n;
     }
+    if let Some(name) = &args.kickstart {
+        let teacher = Teacher::from_name(name)
+            .with_context(|| format!("unknown --kickstart `{name}`: expected rule or mvp"))?;
+        let (coef, episodes) = (args.kickstart_coef, args.kickstart_episodes);
+        if !(coef.is_finite() && coef > 0.0) {
+            bail!("--kickstart-coef must be a positive number, got {coef}");
+        }
+        if episodes == 0 {
+            bail!("--kickstart-episodes must be at least 1");
+        }
+        c.kickstart = Some(Kickstart { teacher, coef, episodes });
+    }
     if let Some(e) = args.ent_coef {
         if !(e.is_finite() && e >= 0.0) {
             bail!("--ent-coef must be a number >= 0, got {e}");
@@ -216,7 +240,8 @@ fn check_same_run(path: &Path, now: &RunFile) -> Result<()> {
     // Through text, as the saved file was, so floats compare as written.
     let now: serde_json::Value = serde_json::from_str(&serde_json::to_string(now)?)?;
     let mut fields = vec![("scenario", &saved["scenario"], &now["scenario"])];
-    for f in ["framework", "attention", "seed", "env", "ppo", "episodes_per_update", "lockstep"] {
+    for f in ["framework", "attention", "seed", "env", "ppo", "episodes_per_update", "lockstep", "kickstart"]
+    {
         fields.push((f, &saved["config"][f], &now["config"][f]));
     }
     for (field, a, b) in fields {
@@ -304,6 +329,7 @@ pub fn train(
     };
     crate::write::atomic(&run.out.join(CONFIG), serde_json::to_string_pretty(&run_file)?.as_bytes())?;
     let models = config.env.reward_functions.len();
+    let taught = config.kickstart.is_some();
     let new_log = !log.exists();
     let file = std::fs::OpenOptions::new()
         .create(true)
@@ -331,6 +357,9 @@ pub fn train(
                 "explained_variance",
             ] {
                 header.push(format!("{col}_m{m}"));
+            }
+            if taught {
+                header.push(format!("teacher_ce_m{m}"));
             }
         }
         csv.write_record(&header)?;
@@ -384,6 +413,9 @@ pub fn train(
                     s.explained_variance,
                 ] {
                     row.push(format!("{v:.6}"));
+                }
+                if taught {
+                    row.push(s.teacher_ce.map_or(String::new(), |v| format!("{v:.6}")));
                 }
             }
             csv.write_record(&row)?;
