@@ -38,7 +38,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-use airspace::{Arrival, Simulator, SpeedAdvisory};
+use airspace::{Aircraft, Arrival, Simulator, SpeedAdvisory};
 use scenarios::Scenario;
 use serde::Serialize;
 
@@ -88,6 +88,35 @@ pub struct Plan {
     /// Mean delay of the aircraft that reached their goal against flying
     /// the route at the entry speed from the scheduled entry, s.
     pub mean_delay_s: f64,
+    /// Each target's arrival, (route, scheduled entry time).
+    #[serde(skip)]
+    arrivals: Vec<(usize, f64)>,
+    /// Half of one decision step's speed change, m/s: within it a target is held.
+    #[serde(skip)]
+    half_step: f64,
+}
+
+impl Plan {
+    /// The advisory the plan gives `aircraft` at simulated time `now`
+    /// (`None` for an aircraft that is not one of the plan's arrivals).
+    pub fn advisory(&self, aircraft: &Aircraft, now: f64) -> Option<SpeedAdvisory> {
+        let k = self
+            .arrivals
+            .iter()
+            .position(|&(route, at)| route == aircraft.route && at == aircraft.scheduled)?;
+        Some(steer(aircraft.speed, self.targets[k].at(now - aircraft.entered), self.half_step))
+    }
+}
+
+/// The advisory that brings `speed` to within `half` of `target` (m/s).
+fn steer(speed: f64, target: f64, half: f64) -> SpeedAdvisory {
+    if speed < target - half {
+        SpeedAdvisory::Accelerate
+    } else if speed > target + half {
+        SpeedAdvisory::Decelerate
+    } else {
+        SpeedAdvisory::Hold
+    }
 }
 
 /// What flying some arrivals at their targets did.
@@ -160,7 +189,13 @@ pub fn plan_episode(scenario: &Scenario, seed: u64) -> Plan {
         lost: flown.lost,
         unresolved,
         mean_delay_s: if flown.goals > 0 { flown.delay / flown.goals as f64 } else { f64::NAN },
+        arrivals: arrivals.iter().map(|a| (a.route, a.time)).collect(),
+        half_step: half_step(scenario),
     }
+}
+
+fn half_step(scenario: &Scenario) -> f64 {
+    0.5 * scenario.performance.acceleration * scenario.sim.decision_step
 }
 
 /// The target speeds tried, smallest change from the entry speed first.
@@ -189,21 +224,14 @@ fn fly(sim: &mut Simulator, scenario: &Scenario, arrivals: &[Arrival], targets: 
         |route: usize, scheduled: f64| arrivals.iter().position(|a| a.route == route && a.time == scheduled);
     let target_of = |route: usize, scheduled: f64| arrival_of(route, scheduled).map(|k| targets[k]);
     let mut lost_arrivals = Vec::new();
-    let half = 0.5 * scenario.performance.acceleration * scenario.sim.decision_step;
+    let half = half_step(scenario);
     let (mut goals, mut lost, mut delay) = (0, 0, 0.0);
     let goal = scenario.sim.goal_distance;
     while !sim.is_done() {
         for k in 0..sim.aircraft().len() {
             let a = &sim.aircraft()[k];
             let Some(target) = target_of(a.route, a.scheduled) else { continue };
-            let target = target.at(sim.time() - a.entered);
-            let advisory = if a.speed < target - half {
-                SpeedAdvisory::Accelerate
-            } else if a.speed > target + half {
-                SpeedAdvisory::Decelerate
-            } else {
-                SpeedAdvisory::Hold
-            };
+            let advisory = steer(a.speed, target.at(sim.time() - a.entered), half);
             sim.advise(k, advisory);
         }
         let scheduled: Vec<(airspace::AircraftId, usize, f64)> =
@@ -255,6 +283,26 @@ mod tests {
         let v0 = s.performance.speed_initial;
         assert_eq!(plan.targets[0], Target::constant(v0));
         assert_ne!(plan.targets[1].first, v0);
+    }
+
+    /// Flying every aircraft by [`Plan::advisory`] gives the plan's own outcome.
+    #[test]
+    fn the_plans_advisories_fly_the_plan() {
+        let s = Scenario::builtin("c").unwrap();
+        let plan = plan_episode(&s, 5);
+        let mut sim = s.simulator();
+        sim.reset(s.arrivals(5)).unwrap();
+        let (mut goals, mut lost) = (0, 0);
+        while !sim.is_done() {
+            for k in 0..sim.aircraft().len() {
+                let advisory = plan.advisory(&sim.aircraft()[k], sim.time()).expect("a planned arrival");
+                sim.advise(k, advisory);
+            }
+            let events = sim.step();
+            goals += events.goals.len();
+            lost += 2 * events.losses.len();
+        }
+        assert_eq!((goals, lost), (plan.score, plan.lost));
     }
 
     #[test]

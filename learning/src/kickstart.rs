@@ -3,9 +3,11 @@
 //! *Kickstarting deep reinforcement learning*, 2018).
 //!
 //! The learner plays every episode itself; at every state it visits, the
-//! teacher ([`Teacher`], a deterministic controller seeing the same
-//! observation) names the advisory it would take, `a*`. An update's loss
-//! gains
+//! teacher ([`Teacher`], a deterministic controller) names the advisory it
+//! would take, `a*`. The rule and MVP teachers see what the learner sees;
+//! the planner teacher is privileged: it knows the episode's whole traffic
+//! ([`agents::planner`]) and names the advisory towards its planned speed
+//! for the aircraft. An update's loss gains
 //!
 //! ```text
 //! c_t · L_teacher,   L_teacher = −E[ln π(a* | s)],
@@ -25,7 +27,11 @@
 //! assert_eq!(k.coef_at(1_000), 0.0);
 //! ```
 
-use agents::{MvpPolicy, Policy, RulePolicy};
+use agents::planner::{plan_episode, Plan};
+use agents::{Env, MvpPolicy, Policy, RulePolicy};
+use airspace::SpeedAdvisory;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 use scenarios::Scenario;
 use serde::{Deserialize, Serialize};
 
@@ -37,17 +43,20 @@ pub enum Teacher {
     Rule,
     /// [`agents::MvpPolicy`]: the speed-only MVP resolver.
     Mvp,
+    /// [`agents::planner`]: the centralised plan of the episode's traffic.
+    Planner,
 }
 
 impl Teacher {
     /// Every teacher.
-    pub const ALL: [Teacher; 2] = [Teacher::Rule, Teacher::Mvp];
+    pub const ALL: [Teacher; 3] = [Teacher::Rule, Teacher::Mvp, Teacher::Planner];
 
     /// The name used in flags and files.
     pub fn name(self) -> &'static str {
         match self {
             Teacher::Rule => "rule",
             Teacher::Mvp => "mvp",
+            Teacher::Planner => "planner",
         }
     }
 
@@ -55,15 +64,54 @@ impl Teacher {
     pub fn from_name(name: &str) -> Option<Self> {
         Self::ALL.into_iter().find(|t| t.name() == name)
     }
+}
 
-    /// The teacher for `scenario`, returning to its entry speed with no
-    /// conflict. Deterministic: it draws nothing from the generator it is given.
-    pub fn policy(self, scenario: &Scenario) -> Box<dyn Policy> {
+/// A teacher at work in one environment: the policy it runs, or the plan
+/// of the episode being played.
+pub struct Teaching {
+    teacher: Teacher,
+    policy: Option<Box<dyn Policy>>,
+    plan: Option<Plan>,
+    advice: Vec<SpeedAdvisory>,
+    // The rule and MVP draw nothing from it: they are deterministic.
+    rng: ChaCha8Rng,
+}
+
+impl Teaching {
+    /// `teacher` for episodes of `scenario`.
+    pub fn new(teacher: Teacher, scenario: &Scenario) -> Self {
         let nominal = scenario.performance.speed_initial;
-        match self {
-            Teacher::Rule => Box::new(RulePolicy::new(nominal)),
-            Teacher::Mvp => Box::new(MvpPolicy::new(nominal)),
+        let policy: Option<Box<dyn Policy>> = match teacher {
+            Teacher::Rule => Some(Box::new(RulePolicy::new(nominal))),
+            Teacher::Mvp => Some(Box::new(MvpPolicy::new(nominal))),
+            Teacher::Planner => None,
+        };
+        Self { teacher, policy, plan: None, advice: Vec::new(), rng: ChaCha8Rng::seed_from_u64(0) }
+    }
+
+    /// A new episode, `seed`, of `env`'s scenario (the planner plans it).
+    pub fn reset(&mut self, env: &Env, seed: u64) {
+        if self.teacher == Teacher::Planner {
+            self.plan = Some(plan_episode(env.scenario(), seed));
         }
+    }
+
+    /// The teacher's advisories for model `model`'s agents in `env`'s
+    /// current observation, in the batch's order.
+    pub fn advise(&mut self, env: &Env, model: usize) -> &[SpeedAdvisory] {
+        let batch = &env.observation().groups[model];
+        self.advice.clear();
+        self.advice.resize(batch.len(), SpeedAdvisory::Hold);
+        if let Some(p) = self.policy.as_mut() {
+            p.act(batch, env.normalisation(), &mut self.rng, &mut self.advice, None);
+        } else if let Some(plan) = &self.plan {
+            let sim = env.sim();
+            for (a, id) in self.advice.iter_mut().zip(&batch.agents) {
+                let aircraft = sim.aircraft().iter().find(|x| x.id == *id);
+                *a = aircraft.and_then(|x| plan.advisory(x, sim.time())).unwrap_or(SpeedAdvisory::Hold);
+            }
+        }
+        &self.advice
     }
 }
 

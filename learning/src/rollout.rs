@@ -4,9 +4,10 @@
 //! advantages (GAE) and returns.
 
 use crate::infer::{InferenceNet, Workspace};
-use agents::{Decisions, Env, ObsRows, Outcome, Policy, INTRUDER_FEATURES, OWNSHIP_FEATURES};
+use crate::kickstart::Teaching;
+use agents::{Decisions, Env, ObsRows, Outcome, INTRUDER_FEATURES, OWNSHIP_FEATURES};
 use airspace::SpeedAdvisory;
-use rand::{Rng, SeedableRng};
+use rand::Rng;
 
 /// Transitions of one model, flat (the PPO learner's input).
 #[derive(Debug, Clone, Default)]
@@ -52,6 +53,7 @@ impl Samples {
     /// in [-1, 1] (for benchmarks: the network's cost does not depend on
     /// the values).
     pub fn synthetic(n: usize, k: usize, seed: u64) -> Samples {
+        use rand::SeedableRng;
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let mut uniform = |n: usize| (0..n).map(|_| rng.gen_range(-1.0f32..1.0)).collect::<Vec<_>>();
         let (own, intruders) = (uniform(n * OWNSHIP_FEATURES), uniform(n * k * INTRUDER_FEATURES));
@@ -132,28 +134,30 @@ struct Episode {
 /// of every unfinished episode (batches several times larger than one
 /// episode's, which run closer to the matrix kernels' peak). Episode `e` is
 /// reset with `seeds[e]` and samples its actions from `rngs[e]`, in the same
-/// order as if it were played alone. With a `teacher`, every sample also
-/// records the advisory the teacher would take in its state.
+/// order as if it were played alone. With `teachers` (none, or one per
+/// environment), every sample also records the advisory its environment's
+/// teacher would take in its state.
 pub fn play_lockstep<R: Rng>(
     envs: &mut [Env],
     nets: &[InferenceNet],
     seeds: &[u64],
     gae: Gae,
     rngs: &mut [R],
-    mut teacher: Option<&mut dyn Policy>,
+    teachers: &mut [Teaching],
 ) -> Vec<EpisodeRollout> {
     assert!(envs.len() == seeds.len() && envs.len() == rngs.len(), "one seed and one rng per environment");
+    assert!(teachers.is_empty() || teachers.len() == envs.len(), "no teacher, or one per environment");
     let models = nets.len();
     let (mut rows, mut ws) = (ObsRows::default(), Workspace::default());
-    let mut taught: Vec<SpeedAdvisory> = Vec::new();
-    // Teachers are deterministic ([`crate::kickstart::Teacher`]): this
-    // generator is never drawn from, and the learner's draws are unchanged.
-    let mut teacher_rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
     let mut eps: Vec<Episode> = envs
         .iter_mut()
         .zip(seeds)
-        .map(|(env, &seed)| {
+        .enumerate()
+        .map(|(e, (env, &seed))| {
             env.reset(seed);
+            if let Some(t) = teachers.get_mut(e) {
+                t.reset(env, seed);
+            }
             Episode {
                 seed,
                 samples: vec![Samples::default(); models],
@@ -198,11 +202,8 @@ pub fn play_lockstep<R: Rng>(
                 }
                 ep.decisions.probs[m].clear();
                 ep.decisions.probs[m].extend_from_slice(probs);
-                if let Some(t) = teacher.as_deref_mut() {
-                    taught.clear();
-                    taught.resize(batch.len(), SpeedAdvisory::Hold);
-                    t.act(batch, envs[e].normalisation(), &mut teacher_rng, &mut taught, None);
-                    s.teacher_actions.extend(taught.iter().map(|a| a.code()));
+                if let Some(t) = teachers.get_mut(e) {
+                    s.teacher_actions.extend(t.advise(&envs[e], m).iter().map(|a| a.code()));
                 }
                 s.rows.append(&batch.rows);
                 row += batch.len();

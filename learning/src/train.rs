@@ -8,7 +8,7 @@
 use crate::checkpoint::{self, CheckpointError, Meta};
 use crate::infer::InferenceNet;
 use crate::kernels::PrecisionUnavailable;
-use crate::kickstart::Kickstart;
+use crate::kickstart::{Kickstart, Teaching};
 use crate::net::{Framework, Network};
 use crate::ops::Attention;
 use crate::params::{glorot_init, orthogonal_init, Adam, CpuGrads, CpuNet};
@@ -387,7 +387,10 @@ impl Trainer {
             .map(|n| InferenceNet::new(n, framework).with_precision(precision))
             .collect::<Result<_, _>>()?;
         let nets = &frozen;
-        let (scenario, kickstart) = (&self.scenario, self.config.kickstart);
+        // Past its schedule's end the teacher is not consulted (nor, for the
+        // planner, planned).
+        let kickstart = self.config.kickstart.filter(|k| k.coef_at(first) > 0.0);
+        let scenario = &self.scenario;
         let lockstep = self.config.lockstep.max(1);
         let groups: Vec<std::ops::Range<usize>> =
             (0..count).step_by(lockstep).map(|g| g..(g + lockstep).min(count)).collect();
@@ -403,7 +406,9 @@ impl Trainer {
                 .map(|(w, envs)| {
                     scope.spawn(move || {
                         let mut played = Vec::new();
-                        let mut teacher = kickstart.map(|k| k.teacher.policy(scenario));
+                        let mut teachers: Vec<Teaching> = kickstart
+                            .map(|k| (0..lockstep).map(|_| Teaching::new(k.teacher, scenario)).collect())
+                            .unwrap_or_default();
                         for g in groups.iter().skip(w).step_by(workers) {
                             let seeds: Vec<u64> =
                                 g.clone().map(|i| episode_seed(base, first + i as u64)).collect();
@@ -422,7 +427,7 @@ impl Trainer {
                                 &seeds,
                                 gae,
                                 &mut rngs,
-                                teacher.as_deref_mut().map(|t| -> &mut dyn agents::Policy { t }),
+                                teachers.get_mut(..n).unwrap_or_default(),
                             );
                             played.extend(g.clone().zip(r));
                         }

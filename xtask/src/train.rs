@@ -109,7 +109,8 @@ pub struct TrainArgs {
     pub attention: Option<String>,
     #[command(flatten)]
     pub sight: crate::sight::SightFlags,
-    /// Kickstart from a teacher (rule or mvp): the loss gains a
+    /// Kickstart from a teacher (rule, mvp, or planner: privileged, it knows
+    /// the episode's traffic): the loss gains a
     /// cross-entropy towards its advisories, weighted --kickstart-coef at the
     /// start and falling linearly to 0 at --kickstart-episodes.
     #[arg(long)]
@@ -205,7 +206,7 @@ pub fn config(args: &TrainArgs) -> Result<TrainConfig> {
     }
     if let Some(name) = &args.kickstart {
         let teacher = Teacher::from_name(name)
-            .with_context(|| format!("unknown --kickstart `{name}`: expected rule or mvp"))?;
+            .with_context(|| format!("unknown --kickstart `{name}`: expected rule, mvp or planner"))?;
         let (coef, episodes) = (args.kickstart_coef, args.kickstart_episodes);
         if !(coef.is_finite() && coef > 0.0) {
             bail!("--kickstart-coef must be a positive number, got {coef}");
