@@ -136,6 +136,43 @@ fn train_resume_and_evaluate_a_run() {
 }
 
 #[test]
+fn a_kickstarted_run_logs_its_teachers_cross_entropy_until_its_schedule_ends() {
+    let dir = std::env::temp_dir().join(format!("xtask-kickstart-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let sector = tiny_sector(&dir);
+    let run = dir.join("run");
+    let (s, r) = (sector.to_str().unwrap(), run.to_str().unwrap());
+    let train = |episodes: &str, extra: &[&str]| {
+        let mut args = vec!["train", "--scenario", s, "--episodes", episodes, "--out", r, "--quiet"];
+        args.extend(extra);
+        xtask(&args)
+    };
+    let teacher = [
+        "--kickstart",
+        "planner",
+        "--kickstart-episodes",
+        "4",
+        "--episodes-per-update",
+        "2",
+        "--models",
+        "1",
+    ];
+    let (ok, _, err) = train("6", &teacher);
+    assert!(ok, "{err}");
+    let mut log = csv::Reader::from_path(run.join("episodes.csv")).unwrap();
+    let column = log.headers().unwrap().iter().position(|h| h == "teacher_ce_m0").expect("a teacher column");
+    let cells: Vec<String> = log.records().map(|r| r.unwrap()[column].to_string()).collect();
+    // Updates after 0 and 2 episodes have a teacher (weights 1 and 0.5); after 4, none.
+    assert_eq!(cells.len(), 6);
+    assert!(cells[..4].iter().all(|c| c.parse::<f32>().is_ok_and(|v| v > 0.0)), "{cells:?}");
+    assert!(cells[4..].iter().all(String::is_empty), "{cells:?}");
+    // A resume without the teacher is refused, naming it.
+    let (ok, _, err) = train("8", &["--resume", "--episodes-per-update", "2", "--models", "1"]);
+    assert!(!ok && err.contains("kickstart"), "{err}");
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
 fn best_weights_are_those_of_the_best_rolling_window() {
     let dir = std::env::temp_dir().join(format!("xtask-best-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -517,6 +554,10 @@ fn hostile_command_lines_are_clear_errors() {
         (&["--workers", "1000000"], "--workers must be 1 to 1024"),
         (&["--aircraft", "18446744073709551615"], "aircraft"),
         (&["--aircraft", "1000000000"], "aircraft"),
+        (&["--kickstart", "oracle"], "unknown --kickstart `oracle`: expected rule, mvp or planner"),
+        (&["--kickstart", "rule", "--kickstart-coef", "0"], "--kickstart-coef must be a positive number"),
+        (&["--kickstart", "rule", "--kickstart-coef", "NaN"], "--kickstart-coef must be a positive number"),
+        (&["--kickstart", "rule", "--kickstart-episodes", "0"], "--kickstart-episodes must be at least 1"),
     ] {
         let (ok, _, err) = train(extra);
         assert!(
