@@ -237,7 +237,7 @@ fn fly(sim: &mut Simulator, scenario: &Scenario, arrivals: &[Arrival], targets: 
         let scheduled: Vec<(airspace::AircraftId, usize, f64)> =
             sim.aircraft().iter().map(|a| (a.id, a.route, a.scheduled)).collect();
         let events = sim.step();
-        lost += 2 * events.losses.len();
+        lost += events.aircraft_lost();
         for id in events.losses.iter().flat_map(|l| l.pair) {
             if let Some(&(_, route, at)) = scheduled.iter().find(|s| s.0 == id) {
                 lost_arrivals.extend(arrival_of(route, at));
@@ -300,7 +300,7 @@ mod tests {
             }
             let events = sim.step();
             goals += events.goals.len();
-            lost += 2 * events.losses.len();
+            lost += events.aircraft_lost();
         }
         assert_eq!((goals, lost), (plan.score, plan.lost));
     }

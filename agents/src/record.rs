@@ -112,7 +112,7 @@ impl EpisodeRecord {
 
     /// Aircraft that ended in a loss of separation.
     pub fn aircraft_lost(&self) -> usize {
-        2 * self.los_events()
+        self.steps.iter().map(|s| airspace::LossOfSeparation::aircraft_in(&s.losses)).sum()
     }
 }
 

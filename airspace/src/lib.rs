@@ -29,7 +29,7 @@
 //!     }
 //!     let events = sim.step();
 //!     goals += events.goals.len();
-//!     lost += 2 * events.losses.len();
+//!     lost += events.aircraft_lost();
 //! }
 //! assert_eq!(goals + lost, 50);
 //! # Ok::<(), Box<dyn std::error::Error>>(())

@@ -161,6 +161,15 @@ pub struct LossOfSeparation {
     pub min_time: f64,
 }
 
+impl LossOfSeparation {
+    /// How many aircraft `losses` ended, each once whatever the number of
+    /// its pairs (a three-way loss is two or three pairs of three aircraft).
+    pub fn aircraft_in(losses: &[LossOfSeparation]) -> usize {
+        let ids = || losses.iter().flat_map(|l| l.pair);
+        ids().enumerate().filter(|&(k, id)| !ids().take(k).any(|seen| seen == id)).count()
+    }
+}
+
 /// An aircraft that reached its goal.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Goal {
@@ -173,7 +182,10 @@ pub struct Goal {
 /// What happened in one step (or at reset).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct StepEvents {
-    /// Losses of separation, in time order.
+    /// Losses of separation, in time order. An aircraft lost at an instant
+    /// is in every pair that lost separation at that instant (a three-way
+    /// loss is two or three pairs): count aircraft with
+    /// [`StepEvents::aircraft_lost`].
     pub losses: Vec<LossOfSeparation>,
     /// Goals, in time order.
     pub goals: Vec<Goal>,
@@ -182,6 +194,12 @@ pub struct StepEvents {
 }
 
 impl StepEvents {
+    /// How many aircraft the step's losses ended (each once, whatever the
+    /// number of its pairs).
+    pub fn aircraft_lost(&self) -> usize {
+        LossOfSeparation::aircraft_in(&self.losses)
+    }
+
     fn clear(&mut self) {
         self.losses.clear();
         self.goals.clear();
@@ -200,6 +218,8 @@ struct Scratch {
     pairs: Vec<(u32, u32)>,
     losses: Vec<(f64, u32, u32, f64, f64)>,
     ended: Vec<f64>,
+    /// Whether `ended` is a loss's instant (not a goal's).
+    lost: Vec<bool>,
     times: Vec<f64>,
 }
 
@@ -430,11 +450,19 @@ impl Simulator {
         s.losses.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then((a.1, a.2).cmp(&(b.1, b.2))));
         s.ended.clear();
         s.ended.extend(s.plans.iter().map(|p| if p.goal { p.end } else { f64::INFINITY }));
+        // A pair counts if neither aircraft had ended before its instant:
+        // aircraft lost at the same instant all count (the paper's check
+        // finds every loss at the step's end; a three-way loss ends all three).
+        s.lost.clear();
+        s.lost.resize(s.plans.len(), false);
         for &(t, i, j, min_distance, min_time) in &s.losses {
             let (i, j) = (i as usize, j as usize);
-            if t < s.ended[i] && t < s.ended[j] {
+            let open = |k: usize| t < s.ended[k] || (s.lost[k] && t == s.ended[k]);
+            if open(i) && open(j) {
                 s.ended[i] = t;
                 s.ended[j] = t;
+                s.lost[i] = true;
+                s.lost[j] = true;
                 self.events.losses.push(LossOfSeparation {
                     pair: [self.aircraft[i].id, self.aircraft[j].id],
                     time: t0 + t,

@@ -257,3 +257,23 @@ fn papers_check_counts_intruders_at_decision_instants() {
     assert_relative_eq!(loss.time, 48.0, epsilon = 1e-9);
     assert_relative_eq!(loss.min_distance, nmi(4.0) - 48.0 * 50.0, epsilon = 1e-6);
 }
+
+/// Three aircraft in trail 2 nmi apart (the two outer pairs 2 nmi, the end
+/// pair 4 nmi): a three-way loss at one instant ends all three aircraft,
+/// under exact detection (at the first instant, 0) and under the paper's
+/// check (at the step's end), in two pairs.
+#[test]
+fn a_three_way_loss_at_one_instant_ends_all_three() {
+    for detection in [airspace::LosDetection::Exact, airspace::LosDetection::IntrudersAtSteps] {
+        let config = SimConfig { los_detection: detection, ..SimConfig::default() };
+        let mut s = Simulator::new(cross_sim().sector_arc().clone(), config).unwrap();
+        let p = Performance::a320();
+        for k in 0..3 {
+            s.spawn(0, 50_000.0 + nmi(2.0) * k as f64, 200.0, p).unwrap();
+        }
+        let events = s.step();
+        assert_eq!(events.losses.len(), 2, "{detection:?}: {:?}", events.losses);
+        assert_eq!(events.aircraft_lost(), 3, "{detection:?}");
+        assert!(s.aircraft().is_empty(), "{detection:?}");
+    }
+}

@@ -217,7 +217,7 @@ fn same_seed_same_run() {
     assert_eq!(a, run(11));
     assert_ne!(a, run(12));
     let created: usize = a.iter().map(|e| e.entered.len()).sum();
-    let ended: usize = a.iter().map(|e| e.goals.len() + 2 * e.losses.len()).sum();
+    let ended: usize = a.iter().map(|e| e.goals.len() + e.aircraft_lost()).sum();
     assert_eq!(created, 50);
     assert_eq!(ended, 50);
 }
