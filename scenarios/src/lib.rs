@@ -25,6 +25,7 @@ mod bluesky;
 mod draw;
 mod error;
 pub mod file;
+pub mod generate;
 
 pub use bluesky::{bluesky_scenario, EntryTimes};
 pub use draw::{draw_svg, draw_svg_with};

@@ -4,6 +4,7 @@ use crate::write;
 use anyhow::{Context, Result};
 use clap::Subcommand;
 use scenarios::airways::{sector_file, AirwayFile, AirwayRequest, GeoBox};
+use scenarios::generate::{generate, Family};
 use scenarios::{bluesky_scenario, draw_svg, EntryTimes, Scenario};
 use std::path::PathBuf;
 
@@ -62,10 +63,38 @@ pub enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Writes a procedural sector with a feature of real route networks
+    /// (`scenarios::generate`).
+    Generate {
+        /// shared-fix, shallow-merge, parallel or entry-crossing.
+        #[arg(long)]
+        family: String,
+        /// Seed: the same seed gives the same sector.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Output sector file.
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 pub fn run(command: Command) -> Result<()> {
     match command {
+        Command::Generate { family, seed, out } => {
+            let names: Vec<&str> = Family::ALL.iter().map(|f| f.name()).collect();
+            let family = Family::from_name(&family)
+                .with_context(|| format!("unknown --family `{family}`: expected {}", names.join(", ")))?;
+            let g = generate(family, seed);
+            write::atomic(&out, g.text.as_bytes())?;
+            let s = Scenario::from_toml(&g.text, &out.display().to_string())?.summary();
+            println!(
+                "{}: {} routes, {} crossings, {} merges",
+                out.display(),
+                s.routes,
+                s.crossings,
+                s.merges
+            );
+        }
         Command::List => {
             for name in Scenario::builtin_names() {
                 let s = Scenario::builtin(name)?.summary();

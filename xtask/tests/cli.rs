@@ -44,6 +44,15 @@ fn scenario_draw_and_export_write_files() {
     assert!(std::fs::read_to_string(&svg).unwrap().starts_with("<svg"));
     assert!(xtask(&["scenario", "export-bluesky", "b", "--seed", "5", "--out", scn.to_str().unwrap()]).0);
     assert_eq!(std::fs::read_to_string(&scn).unwrap().matches(">CRE ").count(), 50);
+    let generated = dir.join("merge.toml");
+    let g = generated.to_str().unwrap();
+    let (ok, out, err) =
+        xtask(&["scenario", "generate", "--family", "shallow-merge", "--seed", "3", "--out", g]);
+    assert!(ok && out.contains("3 routes, 2 crossings, 1 merges"), "{out}{err}");
+    let (ok, out, _) = xtask(&["scenario", "info", g]);
+    assert!(ok && out.contains("gen-shallow-merge-3"), "{out}");
+    let (ok, _, err) = xtask(&["scenario", "generate", "--family", "spaghetti", "--out", g]);
+    assert!(!ok && err.contains("unknown --family `spaghetti`: expected shared-fix, shallow-merge"), "{err}");
     std::fs::remove_dir_all(dir).ok();
 }
 
