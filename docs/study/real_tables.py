@@ -58,3 +58,30 @@ for d in sorted(glob.glob(os.path.join(runs, "real-learning", "*"))):
         v = json.load(open(t))
         test = f"{v['mean_score']:.2f}, {v['aircraft_lost']}, {v['mean_delay_s']:.0f}"
     print(f"| {os.path.basename(d)} | {blocks} | {b['rolling_mean']:.2f} ({b['episode'] + 1}) | {test} |")
+
+# Kickstarted runs against the baselines and the plain runs, per sector.
+print()
+print("| sector | rule | MVP | planner | plain PPO, test (seed) | kickstarted, test: score, lost, delay s (run) |")
+print("|---|---|---|---|---|---|")
+by_sector = {}
+for d in sorted(glob.glob(os.path.join(runs, "real-learning", "*"))):
+    t = os.path.join(d, "test.json")
+    if not os.path.exists(t):
+        continue
+    cfg = json.load(open(os.path.join(d, "config.json")))
+    v = json.load(open(t))
+    kind = "ks" if cfg["config"].get("kickstart") else "plain"
+    if kind == "plain" and cfg["config"]["env"]["intruders"] != "reachable":
+        continue
+    by_sector.setdefault(cfg["scenario"], {"ks": [], "plain": []})[kind].append((os.path.basename(d), v, cfg))
+for s, runs_of in sorted(by_sector.items()):
+    if not runs_of["ks"]:
+        continue
+    rule = base[f"{s}-rule"]["mean_score"]
+    mvp = warn[f"{s}-mvp-reachable"]["mean_score"]
+    planner = plan[f"{s}-planner"]["mean_score"]
+    plain = ", ".join(f"{v['mean_score']:.2f} (s{c['config']['seed']})" for _, v, c in runs_of["plain"]) or "—"
+    ks = "; ".join(
+        f"{v['mean_score']:.2f}, {v['aircraft_lost']}, {v['mean_delay_s']:.0f} ({n})" for n, v, _ in runs_of["ks"]
+    )
+    print(f"| {s} | {rule:.2f} | {mvp:.2f} | {planner:.2f} | {plain} | {ks} |")
