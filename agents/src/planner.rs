@@ -150,7 +150,9 @@ pub fn plan_episode(scenario: &Scenario, seed: u64) -> Plan {
         let mut best: Option<(usize, Target)> = None;
         for &v in &candidates {
             targets.push(v);
-            let flown = fly(&mut sim, scenario, &arrivals[..=i], &targets);
+            // A candidate that loses as many as the best so far cannot replace it.
+            let cutoff = best.map_or(usize::MAX, |(lost, _)| lost);
+            let flown = fly(&mut sim, scenario, &arrivals[..=i], &targets, cutoff);
             targets.pop();
             if best.is_none_or(|(lost, _)| flown.lost < lost) {
                 best = Some((flown.lost, v));
@@ -162,12 +164,12 @@ pub fn plan_episode(scenario: &Scenario, seed: u64) -> Plan {
         let (mut lost, v) = best.expect("at least the entry speed is a candidate");
         targets.push(v);
         if lost > lost_so_far {
-            let flown = fly(&mut sim, scenario, &arrivals[..=i], &targets);
+            let flown = fly(&mut sim, scenario, &arrivals[..=i], &targets, usize::MAX);
             'repair: for j in flown.lost_arrivals.into_iter().filter(|&j| j < i) {
                 let kept = targets[j];
                 for &c in &candidates {
                     targets[j] = c;
-                    let repaired = fly(&mut sim, scenario, &arrivals[..=i], &targets).lost;
+                    let repaired = fly(&mut sim, scenario, &arrivals[..=i], &targets, lost_so_far + 1).lost;
                     if repaired <= lost_so_far {
                         lost = repaired;
                         break 'repair;
@@ -181,7 +183,7 @@ pub fn plan_episode(scenario: &Scenario, seed: u64) -> Plan {
         }
         lost_so_far = lost;
     }
-    let flown = fly(&mut sim, scenario, &arrivals, &targets);
+    let flown = fly(&mut sim, scenario, &arrivals, &targets, usize::MAX);
     Plan {
         seed,
         targets,
@@ -215,8 +217,16 @@ fn candidate_speeds(scenario: &Scenario) -> Vec<f64> {
     out
 }
 
-/// Flies `arrivals` (scheduled order), arrival `i` steering to `targets[i]`.
-fn fly(sim: &mut Simulator, scenario: &Scenario, arrivals: &[Arrival], targets: &[Target]) -> Flown {
+/// Flies `arrivals` (scheduled order), arrival `i` steering to `targets[i]`,
+/// stopping early once `cutoff` aircraft are lost (the count is then at
+/// least `cutoff`: callers only compare it with `cutoff`).
+fn fly(
+    sim: &mut Simulator,
+    scenario: &Scenario,
+    arrivals: &[Arrival],
+    targets: &[Target],
+    cutoff: usize,
+) -> Flown {
     sim.reset(arrivals.to_vec()).expect("arrivals of the scenario's own routes");
     // Aircraft ids follow entry order, which holds may change: find each
     // aircraft's arrival by (route, scheduled time).
@@ -227,20 +237,24 @@ fn fly(sim: &mut Simulator, scenario: &Scenario, arrivals: &[Arrival], targets: 
     let half = half_step(scenario);
     let (mut goals, mut lost, mut delay) = (0, 0, 0.0);
     let goal = scenario.sim.goal_distance;
-    while !sim.is_done() {
+    let mut scheduled: Vec<(airspace::AircraftId, usize, f64)> = Vec::new();
+    while !sim.is_done() && lost < cutoff {
         for k in 0..sim.aircraft().len() {
             let a = &sim.aircraft()[k];
             let Some(target) = target_of(a.route, a.scheduled) else { continue };
             let advisory = steer(a.speed, target.at(sim.time() - a.entered), half);
             sim.advise(k, advisory);
         }
-        let scheduled: Vec<(airspace::AircraftId, usize, f64)> =
-            sim.aircraft().iter().map(|a| (a.id, a.route, a.scheduled)).collect();
+        scheduled.clear();
+        scheduled.extend(sim.aircraft().iter().map(|a| (a.id, a.route, a.scheduled)));
         let events = sim.step();
         lost += events.aircraft_lost();
         for id in events.losses.iter().flat_map(|l| l.pair) {
             if let Some(&(_, route, at)) = scheduled.iter().find(|s| s.0 == id) {
-                lost_arrivals.extend(arrival_of(route, at));
+                // An aircraft of a three-way loss is in two pairs: list it once.
+                if let Some(k) = arrival_of(route, at).filter(|k| !lost_arrivals.contains(k)) {
+                    lost_arrivals.push(k);
+                }
             }
         }
         for g in &events.goals {
