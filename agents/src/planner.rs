@@ -38,6 +38,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+use crate::policy::towards;
 use airspace::{Aircraft, Arrival, Simulator, SpeedAdvisory};
 use scenarios::Scenario;
 use serde::Serialize;
@@ -104,18 +105,7 @@ impl Plan {
             .arrivals
             .iter()
             .position(|&(route, at)| route == aircraft.route && at == aircraft.scheduled)?;
-        Some(steer(aircraft.speed, self.targets[k].at(now - aircraft.entered), self.half_step))
-    }
-}
-
-/// The advisory that brings `speed` to within `half` of `target` (m/s).
-fn steer(speed: f64, target: f64, half: f64) -> SpeedAdvisory {
-    if speed < target - half {
-        SpeedAdvisory::Accelerate
-    } else if speed > target + half {
-        SpeedAdvisory::Decelerate
-    } else {
-        SpeedAdvisory::Hold
+        Some(towards(aircraft.speed, self.targets[k].at(now - aircraft.entered), self.half_step))
     }
 }
 
@@ -242,7 +232,7 @@ fn fly(
         for k in 0..sim.aircraft().len() {
             let a = &sim.aircraft()[k];
             let Some(target) = target_of(a.route, a.scheduled) else { continue };
-            let advisory = steer(a.speed, target.at(sim.time() - a.entered), half);
+            let advisory = towards(a.speed, target.at(sim.time() - a.entered), half);
             sim.advise(k, advisory);
         }
         scheduled.clear();
