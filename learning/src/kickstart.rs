@@ -11,20 +11,26 @@
 //!
 //! ```text
 //! c_t · L_teacher,   L_teacher = −E[ln π(a* | s)],
-//! c_t = coef · max(0, 1 − e / episodes)
+//! c_t = floor + (coef − floor) · max(0, 1 − e / episodes)
 //! ```
 //!
 //! with `e` the episodes trained before the update. Since the learner, not
-//! the teacher, plays, its best weights are always weights that played,
-//! and past `episodes` the run is plain PPO.
+//! the teacher, plays, its best weights are always weights that played.
+//! With `floor = 0` (Schmitt et al.'s schedule) the run is plain PPO past
+//! `episodes`; a positive floor keeps the teacher's pull for the whole run,
+//! because plain PPO on real sectors did not keep what the teacher gave it
+//! (`docs/real-airspace.md`).
 //!
 //! ```
 //! use learning::kickstart::{Kickstart, Teacher};
-//! let k = Kickstart { teacher: Teacher::Rule, coef: 1.0, episodes: 400 };
+//! let k = Kickstart { teacher: Teacher::Rule, coef: 1.0, episodes: 400, floor: 0.0 };
 //! assert_eq!(k.coef_at(0), 1.0);
 //! assert_eq!(k.coef_at(100), 0.75);
 //! assert_eq!(k.coef_at(400), 0.0);
 //! assert_eq!(k.coef_at(1_000), 0.0);
+//! let kept = Kickstart { floor: 0.2, ..k };
+//! assert_eq!(kept.coef_at(200), 0.6);
+//! assert_eq!(kept.coef_at(1_000), 0.2);
 //! ```
 
 use agents::planner::{plan_episode, Plan};
@@ -122,8 +128,15 @@ pub struct Kickstart {
     pub teacher: Teacher,
     /// The weight of the teacher's cross-entropy at the first update.
     pub coef: f32,
-    /// Training episodes over which the weight falls linearly to 0.
+    /// Training episodes over which the weight falls linearly to `floor`.
     pub episodes: u64,
+    /// The weight kept after `episodes`, at most `coef` (0: plain PPO then).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub floor: f32,
+}
+
+fn is_zero(x: &f32) -> bool {
+    *x == 0.0
 }
 
 impl Kickstart {
@@ -131,9 +144,10 @@ impl Kickstart {
     /// `episode` training episodes.
     pub fn coef_at(&self, episode: u64) -> f32 {
         let left = 1.0 - episode as f64 / self.episodes.max(1) as f64;
-        // In [0, coef]: f32 is the losses' precision.
+        let (coef, floor) = (f64::from(self.coef), f64::from(self.floor));
+        // In [floor, coef]: f32 is the losses' precision.
         #[allow(clippy::cast_possible_truncation)]
-        let w = (f64::from(self.coef) * left.max(0.0)) as f32;
+        let w = (floor + (coef - floor) * left.max(0.0)) as f32;
         w
     }
 }

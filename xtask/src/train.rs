@@ -112,15 +112,18 @@ pub struct TrainArgs {
     /// Kickstart from a teacher (rule, mvp, or planner: privileged, it knows
     /// the episode's traffic): the loss gains a
     /// cross-entropy towards its advisories, weighted --kickstart-coef at the
-    /// start and falling linearly to 0 at --kickstart-episodes.
+    /// start and falling linearly to --kickstart-floor at --kickstart-episodes.
     #[arg(long)]
     pub kickstart: Option<String>,
     /// The teacher cross-entropy's weight at the first update.
     #[arg(long, default_value_t = 1.0, requires = "kickstart")]
     pub kickstart_coef: f32,
-    /// Training episodes over which the teacher's weight falls to 0.
+    /// Training episodes over which the teacher's weight falls to the floor.
     #[arg(long, default_value_t = 500, requires = "kickstart")]
     pub kickstart_episodes: u64,
+    /// The teacher's weight kept after --kickstart-episodes (0: plain PPO then).
+    #[arg(long, default_value_t = 0.0, requires = "kickstart")]
+    pub kickstart_floor: f32,
     /// Stop once the 150-episode rolling mean of the score is 50 (the paper's convergence).
     #[arg(long)]
     pub until_converged: bool,
@@ -214,7 +217,11 @@ pub fn config(args: &TrainArgs) -> Result<TrainConfig> {
         if episodes == 0 {
             bail!("--kickstart-episodes must be at least 1");
         }
-        c.kickstart = Some(Kickstart { teacher, coef, episodes });
+        let floor = args.kickstart_floor;
+        if !(floor.is_finite() && (0.0..=coef).contains(&floor)) {
+            bail!("--kickstart-floor must be a number from 0 to --kickstart-coef ({coef}), got {floor}");
+        }
+        c.kickstart = Some(Kickstart { teacher, coef, episodes, floor });
     }
     if let Some(e) = args.ent_coef {
         if !(e.is_finite() && e >= 0.0) {

@@ -178,6 +178,15 @@ fn a_kickstarted_run_logs_its_teachers_cross_entropy_until_its_schedule_ends() {
     // A resume without the teacher is refused, naming it.
     let (ok, _, err) = train("8", &["--resume", "--episodes-per-update", "2", "--models", "1"]);
     assert!(!ok && err.contains("kickstart"), "{err}");
+    // With a floor the teacher is consulted past the schedule's end.
+    std::fs::remove_dir_all(&run).unwrap();
+    let kept = ["--kickstart", "rule", "--kickstart-episodes", "2", "--kickstart-floor", "0.5"];
+    let (ok, _, err) = train("6", &[&kept[..], &teacher[4..]].concat());
+    assert!(ok, "{err}");
+    let mut log = csv::Reader::from_path(run.join("episodes.csv")).unwrap();
+    let cells: Vec<String> = log.records().map(|r| r.unwrap()[column].to_string()).collect();
+    assert_eq!(cells.len(), 6);
+    assert!(cells.iter().all(|c| c.parse::<f32>().is_ok_and(|v| v > 0.0)), "{cells:?}");
     std::fs::remove_dir_all(dir).ok();
 }
 
@@ -567,6 +576,11 @@ fn hostile_command_lines_are_clear_errors() {
         (&["--kickstart", "rule", "--kickstart-coef", "0"], "--kickstart-coef must be a positive number"),
         (&["--kickstart", "rule", "--kickstart-coef", "NaN"], "--kickstart-coef must be a positive number"),
         (&["--kickstart", "rule", "--kickstart-episodes", "0"], "--kickstart-episodes must be at least 1"),
+        (&["--kickstart", "rule", "--kickstart-floor", "2"], "--kickstart-floor must be a number from 0 to"),
+        (
+            &["--kickstart", "rule", "--kickstart-floor", "NaN"],
+            "--kickstart-floor must be a number from 0 to",
+        ),
     ] {
         let (ok, _, err) = train(extra);
         assert!(
