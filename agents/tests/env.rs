@@ -34,7 +34,7 @@ fn observation_of_a_placed_pair_by_hand() {
             .unwrap();
     let obs = env.reset(3).clone();
     assert_eq!(obs.agents(), 2);
-    let proj = Projection { zone: 15, south: false };
+    let proj = Projection::utm_zone(15, false);
     let s0 = proj.project(LatLon::new(41.5, -93.0));
     let s1 = proj.project(LatLon::new(40.5, -93.0));
     let e0 = proj.project(LatLon::new(41.0, -93.4));

@@ -36,6 +36,24 @@ pub enum GeometryError {
         /// Longitude given.
         lon: f64,
     },
+    /// A route whose projected length is not its length on the ellipsoid.
+    #[error(
+        "route `{route}` projects to {planar_nmi:.2} nmi against \
+         {geodesic_nmi:.2} nmi on the WGS-84 ellipsoid ({error:+.3} %), beyond the 0.1 % the planar frame is trusted to: \
+         the sector reaches too far from the projection's central meridian ({central_meridian:.2}° E). \
+         With `projection = \"centred\"` a sector may reach about 180 nmi east and west of its mean longitude",
+        error = 100.0 * (planar_nmi / geodesic_nmi - 1.0)
+    )]
+    ProjectionScale {
+        /// Route id.
+        route: String,
+        /// Length in the projected frame, nmi.
+        planar_nmi: f64,
+        /// Geodesic length, nmi.
+        geodesic_nmi: f64,
+        /// The projection's central meridian, degrees east.
+        central_meridian: f64,
+    },
     /// Two consecutive waypoints at the same place.
     #[error("route `{route}` segment {index} (waypoints {index} → {next}) has zero length", next = index + 1)]
     ZeroLengthSegment {

@@ -51,7 +51,7 @@ pub mod zones;
 pub use arrivals::{Arrival, TrafficConfig};
 pub use broadphase::BroadPhase;
 pub use error::{GeometryError, PerformanceError, SimError, TrafficError};
-pub use geo::{LatLon, Projection};
+pub use geo::{LatLon, Projection, ProjectionKind};
 pub use performance::{AircraftType, Performance, SpeedAdvisory};
 pub use route::Route;
 pub use sector::{GeoRoute, Intersection, IntersectionKind, Meeting, Relation, Sector, SharedPath};

@@ -8,8 +8,10 @@
 //! opposite directions are refused.
 
 use crate::error::GeometryError;
-use crate::geo::{LatLon, Projection};
+use crate::geo::{LatLon, Projection, ProjectionKind, MAX_SCALE_ERROR};
 use crate::route::Route;
+use crate::units::to_nmi;
+use geographiclib_rs::{Geodesic, InverseGeodesic};
 use glam::DVec2;
 use serde::{Deserialize, Serialize};
 
@@ -84,6 +86,14 @@ impl Sector {
     /// A sector from routes in latitude/longitude, projected once into the
     /// UTM zone of their centroid.
     pub fn from_geographic(routes: &[GeoRoute]) -> Result<Self, GeometryError> {
+        Self::from_geographic_in(routes, ProjectionKind::UtmZone)
+    }
+
+    /// A sector from routes in latitude/longitude, projected once by a
+    /// projection of `kind` ([`Projection::for_points`]). Refused when a
+    /// route's projected length differs from its WGS-84 geodesic length by
+    /// more than [`crate::geo::MAX_SCALE_ERROR`].
+    pub fn from_geographic_in(routes: &[GeoRoute], kind: ProjectionKind) -> Result<Self, GeometryError> {
         for r in routes {
             for (index, p) in r.waypoints.iter().enumerate() {
                 if !p.lat.is_finite() || !p.lon.is_finite() {
@@ -99,7 +109,25 @@ impl Sector {
                 }
             }
         }
-        let projection = Projection::for_points(routes.iter().flat_map(|r| &r.waypoints));
+        let projection = Projection::for_points(kind, routes.iter().flat_map(|r| &r.waypoints));
+        let geodesic = Geodesic::wgs84();
+        for r in routes {
+            let (mut along, mut planar) = (0.0, 0.0);
+            for w in r.waypoints.windows(2) {
+                let d: f64 = geodesic.inverse(w[0].lat, w[0].lon, w[1].lat, w[1].lon);
+                along += d;
+                planar += projection.project(w[0]).distance(projection.project(w[1]));
+            }
+            // Zero-length routes are Route::new's to refuse.
+            if along > 0.0 && (planar / along - 1.0).abs() > MAX_SCALE_ERROR {
+                return Err(GeometryError::ProjectionScale {
+                    route: r.id.clone(),
+                    planar_nmi: to_nmi(planar),
+                    geodesic_nmi: to_nmi(along),
+                    central_meridian: projection.central_meridian(),
+                });
+            }
+        }
         let planar = routes
             .iter()
             .map(|r| Route::new(r.id.clone(), r.waypoints.iter().map(|&p| projection.project(p)).collect()))

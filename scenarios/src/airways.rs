@@ -43,7 +43,7 @@
 //! ```
 
 use crate::file::MAX_WAYPOINTS;
-use airspace::LatLon;
+use airspace::{GeoRoute, GeometryError, LatLon, ProjectionKind, Sector};
 use geographiclib_rs::{Geodesic, InverseGeodesic};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -463,7 +463,9 @@ fn geodesic(a: LatLon, b: LatLon) -> f64 {
 
 /// The text of a sector file made of the routes, with a header saying where
 /// they come from (`source`: the file and its version line, which carries
-/// the data's license) and how they were chosen (`command`).
+/// the data's license) and how they were chosen (`command`). The file asks
+/// for the `centred` projection when its UTM zone would not do
+/// ([`airspace::GeometryError::ProjectionScale`]).
 pub fn sector_file(
     name: &str,
     description: &str,
@@ -478,6 +480,16 @@ pub fn sector_file(
     let _ = writeln!(t, "# The routes are derived from that data and carry its license.");
     let _ = writeln!(t, "name = {}", toml_string(name));
     let _ = writeln!(t, "description = {}", toml_string(description));
+    let geographic: Vec<GeoRoute> = routes
+        .iter()
+        .map(|r| GeoRoute { id: r.name.clone(), waypoints: r.waypoints.iter().map(|w| w.position).collect() })
+        .collect();
+    if let Err(GeometryError::ProjectionScale { .. }) =
+        Sector::from_geographic_in(&geographic, ProjectionKind::UtmZone)
+    {
+        let _ = writeln!(t, "# The UTM zone's scale error on these routes is above 0.1 %.");
+        let _ = writeln!(t, "projection = \"centred\"");
+    }
     for r in routes {
         let _ = writeln!(t, "\n# {}: {:.1} nmi (geodesic)", r.name, r.length / 1852.0);
         let _ = writeln!(t, "[[routes]]\nid = {}\nwaypoints = [", toml_string(&r.name));

@@ -44,7 +44,9 @@ pub const MAX_ROUTES: usize = 100;
 pub const MAX_WAYPOINTS: usize = 64;
 use crate::Scenario;
 use airspace::units::{minutes, nmi};
-use airspace::{AircraftType, GeoRoute, GeometryError, LatLon, Sector, SimConfig, TrafficConfig};
+use airspace::{
+    AircraftType, GeoRoute, GeometryError, LatLon, ProjectionKind, Sector, SimConfig, TrafficConfig,
+};
 use geographiclib_rs::{Geodesic, InverseGeodesic};
 use serde::Deserialize;
 use std::ops::Range;
@@ -57,6 +59,8 @@ struct SectorFile {
     name: String,
     #[serde(default)]
     description: String,
+    /// Where the planar frame's central meridian is: `utm-zone` (default) or `centred`.
+    projection: Option<Spanned<String>>,
     traffic: Option<Spanned<TrafficFile>>,
     simulation: Option<Spanned<SimulationFile>>,
     aircraft_type: Option<Spanned<AircraftFile>>,
@@ -151,6 +155,21 @@ pub fn parse(text: &str, source_name: &str) -> Result<Scenario, ScenarioError> {
     let sim = simulation(file.simulation.as_ref(), &mut problems);
     let aircraft_type = aircraft(file.aircraft_type.as_ref(), &mut problems);
     let routes = routes(&file.routes, &mut problems);
+    let projection = match &file.projection {
+        None => ProjectionKind::UtmZone,
+        Some(p) => match p.get_ref().as_str() {
+            "utm-zone" => ProjectionKind::UtmZone,
+            "centred" => ProjectionKind::Centred,
+            other => {
+                problems.add(
+                    "projection",
+                    Some(p.span()),
+                    format!("unknown projection `{other}`: expected utm-zone or centred"),
+                );
+                ProjectionKind::UtmZone
+            }
+        },
+    };
     if !problems.list.is_empty() {
         return Err(invalid(problems));
     }
@@ -159,7 +178,7 @@ pub fn parse(text: &str, source_name: &str) -> Result<Scenario, ScenarioError> {
     else {
         unreachable!("every missing part added a problem");
     };
-    let sector = match Sector::from_geographic(&routes) {
+    let sector = match Sector::from_geographic_in(&routes, projection) {
         Ok(s) => s,
         Err(e) => {
             let (field, span) = geometry_field(&e, &file.routes);
@@ -437,6 +456,10 @@ fn geometry_field(
     let index_of = |id: &str| routes.get_ref().iter().position(|r| r.get_ref().id == id);
     match e {
         GeometryError::OpposingSharedSegment { b, .. } => match index_of(b) {
+            Some(i) => (format!("routes[{i}].waypoints"), Some(routes.get_ref()[i].span())),
+            None => ("routes".into(), Some(routes.span())),
+        },
+        GeometryError::ProjectionScale { route, .. } => match index_of(route) {
             Some(i) => (format!("routes[{i}].waypoints"), Some(routes.get_ref()[i].span())),
             None => ("routes".into(), Some(routes.span())),
         },

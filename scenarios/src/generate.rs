@@ -94,10 +94,24 @@ struct Draft {
     points: Vec<(String, [f64; 2])>,
 }
 
-/// Sector `family` from `seed`: the same seed always gives the same file.
+/// Sector `family` from `seed`, centred somewhere in 30–55° N, 120° W–30° E:
+/// the same seed always gives the same file.
 pub fn generate(family: Family, seed: u64) -> Generated {
+    build(family, seed, None)
+}
+
+/// Sector `family` from `seed` centred at `centre` (latitude 75° S to 79° N,
+/// so that every point stays inside the format's range); the same shapes as
+/// [`generate`] with that seed.
+pub fn generate_at(family: Family, seed: u64, centre: airspace::LatLon) -> Generated {
+    build(family, seed, Some([centre.lat, centre.lon]))
+}
+
+fn build(family: Family, seed: u64, centre: Option<[f64; 2]>) -> Generated {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let centre = [rng.gen_range(30.0..55.0), rng.gen_range(-120.0..30.0)];
+    // Drawn either way, so that a seed's shapes do not depend on the centre.
+    let drawn = [rng.gen_range(30.0..55.0), rng.gen_range(-120.0..30.0)];
+    let centre = centre.unwrap_or(drawn);
     let g = Geodesic::wgs84();
     // The point `d` nmi from `from` on `bearing` degrees.
     let at = |from: [f64; 2], bearing: f64, d: f64| -> [f64; 2] {
@@ -240,6 +254,8 @@ fn file_text(family: Family, seed: u64, routes: &[Draft]) -> String {
         writeln!(t, "# Built by `cargo xtask scenario generate --family {} --seed {seed}`.", family.name());
     let _ = writeln!(t, "name = \"gen-{}-{seed}\"", family.name());
     let _ = writeln!(t, "description = \"generated: {}, seed {seed}\"", family.name());
+    // A frame centred on the sector, right wherever it is placed.
+    let _ = writeln!(t, "projection = \"centred\"");
     for r in routes {
         let _ = writeln!(t, "\n[[routes]]\nid = \"{}\"\nwaypoints = [", r.id);
         for (name, [lat, lon]) in &r.points {

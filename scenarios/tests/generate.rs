@@ -1,15 +1,25 @@
-//! The procedural generator: every generated sector loads, and its
-//! intersections (found by the sector's own geometry, in the projected
-//! frame) are the ones the generator built (placed on the ellipsoid).
+//! The procedural generator: every generated sector loads, wherever it is
+//! placed (across the 180° meridian, near either pole), with its routes'
+//! geodesic lengths, and its intersections (found by the sector's own
+//! geometry, in the projected frame) are the ones the generator built
+//! (placed on the ellipsoid).
 
+use airspace::LatLon;
 use proptest::prelude::*;
-use scenarios::generate::{generate, Family};
+use scenarios::generate::{generate, generate_at, Family};
 use scenarios::Scenario;
 
-/// Distances agree within the projection's scale (≤ 0.1 % in a UTM zone's
-/// middle) plus a little for the slight bend at a fix in the projected frame.
+/// Distances agree within the projection's scale (the 0.1 % a sector is
+/// refused beyond) plus 0.1 nmi.
 fn close(projected: f64, geodesic: f64) -> bool {
-    (projected - geodesic).abs() <= 0.002 * geodesic + 0.2
+    (projected - geodesic).abs() <= 1e-3 * geodesic + 0.1
+}
+
+/// Centres anywhere the generated sectors fit the format, half of them
+/// within 2° of the 180° meridian.
+fn centre() -> impl Strategy<Value = LatLon> {
+    let lon = prop_oneof![-180.0..180.0, 178.0..180.0, -180.0..-178.0];
+    (-75.0..79.0, lon).prop_map(|(lat, lon)| LatLon::new(lat, lon))
 }
 
 proptest! {
@@ -19,10 +29,14 @@ proptest! {
     fn generated_sectors_load_with_the_intersections_they_were_built_with(
         family in proptest::sample::select(Family::ALL.to_vec()),
         seed in any::<u64>(),
+        centre in centre(),
     ) {
-        let g = generate(family, seed);
-        prop_assert_eq!(&g, &generate(family, seed), "the same seed gives the same sector");
+        prop_assert_eq!(&generate(family, seed), &generate(family, seed), "the same seed gives the same sector");
+        let g = generate_at(family, seed, centre);
         let s = Scenario::from_toml(&g.text, "generated").map_err(|e| TestCaseError::fail(e.to_string()))?.summary();
+        for r in &s.route_details {
+            prop_assert!((r.length_nmi / r.great_circle_nmi - 1.0).abs() <= 1e-3, "{r:?}");
+        }
         let ids: Vec<&str> = s.route_details.iter().map(|r| r.id.as_str()).collect();
         prop_assert_eq!(s.intersection_details.len(), g.expected.len(), "{:#?}", s.intersection_details);
         for e in &g.expected {

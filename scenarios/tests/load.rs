@@ -287,3 +287,26 @@ fn sizes_and_overflows_are_refused_with_the_field_named() {
     let ok = format!("name = \"X\"\n[traffic]\naircraft = 10000\n{route}");
     assert_eq!(Scenario::from_toml(&ok, "ok.toml").unwrap().traffic.aircraft, 10_000);
 }
+
+#[test]
+fn a_sector_too_wide_for_its_projection_or_an_unknown_projection_is_refused() {
+    let wide = "[[routes]]\nid = \"wide\"\nwaypoints = [{ lat = 41.0, lon = -100.0 }, { lat = 41.0, lon = -80.0 }]\n";
+    for projection in ["", "projection = \"centred\"\n"] {
+        let m = error(&with_routes(&format!("{projection}{R1}{wide}")));
+        assert!(m.contains("`routes[1].waypoints`") && m.contains("route `wide` projects to"), "{m}");
+    }
+    let m = error(&with_routes(&format!("projection = \"lambert\"\n{R1}")));
+    assert!(m.contains("`projection`") && m.contains("expected utm-zone or centred"), "{m}");
+}
+
+#[test]
+fn a_sector_across_the_antimeridian_keeps_its_geodesic_lengths() {
+    let text = "name = \"t\"\n[[routes]]\nid = \"1\"\nwaypoints = [{ lat = 52.0, lon = 179.2 }, { lat = 52.4, lon = -179.0 }]\n\
+                [[routes]]\nid = \"2\"\nwaypoints = [{ lat = 51.6, lon = 179.9 }, { lat = 52.8, lon = -179.6 }]\n";
+    let s = Scenario::from_toml(text, "t.toml").unwrap().summary();
+    assert_eq!(s.crossings, 1);
+    for r in &s.route_details {
+        assert!((r.length_nmi / r.great_circle_nmi - 1.0).abs() < 1e-3, "{r:?}");
+        assert!(r.length_nmi < 100.0, "{r:?}");
+    }
+}
