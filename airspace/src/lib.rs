@@ -43,6 +43,7 @@ pub mod geo;
 pub mod performance;
 pub mod route;
 pub mod sector;
+pub mod self_approach;
 pub mod separation;
 pub mod sim;
 pub mod units;

@@ -264,3 +264,38 @@ proptest! {
         }
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    /// The closest self-approach is a feasible pair at the distance it
+    /// reports, and no sampled feasible pair is closer.
+    #[test]
+    fn closest_self_approach_is_feasible_and_no_sample_beats_it(
+        points in prop::collection::vec((-20e3..20e3f64, -20e3..20e3f64), 2..6),
+        gap in 100.0..30e3f64,
+    ) {
+        let pts: Vec<DVec2> = points.iter().map(|&(x, y)| DVec2::new(x, y)).collect();
+        let Ok(route) = Route::new("r", pts) else { return Ok(()) };
+        let found = airspace::self_approach::closest_self_approach(&route, gap);
+        let n = 200;
+        let samples: Vec<f64> = (0..=n).map(|k| route.length() * k as f64 / n as f64).collect();
+        let mut sampled = f64::INFINITY;
+        for &s in &samples {
+            for &t in &samples {
+                if t - s >= gap {
+                    sampled = sampled.min(route.position_at(s).distance(route.position_at(t)));
+                }
+            }
+        }
+        match found {
+            None => prop_assert!(route.length() < gap + 1e-6 && sampled.is_infinite()),
+            Some(a) => {
+                prop_assert!(a.along[1] - a.along[0] >= gap - 1e-6, "{a:?}");
+                let d = route.position_at(a.along[0]).distance(route.position_at(a.along[1]));
+                prop_assert!((d - a.distance).abs() < 1e-6 * (1.0 + d), "{a:?} vs {d}");
+                prop_assert!(a.distance <= sampled + 1e-6, "{a:?} vs sampled {sampled}");
+            }
+        }
+    }
+}

@@ -43,6 +43,7 @@ pub const MAX_ROUTES: usize = 100;
 /// The most waypoints a route may have.
 pub const MAX_WAYPOINTS: usize = 64;
 use crate::Scenario;
+use airspace::self_approach::closest_self_approach;
 use airspace::units::{minutes, nmi};
 use airspace::{
     AircraftType, GeoRoute, GeometryError, LatLon, ProjectionKind, Sector, SimConfig, TrafficConfig,
@@ -202,6 +203,22 @@ pub fn parse(text: &str, source_name: &str) -> Result<Scenario, ScenarioError> {
                     ),
                 );
             }
+        }
+        // Two aircraft far apart along a route that doubles back would meet
+        // where no along-track reasoning sees them (module `self_approach`).
+        let gap = 2.0 * sim.separation;
+        if let Some(a) = closest_self_approach(rj, gap).filter(|a| a.distance < sim.separation) {
+            problems.add(
+                format!("routes[{j}].waypoints"),
+                Some(file.routes.get_ref()[j].span()),
+                format!(
+                    "route `{}` comes within {:.2} nmi of itself, at {:.1} and {:.1} nmi from its entry: closer than the separation distance, though more than twice that apart along it (it turns back on itself)",
+                    rj.id(),
+                    a.distance / nmi(1.0),
+                    a.along[0] / nmi(1.0),
+                    a.along[1] / nmi(1.0)
+                ),
+            );
         }
         if rj.length() <= sim.goal_distance {
             problems.add(

@@ -310,3 +310,22 @@ fn a_sector_across_the_antimeridian_keeps_its_geodesic_lengths() {
         assert!(r.length_nmi < 100.0, "{r:?}");
     }
 }
+
+#[test]
+fn a_route_that_doubles_back_on_itself_is_refused_naming_it() {
+    // Out about 92 nmi east along 41° N, 0.0001° (11 m) north, and back.
+    let back =
+        "[[routes]]\nid = \"back\"\nwaypoints = [{ lat = 41.0, lon = -95.0 }, { lat = 41.0, lon = -93.0 }, \
+                { lat = 41.0001, lon = -93.0 }, { lat = 41.0001, lon = -95.0 }]\n";
+    let other =
+        "[[routes]]\nid = \"2\"\nwaypoints = [{ lat = 42.0, lon = -95.0 }, { lat = 42.5, lon = -90.0 }]\n";
+    let m = error(&with_routes(&format!("{other}{back}")));
+    assert!(
+        m.contains("`routes[1].waypoints`") && m.contains("route `back` comes within 0.01 nmi of itself"),
+        "{m}"
+    );
+    // A right-angle turn is not a doubling back.
+    let corner = "[[routes]]\nid = \"corner\"\nwaypoints = [{ lat = 41.0, lon = -95.0 }, { lat = 41.0, lon = -93.0 }, \
+                  { lat = 40.0, lon = -93.0 }]\n";
+    assert!(Scenario::from_toml(&with_routes(&format!("{other}{corner}")), "ok.toml").is_ok());
+}
