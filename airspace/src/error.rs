@@ -54,6 +54,20 @@ pub enum GeometryError {
         /// The projection's central meridian, degrees east.
         central_meridian: f64,
     },
+    /// A segment so long that its straight line in the plane is not its geodesic.
+    #[error(
+        "route `{route}` segment {index} (waypoints {index} → {next}) is so long that its straight line in the planar \
+         frame strays {stray_nmi:.2} nmi from the geodesic at its middle (more than 0.05 nmi): add waypoints along it",
+        next = index + 1
+    )]
+    SegmentStrays {
+        /// Route id.
+        route: String,
+        /// Segment index, from 0.
+        index: usize,
+        /// How far the geodesic's middle is from the straight segment, nmi.
+        stray_nmi: f64,
+    },
     /// Two consecutive waypoints at the same place.
     #[error("route `{route}` segment {index} (waypoints {index} → {next}) has zero length", next = index + 1)]
     ZeroLengthSegment {

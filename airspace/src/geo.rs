@@ -71,6 +71,11 @@ pub enum ProjectionKind {
 /// its WGS-84 geodesic length that a sector may have: 0.1 %.
 pub const MAX_SCALE_ERROR: f64 = 1e-3;
 
+/// The farthest a segment's straight line in the plane may stray from its
+/// geodesic (checked at the geodesic's middle), m: 0.05 nmi. A segment is
+/// flown as the straight line, so a longer one must be split by waypoints.
+pub const MAX_CHORD_STRAY: f64 = 92.6;
+
 /// A transverse Mercator projection fixed to one central meridian and hemisphere.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Projection {

@@ -8,10 +8,10 @@
 //! opposite directions are refused.
 
 use crate::error::GeometryError;
-use crate::geo::{LatLon, Projection, ProjectionKind, MAX_SCALE_ERROR};
+use crate::geo::{LatLon, Projection, ProjectionKind, MAX_CHORD_STRAY, MAX_SCALE_ERROR};
 use crate::route::Route;
 use crate::units::to_nmi;
-use geographiclib_rs::{Geodesic, InverseGeodesic};
+use geographiclib_rs::{DirectGeodesic, Geodesic, InverseGeodesic};
 use glam::DVec2;
 use serde::{Deserialize, Serialize};
 
@@ -113,10 +113,23 @@ impl Sector {
         let geodesic = Geodesic::wgs84();
         for r in routes {
             let (mut along, mut planar) = (0.0, 0.0);
-            for w in r.waypoints.windows(2) {
-                let d: f64 = geodesic.inverse(w[0].lat, w[0].lon, w[1].lat, w[1].lon);
+            for (index, w) in r.waypoints.windows(2).enumerate() {
+                let (d, azimuth, _, _): (f64, f64, f64, f64) =
+                    geodesic.inverse(w[0].lat, w[0].lon, w[1].lat, w[1].lon);
                 along += d;
-                planar += projection.project(w[0]).distance(projection.project(w[1]));
+                let (a, b) = (projection.project(w[0]), projection.project(w[1]));
+                planar += a.distance(b);
+                // The straight segment in the plane against the geodesic, at its middle.
+                let (lat, lon) = geodesic.direct(w[0].lat, w[0].lon, azimuth, d / 2.0);
+                let middle = projection.project(LatLon::new(lat, lon));
+                let stray = distance_to_segment(middle, a, b);
+                if stray > MAX_CHORD_STRAY {
+                    return Err(GeometryError::SegmentStrays {
+                        route: r.id.clone(),
+                        index,
+                        stray_nmi: to_nmi(stray),
+                    });
+                }
             }
             // Zero-length routes are Route::new's to refuse.
             if along > 0.0 && (planar / along - 1.0).abs() > MAX_SCALE_ERROR {
@@ -353,6 +366,14 @@ fn meet(
     }
     intersections[start..].sort_by(|x, y| x.along[0].total_cmp(&y.along[0]));
     Ok(())
+}
+
+/// Distance from `p` to the segment `a`–`b`.
+fn distance_to_segment(p: DVec2, a: DVec2, b: DVec2) -> f64 {
+    let ab = b - a;
+    let t =
+        if ab.length_squared() > 0.0 { ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0) } else { 0.0 };
+    p.distance(a + ab * t)
 }
 
 #[cfg(test)]

@@ -91,3 +91,28 @@ fn the_centred_frame_accepts_a_sector_its_utm_zone_cannot() {
     let sector = Sector::from_geographic_in(&routes, ProjectionKind::Centred).unwrap();
     assert_relative_eq!(to_nmi(sector.routes()[0].length()), geodesic_nmi(&routes[0]), max_relative = 1e-3);
 }
+
+#[test]
+fn a_segment_whose_straight_line_strays_from_its_geodesic_is_refused_and_split_it_loads() {
+    // 2,580 nmi from the equator to 43° N (a fuzzed case that was accepted
+    // with its crossings 0.2 nmi or more from where the routes meet on the
+    // Earth): one straight segment in the plane is not the geodesic.
+    let (from, to) = ((0.0, -90.5), (43.0, -91.8));
+    let crossing = route("w", &[(41.0, -95.0), (41.5, -88.0)]);
+    let long = [crossing.clone(), route("long", &[from, to])];
+    assert!(matches!(
+        Sector::from_geographic_in(&long, ProjectionKind::UtmZone),
+        Err(GeometryError::SegmentStrays { ref route, index: 0, stray_nmi }) if route == "long" && stray_nmi > 0.05
+    ));
+    // The same geodesic with a waypoint every 1/40 of it.
+    let g = Geodesic::wgs84();
+    let (s12, azi1, _, _): (f64, f64, f64, f64) = g.inverse(from.0, from.1, to.0, to.1);
+    let points: Vec<(f64, f64)> = (0..=40)
+        .map(|k| {
+            geographiclib_rs::DirectGeodesic::direct(&g, from.0, from.1, azi1, s12 * f64::from(k) / 40.0)
+        })
+        .collect();
+    let split = [crossing, route("long", &points)];
+    let sector = Sector::from_geographic_in(&split, ProjectionKind::UtmZone).unwrap();
+    assert_relative_eq!(to_nmi(sector.routes()[1].length()), to_nmi(s12), max_relative = 1e-3);
+}

@@ -476,10 +476,12 @@ fn geometry_field(
             Some(i) => (format!("routes[{i}].waypoints"), Some(routes.get_ref()[i].span())),
             None => ("routes".into(), Some(routes.span())),
         },
-        GeometryError::ProjectionScale { route, .. } => match index_of(route) {
-            Some(i) => (format!("routes[{i}].waypoints"), Some(routes.get_ref()[i].span())),
-            None => ("routes".into(), Some(routes.span())),
-        },
+        GeometryError::ProjectionScale { route, .. } | GeometryError::SegmentStrays { route, .. } => {
+            match index_of(route) {
+                Some(i) => (format!("routes[{i}].waypoints"), Some(routes.get_ref()[i].span())),
+                None => ("routes".into(), Some(routes.span())),
+            }
+        }
         _ => ("routes".into(), Some(routes.span())),
     }
 }

@@ -26,6 +26,7 @@ mod draw;
 mod error;
 pub mod file;
 pub mod generate;
+pub mod oracle;
 
 pub use bluesky::{bluesky_scenario, EntryTimes};
 pub use draw::{draw_svg, draw_svg_with};

@@ -33,7 +33,9 @@ proptest! {
     ) {
         prop_assert_eq!(&generate(family, seed), &generate(family, seed), "the same seed gives the same sector");
         let g = generate_at(family, seed, centre);
-        let s = Scenario::from_toml(&g.text, "generated").map_err(|e| TestCaseError::fail(e.to_string()))?.summary();
+        let scenario = Scenario::from_toml(&g.text, "generated").map_err(|e| TestCaseError::fail(e.to_string()))?;
+        prop_assert!(scenarios::oracle::check(&scenario).is_ok(), "{:?}", scenarios::oracle::check(&scenario));
+        let s = scenario.summary();
         for r in &s.route_details {
             prop_assert!((r.length_nmi / r.great_circle_nmi - 1.0).abs() <= 1e-3, "{r:?}");
         }

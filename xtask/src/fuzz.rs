@@ -1,7 +1,9 @@
 //! `cargo xtask fuzz`: hostile inputs driven through the library entry
 //! points in-process — sector files (parse, validate, describe, build an
 //! environment, fly a few steps) and checkpoint files (load, restore) — with
-//! every panic caught and every case timed. Cases come from a seeded
+//! every panic caught and every case timed. Every accepted sector is also
+//! checked against its geodesics (`scenarios::oracle`): an accepted sector
+//! whose plane disagrees with its file is a wrong answer. Cases come from a seeded
 //! generator, so a failing case is found again by its seed and index.
 
 use anyhow::{bail, Result};
@@ -121,13 +123,27 @@ fn mutate(base: &str, rng: &mut ChaCha8Rng) -> String {
     lines.join("\n")
 }
 
+/// What a sector case came to.
+#[derive(PartialEq)]
+enum Outcome {
+    Refused,
+    Accepted,
+    /// Accepted, but its geometry disagrees with the oracle.
+    Wrong,
+}
+
 /// One sector case through every entry point a user's file reaches.
-fn sector_case(text: &str, seed: u64) -> bool {
-    let Ok(scenario) = scenarios::Scenario::from_toml(text, "fuzz.toml") else { return false };
+fn sector_case(text: &str, seed: u64) -> Outcome {
+    let Ok(scenario) = scenarios::Scenario::from_toml(text, "fuzz.toml") else { return Outcome::Refused };
+    if scenarios::oracle::check(&scenario).is_err() {
+        return Outcome::Wrong;
+    }
     let _ = scenario.summary();
     let _ = scenarios::draw_svg(&scenario);
     let _ = scenarios::bluesky_scenario(&scenario, seed, scenarios::EntryTimes::Scheduled);
-    let Ok(mut env) = agents::Env::new(scenario, agents::EnvConfig::default()) else { return true };
+    let Ok(mut env) = agents::Env::new(scenario, agents::EnvConfig::default()) else {
+        return Outcome::Accepted;
+    };
     env.reset(seed);
     let mut d = agents::Decisions::default();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -143,7 +159,7 @@ fn sector_case(text: &str, seed: u64) -> bool {
             break;
         }
     }
-    true
+    Outcome::Accepted
 }
 
 /// One checkpoint case: `bytes` damaged and loaded as a policy.
@@ -195,7 +211,7 @@ pub fn run(args: FuzzArgs) -> Result<()> {
     };
     let damaged = dir.join("damaged.safetensors");
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
-    let (mut accepted, mut loaded, mut panics, mut slow) = (0u64, 0u64, 0u64, 0u64);
+    let (mut accepted, mut loaded, mut panics, mut slow, mut wrong) = (0u64, 0u64, 0u64, 0u64, 0u64);
     let mut slowest = Duration::ZERO;
     // Panics are counted and saved, not printed by the default hook.
     std::panic::set_hook(Box::new(|_| {}));
@@ -206,9 +222,10 @@ pub fn run(args: FuzzArgs) -> Result<()> {
         let took = t.elapsed();
         slowest = slowest.max(took);
         let bad = match outcome {
-            Ok(ok) => {
-                accepted += u64::from(ok);
-                took > SLOW
+            Ok(outcome) => {
+                accepted += u64::from(outcome != Outcome::Refused);
+                wrong += u64::from(outcome == Outcome::Wrong);
+                took > SLOW || outcome == Outcome::Wrong
             }
             Err(_) => {
                 panics += 1;
@@ -237,14 +254,14 @@ pub fn run(args: FuzzArgs) -> Result<()> {
     let _ = std::panic::take_hook();
     std::fs::remove_dir_all(&dir).ok();
     println!(
-        "{} sector cases ({accepted} accepted, the rest refused with an error) and {} checkpoint cases ({loaded} damaged and still loadable): \
-         {panics} panics, {slow} over {} s, slowest {:.3} s",
+        "{} sector cases ({accepted} accepted, the rest refused with an error; {wrong} accepted with a geometry the geodesic oracle disagrees with) \
+         and {} checkpoint cases ({loaded} damaged and still loadable): {panics} panics, {slow} over {} s, slowest {:.3} s",
         args.cases,
         args.cases.div_ceil(50),
         SLOW.as_secs(),
         slowest.as_secs_f64()
     );
-    if panics > 0 || slow > 0 {
+    if panics > 0 || slow > 0 || wrong > 0 {
         bail!("failing cases written to {}", args.out.display());
     }
     Ok(())
