@@ -92,7 +92,8 @@ impl Sector {
     /// A sector from routes in latitude/longitude, projected once by a
     /// projection of `kind` ([`Projection::for_points`]). Refused when a
     /// route's projected length differs from its WGS-84 geodesic length by
-    /// more than [`crate::geo::MAX_SCALE_ERROR`].
+    /// more than [`crate::geo::MAX_SCALE_ERROR`], or a segment's straight line
+    /// strays from its geodesic by more than [`crate::geo::MAX_CHORD_STRAY`].
     pub fn from_geographic_in(routes: &[GeoRoute], kind: ProjectionKind) -> Result<Self, GeometryError> {
         for r in routes {
             for (index, p) in r.waypoints.iter().enumerate() {
@@ -111,18 +112,20 @@ impl Sector {
         }
         let projection = Projection::for_points(kind, routes.iter().flat_map(|r| &r.waypoints));
         let geodesic = Geodesic::wgs84();
+        let mut planar_routes = Vec::with_capacity(routes.len());
         for r in routes {
+            // Each waypoint projected once, for the checks and the route.
+            let points: Vec<DVec2> = r.waypoints.iter().map(|&p| projection.project(p)).collect();
             let (mut along, mut planar) = (0.0, 0.0);
-            for (index, w) in r.waypoints.windows(2).enumerate() {
+            for (index, (w, ab)) in r.waypoints.windows(2).zip(points.windows(2)).enumerate() {
                 let (d, azimuth, _, _): (f64, f64, f64, f64) =
                     geodesic.inverse(w[0].lat, w[0].lon, w[1].lat, w[1].lon);
                 along += d;
-                let (a, b) = (projection.project(w[0]), projection.project(w[1]));
-                planar += a.distance(b);
+                planar += ab[0].distance(ab[1]);
                 // The straight segment in the plane against the geodesic, at its middle.
                 let (lat, lon) = geodesic.direct(w[0].lat, w[0].lon, azimuth, d / 2.0);
                 let middle = projection.project(LatLon::new(lat, lon));
-                let stray = distance_to_segment(middle, a, b);
+                let stray = distance_to_segment(middle, ab[0], ab[1]);
                 if stray > MAX_CHORD_STRAY {
                     return Err(GeometryError::SegmentStrays {
                         route: r.id.clone(),
@@ -140,11 +143,9 @@ impl Sector {
                     central_meridian: projection.central_meridian(),
                 });
             }
+            planar_routes.push(Route::new(r.id.clone(), points)?);
         }
-        let planar = routes
-            .iter()
-            .map(|r| Route::new(r.id.clone(), r.waypoints.iter().map(|&p| projection.project(p)).collect()))
-            .collect::<Result<Vec<_>, _>>()?;
+        let planar = planar_routes;
         let mut sector = Self::from_planar(planar)?;
         sector.projection = Some(projection);
         Ok(sector)
