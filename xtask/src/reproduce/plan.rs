@@ -11,7 +11,8 @@ pub enum Profile {
     /// Every table on tiny budgets (CI): minutes.
     Smoke,
     /// Case A only, MAASA and D2MAV-A trained to the paper's convergence
-    /// (or 500 episodes) against the baselines: about 10 minutes on 2 cores.
+    /// (or 500 episodes) against the baselines: 10–14 minutes on 2 cores, by
+    /// CPU kind (the README's table).
     Quick,
     /// Every table in at most 2 hours on 2 cores: A 600 episodes, B and D
     /// 1,500, C 1,000 and its sweeps 700 (short of the paper's convergence

@@ -63,20 +63,6 @@ impl Results<'_> {
         self.curves.iter().find(|x| x.condition == *c && x.framework == f).map(|x| x.scores.as_slice())
     }
 
-    /// A learned cell's budget note when its run is far below the paper's.
-    fn budget_note(&self, c: &Condition, f: Framework) -> String {
-        let Some(scores) = self.curve(c, f) else { return String::new() };
-        let (pm, pd) = paper::convergence(c.case);
-        let paper = if f == Framework::Maasa { pm } else { pd };
-        let converged = first_convergence(scores, ROLLING_WINDOW, PERFECT_SCORE).is_some();
-        match paper {
-            _ if converged => String::new(),
-            Some(p) if scores.len() as u64 * 2 >= p => String::new(),
-            Some(p) => format!(" — trained {} ep., paper converged at {p}", scores.len()),
-            None => format!(" — trained {} ep., paper did not converge in 150,000", scores.len()),
-        }
-    }
-
     fn learned_cell(&self, c: &Condition, f: Framework, with_los: bool) -> String {
         match self.find(c, Tested::Learned(f), LosDetection::Exact) {
             None => "not run".into(),
@@ -86,9 +72,27 @@ impl Results<'_> {
                 } else {
                     String::new()
                 };
-                format!("{}{los}{}", t.cell(), self.budget_note(c, f))
+                format!("{}{los}{}", t.cell(), self.curve(c, f).map_or(String::new(), |s| budget_note(c, f, s)))
             }
         }
+    }
+}
+
+/// A learned cell's budget note when its run is far below the paper's.
+/// The paper gives convergence only for each case's main setting, so a
+/// sweep cell (Tables VI–VII) says only that it did not converge.
+fn budget_note(c: &Condition, f: Framework, scores: &[f64]) -> String {
+    if first_convergence(scores, ROLLING_WINDOW, PERFECT_SCORE).is_some() {
+        return String::new();
+    }
+    if !c.is_main() {
+        return format!(" — trained {} ep., not converged", scores.len());
+    }
+    let (pm, pd) = paper::convergence(c.case);
+    match if f == Framework::Maasa { pm } else { pd } {
+        Some(p) if scores.len() as u64 * 2 >= p => String::new(),
+        Some(p) => format!(" — trained {} ep., paper converged at {p}", scores.len()),
+        None => format!(" — trained {} ep., paper did not converge in 150,000", scores.len()),
     }
 }
 
@@ -381,7 +385,19 @@ fn shield_table(md: &mut String, r: &Results<'_>) {
 
 #[cfg(test)]
 mod tests {
-    use super::machines_line;
+    use super::{budget_note, machines_line, Case, Condition, Framework};
+
+    #[test]
+    fn only_a_main_setting_quotes_the_papers_convergence() {
+        let short = vec![40.0; 700];
+        let main = Condition::main(Case::C);
+        assert_eq!(budget_note(&main, Framework::Maasa, &short), " — trained 700 ep., paper converged at 81539");
+        let one_model = Condition { models: 1, ..main };
+        assert_eq!(budget_note(&one_model, Framework::Maasa, &short), " — trained 700 ep., not converged");
+        let window = Condition { interarrival_max: 8.0, ..main };
+        assert_eq!(budget_note(&window, Framework::D2mavA, &short), " — trained 700 ep., not converged");
+        assert_eq!(budget_note(&one_model, Framework::Maasa, &[50.0; 150]), "");
+    }
 
     #[test]
     fn one_machine_is_named_once_and_several_with_their_stage_counts() {
