@@ -442,14 +442,26 @@ pub fn train(
 
 /// The training scores of a run's episode log, in episode order.
 pub fn read_scores(log: &Path) -> Result<Vec<f64>> {
-    let mut r = csv::Reader::from_path(log).with_context(|| format!("cannot read {}", log.display()))?;
-    let col = r.headers()?.iter().position(|h| h == "score");
-    let col = col.with_context(|| format!("{} has no score column", log.display()))?;
+    let file = std::fs::File::open(log).with_context(|| format!("cannot read {}", log.display()))?;
+    scores_in(file, log)
+}
+
+/// The score column of an episode log read from `reader`; `name` is the
+/// file it came from, for the messages.
+pub fn scores_in(reader: impl std::io::Read, name: &Path) -> Result<Vec<f64>> {
+    let mut r = csv::Reader::from_reader(reader);
+    let col = r
+        .headers()
+        .with_context(|| format!("cannot read {}", name.display()))?
+        .iter()
+        .position(|h| h == "score");
+    let col = col.with_context(|| format!("{} has no score column", name.display()))?;
     r.records()
         .enumerate()
         .map(|(i, row)| {
-            let s = row?.get(col).and_then(|s| s.parse().ok());
-            s.with_context(|| format!("{}: bad score in row {}", log.display(), i + 2))
+            let row = row.with_context(|| format!("{}: bad row {}", name.display(), i + 2))?;
+            let s = row.get(col).and_then(|s| s.parse().ok());
+            s.with_context(|| format!("{}: bad score in row {}", name.display(), i + 2))
         })
         .collect()
 }

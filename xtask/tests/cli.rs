@@ -773,3 +773,35 @@ fn a_run_is_tested_with_the_sight_it_was_trained_with() {
     assert!(!ok && err.contains("config.env.max_intruders = 4"), "{err}");
     std::fs::remove_dir_all(dir).ok();
 }
+
+#[test]
+fn study_tables_name_the_record_and_field_they_cannot_read() {
+    let dir = std::env::temp_dir().join(format!("xtask-records-{}", std::process::id()));
+    for sub in ["real-baselines", "real-warnings", "real-planner", "real-learning"] {
+        std::fs::create_dir_all(dir.join(sub)).unwrap();
+    }
+    let records = dir.to_str().unwrap();
+    let (ok, _, err) = xtask(&["study", "tables", "--records", records]);
+    assert!(!ok && err.contains("has no S-hold-zones.json record"), "{err}");
+    let warning = dir.join("real-warnings/x-hold-zones.json");
+    std::fs::write(&warning, r#"{"mean_score": 20.0, "warnings": {"losses": 3}}"#).unwrap();
+    let (ok, _, err) = xtask(&["study", "tables", "--records", records]);
+    assert!(!ok && err.contains("has no x-hold-reachable.json"), "{err}");
+    for rule in ["reachable", "paper"] {
+        std::fs::copy(&warning, dir.join(format!("real-warnings/x-hold-{rule}.json"))).unwrap();
+        std::fs::copy(&warning, dir.join(format!("real-warnings/x-mvp-{rule}.json"))).unwrap();
+    }
+    std::fs::copy(&warning, dir.join("real-warnings/x-mvp-zones.json")).unwrap();
+    std::fs::copy(&warning, dir.join("real-baselines/x-random.json")).unwrap();
+    std::fs::copy(&warning, dir.join("real-baselines/x-rule.json")).unwrap();
+    let (ok, _, err) = xtask(&["study", "tables", "--records", records]);
+    assert!(!ok && err.contains("x-mvp-reachable.json: no field `/aircraft_lost`"), "{err}");
+    std::fs::write(
+        dir.join("real-warnings/x-mvp-reachable.json"),
+        r#"{"mean_score": 20.0, "aircraft_lost": -1}"#,
+    )
+    .unwrap();
+    let (ok, _, err) = xtask(&["study", "tables", "--records", records]);
+    assert!(!ok && err.contains("field `/aircraft_lost` is not a count (-1)"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

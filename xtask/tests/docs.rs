@@ -51,3 +51,27 @@ fn every_cited_path_exists() {
     }
     assert!(missing.is_empty(), "paths cited but not in the repository:\n{}", missing.join("\n"));
 }
+
+/// `docs/real-airspace.md` carries every line `cargo xtask study tables`
+/// regenerates from the committed records: a figure there that the records
+/// do not give, or a record the document has not caught up with, fails.
+#[test]
+fn real_airspace_tables_match_their_records() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args(["study", "tables", "--records"])
+        .arg(root.join("docs/study/runs"))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "study tables failed: {}", String::from_utf8_lossy(&out.stderr));
+    let tables = String::from_utf8(out.stdout).unwrap();
+    let doc = std::fs::read_to_string(root.join("docs/real-airspace.md")).unwrap();
+    let lines: std::collections::HashSet<&str> = doc.lines().collect();
+    let missing: Vec<&str> = tables.lines().filter(|l| !l.is_empty() && !lines.contains(l)).collect();
+    assert!(tables.lines().count() > 40, "the tables came out nearly empty:\n{tables}");
+    assert!(
+        missing.is_empty(),
+        "docs/real-airspace.md lacks these lines of `study tables`:\n{}",
+        missing.join("\n")
+    );
+}

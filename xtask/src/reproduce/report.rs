@@ -72,7 +72,11 @@ impl Results<'_> {
                 } else {
                     String::new()
                 };
-                format!("{}{los}{}", t.cell(), self.curve(c, f).map_or(String::new(), |s| budget_note(c, f, s)))
+                format!(
+                    "{}{los}{}",
+                    t.cell(),
+                    self.curve(c, f).map_or(String::new(), |s| budget_note(c, f, s))
+                )
             }
         }
     }
@@ -391,7 +395,10 @@ mod tests {
     fn only_a_main_setting_quotes_the_papers_convergence() {
         let short = vec![40.0; 700];
         let main = Condition::main(Case::C);
-        assert_eq!(budget_note(&main, Framework::Maasa, &short), " — trained 700 ep., paper converged at 81539");
+        assert_eq!(
+            budget_note(&main, Framework::Maasa, &short),
+            " — trained 700 ep., paper converged at 81539"
+        );
         let one_model = Condition { models: 1, ..main };
         assert_eq!(budget_note(&one_model, Framework::Maasa, &short), " — trained 700 ep., not converged");
         let window = Condition { interarrival_max: 8.0, ..main };

@@ -1,5 +1,5 @@
-//! `cargo xtask study`: the convergence study's scoreboard from training run
-//! folders — episodes (and wall time) to reach rolling means of 45, 48, 49.5
+//! `cargo xtask study RUN...`: the convergence study's scoreboard from
+//! training run folders — episodes to reach rolling means of 45, 48, 49.5
 //! and 50, the best rolling mean, and the learning curves as a figure.
 
 use anyhow::Result;
@@ -13,10 +13,10 @@ use std::path::PathBuf;
 const THRESHOLDS: [f64; 4] = [45.0, 48.0, 49.5, 50.0];
 
 #[derive(Args)]
-pub struct StudyArgs {
+pub struct CurvesArgs {
     /// Training run folders (of `cargo xtask train`).
     #[arg(required = true)]
-    runs: Vec<PathBuf>,
+    pub runs: Vec<PathBuf>,
     /// Where to write the figure (STEM.png and STEM.svg).
     #[arg(long)]
     figure: Option<PathBuf>,
@@ -25,7 +25,7 @@ pub struct StudyArgs {
     title: String,
 }
 
-pub fn run(args: StudyArgs) -> Result<()> {
+pub fn run(args: CurvesArgs) -> Result<()> {
     let mut md = String::new();
     let _ = writeln!(
         md,

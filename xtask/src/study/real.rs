@@ -1,0 +1,259 @@
+//! `cargo xtask study tables`: the tables of `docs/real-airspace.md` from the
+//! committed records, so that every figure there can be regenerated and
+//! checked (`xtask/tests/docs.rs` fails when the document and the records
+//! disagree).
+//!
+//! The records are `eval --json` outputs: `real-baselines/S-{random,rule}.json`,
+//! `real-warnings/S-{hold,mvp}-{paper,reachable,zones}.json` (S under the
+//! three intruder rules), `real-planner/S-planner.json`, and one folder per
+//! training run in `real-learning/` (`config.json`, `best.json`,
+//! `episodes.csv.gz`, `test.json` when it was tested).
+
+use anyhow::{bail, Context, Result};
+use flate2::read::GzDecoder;
+use serde_json::Value;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// The intruder rules the warning records compare, in column order.
+const RULES: [&str; 3] = ["paper", "reachable", "zones"];
+
+/// Training episodes per block of the learning table's curve column.
+const BLOCK: usize = 100;
+
+/// A JSON record with the file it came from, for the messages.
+struct Record {
+    path: PathBuf,
+    value: Value,
+}
+
+impl Record {
+    fn read(path: &Path) -> Result<Self> {
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+        let value = serde_json::from_str(&text).with_context(|| format!("{} is not JSON", path.display()))?;
+        Ok(Self { path: path.to_path_buf(), value })
+    }
+
+    /// The field at `pointer` (`/warnings/late`), or an error naming file and field.
+    fn field(&self, pointer: &str) -> Result<&Value> {
+        self.value.pointer(pointer).with_context(|| format!("{}: no field `{pointer}`", self.path.display()))
+    }
+
+    fn num(&self, pointer: &str) -> Result<f64> {
+        let v = self.field(pointer)?;
+        v.as_f64()
+            .with_context(|| format!("{}: field `{pointer}` is not a number ({v})", self.path.display()))
+    }
+
+    fn count(&self, pointer: &str) -> Result<u64> {
+        let v = self.field(pointer)?;
+        v.as_u64().with_context(|| format!("{}: field `{pointer}` is not a count ({v})", self.path.display()))
+    }
+}
+
+/// Every `*.json` of a records folder, by file stem.
+fn folder(dir: &Path) -> Result<BTreeMap<String, Record>> {
+    let mut out = BTreeMap::new();
+    for path in sorted_entries(dir)? {
+        if path.extension().is_some_and(|e| e == "json") {
+            let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            out.insert(stem, Record::read(&path)?);
+        }
+    }
+    Ok(out)
+}
+
+fn sorted_entries(dir: &Path) -> Result<Vec<PathBuf>> {
+    let entries = std::fs::read_dir(dir).with_context(|| format!("cannot read {}", dir.display()))?;
+    let mut paths = entries.map(|e| e.map(|e| e.path())).collect::<std::io::Result<Vec<_>>>()?;
+    paths.sort();
+    Ok(paths)
+}
+
+fn get<'a>(records: &'a BTreeMap<String, Record>, dir: &Path, stem: &str) -> Result<&'a Record> {
+    records.get(stem).with_context(|| format!("{} has no {stem}.json", dir.display()))
+}
+
+/// The four tables, as Markdown.
+pub fn tables(records: &Path) -> Result<String> {
+    let (base_dir, warn_dir, plan_dir) =
+        (records.join("real-baselines"), records.join("real-warnings"), records.join("real-planner"));
+    let (base, warn, plan) = (folder(&base_dir)?, folder(&warn_dir)?, folder(&plan_dir)?);
+    let sectors: Vec<String> =
+        warn.keys().filter_map(|k| k.strip_suffix("-hold-zones")).map(str::to_owned).collect();
+    if sectors.is_empty() {
+        bail!("{} has no S-hold-zones.json record", warn_dir.display());
+    }
+    let mut md = String::new();
+
+    md.push_str("| sector | Hold | Random | rule | MVP | planner | MVP lost | planner lost (unresolved) | MVP / planner delay, s |\n");
+    md.push_str("|---|---|---|---|---|---|---|---|---|\n");
+    for s in &sectors {
+        let hold = get(&warn, &warn_dir, &format!("{s}-hold-reachable"))?;
+        let mvp = get(&warn, &warn_dir, &format!("{s}-mvp-reachable"))?;
+        let random = get(&base, &base_dir, &format!("{s}-random"))?;
+        let rule = get(&base, &base_dir, &format!("{s}-rule"))?;
+        let planner = match plan.get(&format!("{s}-planner")) {
+            Some(p) => [
+                format!("{:.2}", p.num("/mean_score")?),
+                format!("{} ({})", p.count("/aircraft_lost")?, p.count("/unresolved")?),
+                format!("{:.0}", p.num("/mean_delay_s")?),
+            ],
+            None => ["—".into(), "—".into(), "—".into()],
+        };
+        let _ = writeln!(
+            md,
+            "| {s} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {} | {} | {:.0} / {} |",
+            hold.num("/mean_score")?,
+            random.num("/mean_score")?,
+            rule.num("/mean_score")?,
+            mvp.num("/mean_score")?,
+            planner[0],
+            mvp.count("/aircraft_lost")?,
+            planner[1],
+            mvp.num("/mean_delay_s")?,
+            planner[2],
+        );
+    }
+
+    md.push_str("\n| sector | LOS pairs | both airborne ≥ 3 min | late, paper | late, reachable | late, zones | MVP: paper / reachable / zones |\n");
+    md.push_str("|---|---|---|---|---|---|---|\n");
+    let (mut late_total, mut long_total, mut pairs_total) = ([0u64; 3], 0, 0);
+    for s in &sectors {
+        let zones = get(&warn, &warn_dir, &format!("{s}-hold-zones"))?;
+        let mut late = [0u64; 3];
+        let mut mvp = Vec::new();
+        for (i, r) in RULES.iter().enumerate() {
+            late[i] = get(&warn, &warn_dir, &format!("{s}-hold-{r}"))?.count("/warnings/late")?;
+            late_total[i] += late[i];
+            mvp.push(format!("{:.2}", get(&warn, &warn_dir, &format!("{s}-mvp-{r}"))?.num("/mean_score")?));
+        }
+        let (pairs, long) = (zones.count("/warnings/losses")?, zones.count("/warnings/airborne_long")?);
+        pairs_total += pairs;
+        long_total += long;
+        let _ = writeln!(
+            md,
+            "| {s} | {pairs} | {long} | {} | {} | {} | {} |",
+            late[0],
+            late[1],
+            late[2],
+            mvp.join(" / ")
+        );
+    }
+    let share = |n: u64| format!("{n} ({:.1} %)", 100.0 * n as f64 / long_total.max(1) as f64);
+    let _ = writeln!(
+        md,
+        "| all | {pairs_total} | {long_total} | {} | {} | **{}** | |",
+        share(late_total[0]),
+        share(late_total[1]),
+        late_total[2]
+    );
+
+    let runs_dir = records.join("real-learning");
+    let runs = sorted_entries(&runs_dir)?
+        .into_iter()
+        .filter(|p| p.is_dir())
+        .map(|p| Run::read(&p))
+        .collect::<Result<Vec<_>>>()?;
+    md.push_str("\n| run | training score per 100 episodes | best 150-ep. rolling mean (episode) | test: score, aircraft lost, delay s |\n");
+    md.push_str("|---|---|---|---|\n");
+    for run in &runs {
+        let blocks: Vec<String> = run
+            .scores
+            .chunks(BLOCK)
+            .map(|b| format!("{:.1}", b.iter().sum::<f64>() / b.len() as f64))
+            .collect();
+        let test = run.test.as_ref().map_or(Ok("—".to_string()), test_cell)?;
+        let _ = writeln!(
+            md,
+            "| {} | {} | {:.2} ({}) | {test} |",
+            run.name,
+            blocks.join(" "),
+            run.best.num("/rolling_mean")?,
+            run.best.count("/episode")? + 1
+        );
+    }
+
+    md.push_str("\n| sector | rule | MVP | planner | plain PPO, test (seed) | kickstarted, test: score, lost, delay s (run) |\n");
+    md.push_str("|---|---|---|---|---|---|\n");
+    let mut by_sector: BTreeMap<&str, (Vec<&Run>, Vec<&Run>)> = BTreeMap::new();
+    for run in runs.iter().filter(|r| r.test.is_some()) {
+        let entry = by_sector.entry(run.sector.as_str()).or_default();
+        if run.kickstarted {
+            entry.1.push(run);
+        } else if run.intruders == "reachable" {
+            entry.0.push(run);
+        }
+    }
+    for (s, (plain, kicked)) in by_sector.iter().filter(|(_, (_, k))| !k.is_empty()) {
+        let tested =
+            |r: &Run| -> Result<f64> { r.test.as_ref().map_or(Ok(f64::NAN), |t| t.num("/mean_score")) };
+        let plain = plain
+            .iter()
+            .map(|r| Ok(format!("{:.2} (s{})", tested(r)?, r.seed)))
+            .collect::<Result<Vec<_>>>()?;
+        let kicked = kicked
+            .iter()
+            .map(|r| Ok(format!("{} ({})", test_cell(r.test.as_ref().expect("tested runs only"))?, r.name)))
+            .collect::<Result<Vec<_>>>()?;
+        let _ = writeln!(
+            md,
+            "| {s} | {:.2} | {:.2} | {:.2} | {} | {} |",
+            get(&base, &base_dir, &format!("{s}-rule"))?.num("/mean_score")?,
+            get(&warn, &warn_dir, &format!("{s}-mvp-reachable"))?.num("/mean_score")?,
+            get(&plan, &plan_dir, &format!("{s}-planner"))?.num("/mean_score")?,
+            if plain.is_empty() { "—".to_string() } else { plain.join(", ") },
+            kicked.join("; ")
+        );
+    }
+    Ok(md)
+}
+
+fn test_cell(t: &Record) -> Result<String> {
+    Ok(format!(
+        "{:.2}, {}, {:.0}",
+        t.num("/mean_score")?,
+        t.count("/aircraft_lost")?,
+        t.num("/mean_delay_s")?
+    ))
+}
+
+/// One training run's record.
+struct Run {
+    name: String,
+    sector: String,
+    seed: u64,
+    intruders: String,
+    kickstarted: bool,
+    scores: Vec<f64>,
+    best: Record,
+    test: Option<Record>,
+}
+
+impl Run {
+    fn read(dir: &Path) -> Result<Self> {
+        let config = Record::read(&dir.join("config.json"))?;
+        let text = |pointer: &str| -> Result<String> {
+            let v = config.field(pointer)?;
+            let s = v
+                .as_str()
+                .with_context(|| format!("{}: field `{pointer}` is not text", config.path.display()));
+            s.map(str::to_owned)
+        };
+        let log = dir.join("episodes.csv.gz");
+        let file = std::fs::File::open(&log).with_context(|| format!("cannot read {}", log.display()))?;
+        let test = dir.join("test.json");
+        Ok(Self {
+            name: dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
+            sector: text("/scenario")?,
+            seed: config.count("/config/seed")?,
+            intruders: text("/config/env/intruders")?,
+            kickstarted: config.value.pointer("/config/kickstart").is_some_and(|k| !k.is_null()),
+            scores: crate::train::scores_in(GzDecoder::new(file), &log)?,
+            best: Record::read(&dir.join("best.json"))?,
+            test: if test.exists() { Some(Record::read(&test)?) } else { None },
+        })
+    }
+}
