@@ -52,6 +52,26 @@ const BUILTIN: [(&str, &str); 4] = [
     ("d", include_str!("../data/d.toml")),
 ];
 
+/// The real-airspace suite (`data/real/`, built from X-Plane airway data by
+/// `data/real/build.sh`; sources and licence in `data/real/README.md`).
+const SUITE: [(&str, &str); 15] = [
+    ("benelux", include_str!("../data/real/benelux.toml")),
+    ("cn-east", include_str!("../data/real/cn-east.toml")),
+    ("de-south", include_str!("../data/real/de-south.toml")),
+    ("de-south-shared", include_str!("../data/real/de-south-shared.toml")),
+    ("es-central", include_str!("../data/real/es-central.toml")),
+    ("fr-paris", include_str!("../data/real/fr-paris.toml")),
+    ("it-north", include_str!("../data/real/it-north.toml")),
+    ("jp-central", include_str!("../data/real/jp-central.toml")),
+    ("uk-midlands", include_str!("../data/real/uk-midlands.toml")),
+    ("us-florida", include_str!("../data/real/us-florida.toml")),
+    ("us-midwest", include_str!("../data/real/us-midwest.toml")),
+    ("us-midwest-shared", include_str!("../data/real/us-midwest-shared.toml")),
+    ("us-northeast", include_str!("../data/real/us-northeast.toml")),
+    ("us-southwest", include_str!("../data/real/us-southwest.toml")),
+    ("us-texas", include_str!("../data/real/us-texas.toml")),
+];
+
 /// A loaded, valid sector with its traffic, aircraft and simulation settings.
 #[derive(Debug, Clone)]
 pub struct Scenario {
@@ -88,6 +108,25 @@ impl Scenario {
         let (n, text) =
             BUILTIN.iter().find(|(n, _)| *n == key).ok_or_else(|| ScenarioError::Unknown(name.into()))?;
         file::parse(text, &format!("builtin:{n}"))
+    }
+
+    /// The names of the real-airspace suite's sectors, in name order.
+    pub fn suite_names() -> impl Iterator<Item = &'static str> {
+        SUITE.iter().map(|(n, _)| *n)
+    }
+
+    /// A sector of the real-airspace suite by name (`jp-central`, ...).
+    ///
+    /// ```
+    /// let s = scenarios::Scenario::suite("jp-central")?;
+    /// assert_eq!((s.name.as_str(), s.sector.routes().len()), ("jp-central", 6));
+    /// assert!(scenarios::Scenario::suite("atlantis").is_err());
+    /// # Ok::<(), scenarios::ScenarioError>(())
+    /// ```
+    pub fn suite(name: &str) -> Result<Self, ScenarioError> {
+        let (n, text) =
+            SUITE.iter().find(|(n, _)| *n == name).ok_or_else(|| ScenarioError::Unknown(name.into()))?;
+        file::parse(text, &format!("suite:{n}"))
     }
 
     /// A sector from TOML text; `source_name` names it in errors.

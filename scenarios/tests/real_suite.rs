@@ -29,3 +29,24 @@ fn every_suite_sector_loads_and_names_its_source_and_license() {
     }
     assert!(crossings >= 12 * 6);
 }
+
+#[test]
+fn the_built_in_suite_is_every_file_of_the_folder() {
+    let mut files: Vec<String> = suite()
+        .iter()
+        .map(|(path, _)| Path::new(path).file_stem().unwrap().to_string_lossy().into_owned())
+        .collect();
+    files.sort();
+    let built_in: Vec<&str> = Scenario::suite_names().collect();
+    assert_eq!(built_in, files);
+    for name in built_in {
+        let file = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("data/real/{name}.toml"));
+        let from_file = Scenario::from_path(&file).unwrap();
+        let s = Scenario::suite(name).unwrap();
+        let (mut a, mut b) = (s.summary(), from_file.summary());
+        assert_eq!(a.source, format!("suite:{name}"));
+        (a.source, b.source) = (String::new(), String::new());
+        assert_eq!(format!("{a:?}"), format!("{b:?}"), "{name}");
+        assert_eq!(s.name, from_file.name);
+    }
+}

@@ -187,28 +187,45 @@ struct PlannerOutput<'a> {
     mean_delay_s: f64,
 }
 
-fn planner(args: &EvalArgs, scenario: &Scenario) -> Result<()> {
+/// The planner's plans of `episodes` test episodes from `seed`, summed up.
+pub struct PlannerTest {
+    pub score: eval::Stats,
+    pub aircraft_lost: usize,
+    pub unresolved: usize,
+    /// Over the episodes with an aircraft at its goal.
+    pub delay_s: eval::Stats,
+}
+
+pub fn planner_test(scenario: &Scenario, episodes: usize, seed: u64) -> PlannerTest {
     use rayon::prelude::*;
+    let plans: Vec<agents::planner::Plan> = (0..episodes as u64)
+        .into_par_iter()
+        .map(|i| agents::planner::plan_episode(scenario, agents::episode_seed(seed, i)))
+        .collect();
+    PlannerTest {
+        score: eval::Stats::of(plans.iter().map(|p| p.score as f64)),
+        aircraft_lost: plans.iter().map(|p| p.lost).sum(),
+        unresolved: plans.iter().map(|p| p.unresolved).sum(),
+        delay_s: eval::Stats::of(plans.iter().map(|p| p.mean_delay_s).filter(|d| d.is_finite())),
+    }
+}
+
+fn planner(args: &EvalArgs, scenario: &Scenario) -> Result<()> {
     if args.shield.is_some() {
         anyhow::bail!("--shield: the planner flies its own plan; a shield cannot override it");
     }
-    let plans: Vec<agents::planner::Plan> = (0..args.episodes as u64)
-        .into_par_iter()
-        .map(|i| agents::planner::plan_episode(scenario, agents::episode_seed(args.seed, i)))
-        .collect();
-    let score = eval::Stats::of(plans.iter().map(|p| p.score as f64));
-    let delay = eval::Stats::of(plans.iter().map(|p| p.mean_delay_s).filter(|d| d.is_finite()));
+    let t = planner_test(scenario, args.episodes, args.seed);
     let out = PlannerOutput {
         scenario: &scenario.name,
         policy: "planner",
         episodes: args.episodes,
-        mean_score: score.mean,
-        std_score: score.std,
-        median_score: score.median,
+        mean_score: t.score.mean,
+        std_score: t.score.std,
+        median_score: t.score.median,
         los_detection: scenario.sim.los_detection.name(),
-        aircraft_lost: plans.iter().map(|p| p.lost).sum(),
-        unresolved: plans.iter().map(|p| p.unresolved).sum(),
-        mean_delay_s: delay.mean,
+        aircraft_lost: t.aircraft_lost,
+        unresolved: t.unresolved,
+        mean_delay_s: t.delay_s.mean,
     };
     if args.json {
         println!("{}", serde_json::to_string_pretty(&out)?);

@@ -316,6 +316,7 @@ fn reproduce_smoke_every_table_and_one_report_apart_or_killed() {
         "Real time",
         "Stage times",
         "Profile **Smoke**",
+        "## Real airspace",
     ] {
         assert!(report.contains(heading), "report lacks {heading}");
     }
@@ -331,17 +332,21 @@ fn reproduce_smoke_every_table_and_one_report_apart_or_killed() {
     assert_eq!(summary["budget"]["profile"], "Smoke");
     // Every stage keeps its time, so budgets are sized from measured runs.
     let times = summary["stage_seconds"].as_array().expect("summary has stage times");
-    assert_eq!(times.len(), 120);
+    assert_eq!(times.len(), 126);
     assert!(times.iter().all(|t| t[1].as_f64().is_some_and(|s| s >= 0.0)), "{times:?}");
     assert!(report.contains("| train-a-m3-i6-maasa | 2 |"), "{report}");
+    assert!(report.contains("| train-real-jp-central-maasa | 2 |"), "{report}");
+    let real = report.split("## Real airspace").nth(1).and_then(|s| s.split("\n## ").next()).unwrap();
+    assert!(real.contains("| jp-central | ") && real.contains(" lost, ") && real.contains(" % |"), "{real}");
     // ... and the machine it computed on: one here, named once in the header.
     let machines = summary["stage_machines"].as_array().expect("summary has stage machines");
     let machine = machines[0][1].as_str().expect("a stage names its machine");
     assert!(machines.iter().all(|m| m[1] == machine), "{machines:?}");
     assert!(report.contains(&format!("Computed on {machine} (a seeded run")), "{report}");
     // 8 conditions × 2 trainings, + tests under 2 detections: 4 main
-    // conditions × (6 policies alone + 5 shielded) and 4 sweeps × 2 frameworks.
-    assert_eq!(std::fs::read_dir(dir.join("stages")).unwrap().count(), 16 + 2 * (4 * 11 + 4 * 2));
+    // conditions × (6 policies alone + 5 shielded) and 4 sweeps × 2
+    // frameworks; + a real sector's training and its 5 tests.
+    assert_eq!(std::fs::read_dir(dir.join("stages")).unwrap().count(), 16 + 2 * (4 * 11 + 4 * 2) + 6);
     assert!(report.contains("What the paper's check misses") && report.contains("## Conventions"));
     let shield = report.split("## Runtime assurance").nth(1).and_then(|s| s.split("\n## ").next());
     let shield = shield.expect("report has the runtime-assurance table");
@@ -360,9 +365,9 @@ fn reproduce_smoke_every_table_and_one_report_apart_or_killed() {
     let (ok, list, err) = xtask(&["reproduce", "--profile", "smoke", "--list-stages", "--json"]);
     assert!(ok, "{err}");
     let list: Vec<serde_json::Value> = serde_json::from_str(&list).unwrap();
-    assert_eq!(list.len(), 120);
+    assert_eq!(list.len(), 126);
     let (ok, _, err) = xtask(&["reproduce", "--profile", "smoke", "--out", out, "--collect", "--quiet"]);
-    assert!(!ok && err.contains("120 of 120 stages are not finished"), "{err}");
+    assert!(!ok && err.contains("126 of 126 stages are not finished"), "{err}");
     for wave in 0..=1 {
         let mut indices: Vec<String> =
             list.iter().filter(|s| s["wave"] == wave).map(|s| s["index"].to_string()).collect();

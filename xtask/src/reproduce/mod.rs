@@ -21,7 +21,7 @@ use clap::Args;
 use eval::{Stats, TEST_SEED_BASE};
 use learning::{Framework, LearnedPolicy};
 use plan::{Budget, Case, Condition, Guard, Profile, Stage};
-use report::{Cell, Curve, Results};
+use report::{Cell, Curve, RealCell, Results};
 use serde::Serialize;
 use stages::Stages;
 use std::fmt::Write as _;
@@ -92,6 +92,8 @@ struct Summary<'a> {
     convergence: Vec<(String, &'static str, Option<usize>, usize)>,
     /// (condition, policy, detection, shielded, result).
     tests: Vec<(String, &'static str, &'static str, bool, &'a stages::TestResult)>,
+    /// (real sector, policy, result): exact detection, the recipe's intruder rule.
+    real_tests: Vec<(&'static str, &'static str, &'a stages::RealResult)>,
     realtime_ms_per_step: Option<(usize, f64, f64)>,
 }
 
@@ -130,6 +132,7 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
     }
 
     let (mut curves, mut cells, mut missing, mut timings) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut real_curves, mut real_cells) = (Vec::new(), Vec::new());
     for (stage, finished) in all.iter().zip(run_waves(&stages, &all, jobs)?) {
         let finished = match finished {
             Ok(f) => f,
@@ -147,6 +150,10 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
             (stages::Output::Test(result), Stage::Test(condition, tested, detection, guard)) => {
                 cells.push(Cell { condition, tested, detection, guard, result })
             }
+            (stages::Output::Scores(scores), Stage::TrainReal(sector)) => real_curves.push((sector, scores)),
+            (stages::Output::Real(result), Stage::TestReal(sector, tested)) => {
+                real_cells.push(RealCell { sector, tested, result })
+            }
             _ => unreachable!("a stage gives the output of its kind"),
         }
     }
@@ -162,7 +169,8 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
     stages.progress.finish();
     let realtime = realtime(&stages, &conditions)?;
     let seconds = (!args.collect).then(|| started.elapsed().as_secs_f64());
-    let results = Results { budget: &budget, curves, cells, realtime, seconds, timings };
+    let results =
+        Results { budget: &budget, curves, cells, real_curves, real_cells, realtime, seconds, timings };
 
     let mut md = report::markdown(&results);
     let stems = figures::draw(&args.out.join("figures"), &results)?;
@@ -187,7 +195,7 @@ fn run_waves(stages: &Stages<'_>, all: &[Stage], jobs: usize) -> Result<Vec<Resu
     let waves = all.iter().map(Stage::wave).max().map_or(0, |w| w + 1);
     for wave in 0..waves {
         let mut order: Vec<usize> = (0..all.len()).filter(|&i| all[i].wave() == wave).collect();
-        order.sort_by_key(|&i| !matches!(all[i], Stage::Train(..)));
+        order.sort_by_key(|&i| !matches!(all[i], Stage::Train(..) | Stage::TrainReal(_)));
         let next = std::sync::atomic::AtomicUsize::new(0);
         let done = std::sync::Mutex::new(Vec::new());
         std::thread::scope(|scope| {
@@ -223,7 +231,8 @@ fn list(all: &[Stage], budget: &Budget, json: bool) -> Result<()> {
             needs: s.needs().iter().map(Stage::name).collect(),
             episodes: match s {
                 Stage::Train(c, _) => Some(budget.episodes(c)),
-                Stage::Test(..) => None,
+                Stage::TrainReal(_) => Some(budget.real_episodes),
+                Stage::Test(..) | Stage::TestReal(..) => None,
             },
         })
         .collect();
@@ -266,6 +275,7 @@ fn write_data(out: &std::path::Path, r: &Results<'_>) -> Result<()> {
                 (c.condition.key(), c.tested.key(), c.detection.name(), c.guard == Guard::Shielded, &c.result)
             })
             .collect(),
+        real_tests: r.real_cells.iter().map(|c| (c.sector.0, c.tested.key(), &c.result)).collect(),
         realtime_ms_per_step: r.realtime,
     };
     write::atomic(&out.join("summary.json"), serde_json::to_string_pretty(&summary)?.as_bytes())?;

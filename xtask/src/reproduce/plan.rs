@@ -26,6 +26,11 @@ pub enum Profile {
     Converge,
     /// The paper's budget and PPO preset: 150k training episodes, 200 test episodes.
     Paper,
+    /// Real airspace: four sectors of the suite where MVP falls short of
+    /// the planner's ceiling, MAASA trained 1,000 episodes with the
+    /// `c10f1` recipe ([`real_recipe`]) beside Hold, rule, MVP and the
+    /// planner; 100 test episodes, exact detection.
+    Real,
 }
 
 /// What a profile spends.
@@ -48,6 +53,10 @@ pub struct Budget {
     pub preset: Preset,
     /// Arithmetic of the network's matrix products (training and tests).
     pub precision: Precision,
+    /// Sectors of the real-airspace suite (`scenarios::Scenario::suite`).
+    pub real: Vec<Sector>,
+    /// Training episodes of each real sector's run.
+    pub real_episodes: u64,
 }
 
 impl Budget {
@@ -64,9 +73,16 @@ impl Budget {
             sweeps,
             preset,
             precision: Precision::F32,
+            real: Vec::new(),
+            real_episodes: 0,
         };
         match p {
-            Profile::Smoke => Budget { aircraft: Some(6), ..budget(2, 2, all, true, Preset::Ours) },
+            Profile::Smoke => Budget {
+                aircraft: Some(6),
+                real: vec![Sector("jp-central")],
+                real_episodes: 2,
+                ..budget(2, 2, all, true, Preset::Ours)
+            },
             // Measured (docs/convergence.md, "The budget is the schedule"): the
             // learning rate anneals to 0 over the budget, and on a budget of
             // 500 MAASA's and D2MAV-A's seed 1 reach rolling means of 49.80
@@ -96,6 +112,15 @@ impl Budget {
                 ..budget(3_000, 200, all, false, Preset::Ours)
             },
             Profile::Paper => budget(150_000, 200, all, true, Preset::Paper),
+            // docs/real-airspace.md, "Kickstarting from the rule policy": on
+            // 1,000 episodes the recipe's seed-1 runs test at 43.74 / 43.10 /
+            // 39.86 / 41.82 (MVP 39.58 / 41.86 / 41.14 / 41.84), each run
+            // 20–36 min two side by side (AMD EPYC, AVX2): two waves of two.
+            Profile::Real => Budget {
+                real: ["jp-central", "es-central", "de-south", "us-texas"].map(Sector).to_vec(),
+                real_episodes: 1_000,
+                ..budget(0, 100, Vec::new(), false, Preset::Ours)
+            },
         }
     }
 }
@@ -123,9 +148,35 @@ impl Budget {
         if let Some(e) = self.sweep_episodes.filter(|_| self.sweeps) {
             per_run.push_str(&format!(", {e} on C's sweeps (Tables VI–VII)"));
         }
-        format!("up to {per_run} training episodes per run")
+        let paper = (!self.cases.is_empty())
+            .then(|| format!("up to {per_run} training episodes per run (stopping at convergence)"));
+        let real = (!self.real.is_empty()).then(|| {
+            let names: Vec<&str> = self.real.iter().map(|s| s.0).collect();
+            format!("{} training episodes on each real sector ({})", self.real_episodes, names.join(", "))
+        });
+        paper.into_iter().chain(real).collect::<Vec<_>>().join("; ")
     }
 }
+
+/// A sector of the real-airspace suite, by its name there.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct Sector(pub &'static str);
+
+/// The recipe of the real-airspace runs (`docs/real-airspace.md`, `c10f1`):
+/// MAASA, preset `ours`, the `reachable` intruder rule, kickstarted from the
+/// rule policy with a weight of 10 falling linearly to a floor of 1 at
+/// episode 1,000. Seed-for-seed the runs of the study's records.
+pub fn real_recipe(episodes: u64, seed: u64) -> learning::TrainConfig {
+    use learning::kickstart::{Kickstart, Teacher};
+    let mut c = learning::TrainConfig::preset(Preset::Ours, Framework::Maasa, episodes, seed);
+    c.env.intruders = agents::IntruderRule::Reachable;
+    c.kickstart = Some(Kickstart { teacher: Teacher::Rule, coef: 10.0, episodes: 1_000, floor: 1.0 });
+    c
+}
+
+/// What the real-airspace table flies on every sector.
+pub const REAL_TESTED: [Tested; 5] =
+    [Tested::Hold, Tested::Rule, Tested::Mvp, Tested::Planner, Tested::Learned(Framework::Maasa)];
 
 /// A case study of the paper.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -193,6 +244,9 @@ pub enum Tested {
     Hold,
     Rule,
     Mvp,
+    /// The centralised planner that knows the episode's traffic
+    /// (`agents::planner`): the real-airspace table's ceiling.
+    Planner,
 }
 
 impl Tested {
@@ -205,6 +259,7 @@ impl Tested {
             Tested::Hold => "hold",
             Tested::Rule => "rule",
             Tested::Mvp => "mvp",
+            Tested::Planner => "planner",
         }
     }
 }
@@ -274,6 +329,10 @@ pub fn tested(c: &Condition) -> Vec<(Tested, Guard)> {
 pub enum Stage {
     Train(Condition, Framework),
     Test(Condition, Tested, LosDetection, Guard),
+    /// MAASA trained on a real sector with [`real_recipe`].
+    TrainReal(Sector),
+    /// A policy of [`REAL_TESTED`] on a real sector, alone, exact detection.
+    TestReal(Sector, Tested),
 }
 
 impl Stage {
@@ -282,6 +341,8 @@ impl Stage {
         match self {
             Stage::Train(c, f) => format!("train-{}-{}", c.key(), f.name()),
             Stage::Test(c, t, d, g) => format!("test-{}-{}-{}{}", c.key(), t.key(), d.name(), g.suffix()),
+            Stage::TrainReal(s) => format!("train-real-{}-maasa", s.0),
+            Stage::TestReal(s, t) => format!("test-real-{}-{}-exact", s.0, t.key()),
         }
     }
 
@@ -289,6 +350,7 @@ impl Stage {
     pub fn needs(&self) -> Option<Stage> {
         match *self {
             Stage::Test(c, Tested::Learned(f), _, _) => Some(Stage::Train(c, f)),
+            Stage::TestReal(s, Tested::Learned(_)) => Some(Stage::TrainReal(s)),
             _ => None,
         }
     }
@@ -320,12 +382,14 @@ pub struct StageSettings {
 impl Budget {
     /// The settings `stage` runs under.
     pub fn settings(&self, stage: &Stage) -> StageSettings {
-        let (c, learned, test) = match *stage {
-            Stage::Train(c, _) => (c, true, false),
-            Stage::Test(c, t, _, _) => (c, matches!(t, Tested::Learned(_)), true),
+        let (episodes, learned, test) = match *stage {
+            Stage::Train(c, _) => (self.episodes(&c), true, false),
+            Stage::Test(c, t, _, _) => (self.episodes(&c), matches!(t, Tested::Learned(_)), true),
+            Stage::TrainReal(_) => (self.real_episodes, true, false),
+            Stage::TestReal(_, t) => (self.real_episodes, matches!(t, Tested::Learned(_)), true),
         };
         StageSettings {
-            train_episodes: learned.then(|| self.episodes(&c)),
+            train_episodes: learned.then_some(episodes),
             test_episodes: test.then_some(self.test_episodes),
             aircraft: self.aircraft,
             preset: learned.then_some(self.preset),
@@ -343,6 +407,10 @@ pub fn stages(budget: &Budget) -> Vec<Stage> {
         for (t, g) in tested(&c) {
             out.extend(DETECTIONS.iter().map(|&d| Stage::Test(c, t, d, g)));
         }
+    }
+    for &s in &budget.real {
+        out.push(Stage::TrainReal(s));
+        out.extend(REAL_TESTED.iter().map(|&t| Stage::TestReal(s, t)));
     }
     out.sort_by_key(Stage::wave);
     out
@@ -385,8 +453,8 @@ mod tests {
         assert!(sweeps.iter().all(|c| b.episodes(c) == 7));
         let main: Vec<u64> = Case::ALL.iter().map(|&c| b.episodes(&Condition::main(c))).collect();
         assert_eq!(main, [10, 20, 30, 40]);
-        assert!(b
-            .describe()
-            .ends_with("30 on C, 40 on D, 7 on C's sweeps (Tables VI–VII) training episodes per run"));
+        assert!(b.describe().contains(
+            "30 on C, 40 on D, 7 on C's sweeps (Tables VI–VII) training episodes per run (stopping"
+        ));
     }
 }

@@ -3,8 +3,8 @@
 //! could give (LOS under the paper's check and under exact detection).
 
 use super::paper;
-use super::plan::{Budget, Case, Condition, Guard, Stage, Tested, FRAMEWORKS};
-use super::stages::{Cost, TestResult, TRAIN_SEED};
+use super::plan::{Budget, Case, Condition, Guard, Sector, Stage, Tested, FRAMEWORKS, REAL_TESTED};
+use super::stages::{Cost, RealResult, TestResult, TRAIN_SEED};
 use airspace::LosDetection;
 use eval::curves::{first_convergence, rolling_mean, PERFECT_SCORE, ROLLING_WINDOW};
 use eval::TEST_SEED_BASE;
@@ -27,11 +27,21 @@ pub struct Cell {
     pub result: TestResult,
 }
 
+/// A real-airspace test cell's result.
+pub struct RealCell {
+    pub sector: Sector,
+    pub tested: Tested,
+    pub result: RealResult,
+}
+
 /// Everything the report is made of.
 pub struct Results<'a> {
     pub budget: &'a Budget,
     pub curves: Vec<Curve>,
     pub cells: Vec<Cell>,
+    /// Each real sector's training scores.
+    pub real_curves: Vec<(Sector, Vec<f64>)>,
+    pub real_cells: Vec<RealCell>,
     /// Case D at its peak: (aircraft, ms per step, ms per aircraft).
     pub realtime: Option<(usize, f64, f64)>,
     /// Wall time; `None` when collected from stages run apart.
@@ -106,7 +116,7 @@ pub fn markdown(r: &Results<'_>) -> String {
     let _ = writeln!(md, "# Reproduction report\n");
     let _ = writeln!(
         md,
-        "Profile **{:?}**: {} (stopping at convergence), PPO preset `{}`, products in {}, {} test episodes per cell{}, seeds: training {TRAIN_SEED}, test base {TEST_SEED_BASE:#x}. {}. {} \
+        "Profile **{:?}**: {}, PPO preset `{}`, products in {}, {} test episodes per cell{}, seeds: training {TRAIN_SEED}, test base {TEST_SEED_BASE:#x}. {}. {} \
          (a seeded run is bit for bit the same on one CPU kind, another run on another). \
          The paper trained up to 150,000 episodes and tested 200: a smaller budget is not a result to compare as equal, and cells say so.\n",
         b.profile,
@@ -146,6 +156,28 @@ pub fn markdown(r: &Results<'_>) -> String {
     );
     let _ = writeln!(md, "Cells are `mean ± std (median)` of the score (aircraft that reached their goal without a loss of separation).\n");
 
+    if !b.cases.is_empty() {
+        paper_tables(&mut md, r);
+    }
+    if !b.real.is_empty() {
+        real_table(&mut md, r);
+    }
+    let _ = writeln!(md, "\n## Real time\n");
+    match r.realtime {
+        Some((n, ms, per)) => {
+            let _ = writeln!(md, "Case D at its peak, {n} aircraft: {ms:.2} ms per decision step for the whole sector ({per:.3} ms per aircraft), against a 12 s decision step (median of 21).");
+        }
+        None => {
+            let _ = writeln!(md, "Not measured.");
+        }
+    }
+    stage_times(&mut md, r);
+    md
+}
+
+/// Tables IV–IX of the paper's case studies.
+fn paper_tables(md: &mut String, r: &Results<'_>) {
+    let b = r.budget;
     let _ = writeln!(md, "## Table IV — training episodes until convergence ({ROLLING_WINDOW}-episode rolling mean = {PERFECT_SCORE})\n");
     let _ = writeln!(md, "| case | MAASA | D2MAV-A | MAASA best rolling mean | D2MAV-A best rolling mean | paper MAASA | paper D2MAV-A |\n|---|---|---|---|---|---|---|");
     for &case in &b.cases {
@@ -232,7 +264,7 @@ pub fn markdown(r: &Results<'_>) -> String {
         }
     }
 
-    shield_table(&mut md, r);
+    shield_table(md, r);
 
     let _ =
         writeln!(md, "\n## Table VI — case C, number of models (score; aircraft lost, exact detection)\n");
@@ -278,18 +310,47 @@ pub fn markdown(r: &Results<'_>) -> String {
             w(ours.map(|x| x.1)),
         );
     }
+}
 
-    let _ = writeln!(md, "\n## Real time\n");
-    match r.realtime {
-        Some((n, ms, per)) => {
-            let _ = writeln!(md, "Case D at its peak, {n} aircraft: {ms:.2} ms per decision step for the whole sector ({per:.3} ms per aircraft), against a 12 s decision step (median of 21).");
-        }
-        None => {
-            let _ = writeln!(md, "Not measured.");
-        }
+/// The real-airspace table: each sector's learned MAASA beside Hold, the
+/// rule policy, MVP and the planner's ceiling, on the same test episodes.
+fn real_table(md: &mut String, r: &Results<'_>) {
+    let b = r.budget;
+    let _ = writeln!(md, "\n## Real airspace — learned against the classical resolver and the planner's ceiling (exact detection)\n");
+    let _ = writeln!(md, "Sectors of the real-airspace suite (`scenarios/data/real/`). MAASA trained {} episodes on each, seed {TRAIN_SEED}, with the `c10f1` recipe (preset `{}`, intruder rule `reachable`, kickstarted from the rule policy: weight 10 falling linearly to 1 at episode 1,000, then kept), its best weights tested; every policy flies the same {} test episodes with the `reachable` rule. \
+                     Cells: score mean ± std, aircraft lost, mean delay of the aircraft at their goal. \
+                     The planner knows the whole episode's traffic in advance: a reference ceiling for speed-only control, not a policy an aircraft could fly.\n",
+        b.real_episodes, b.preset.name(), b.test_episodes);
+    let _ = writeln!(md, "| sector | Hold | rule | MVP | planner (arrivals unresolved) | MAASA | MAASA's best rolling mean (episode) | MAASA − MVP | MAASA / planner |\n|---|---|---|---|---|---|---|---|---|");
+    for &sector in &b.real {
+        let find =
+            |t: Tested| r.real_cells.iter().find(|c| c.sector == sector && c.tested == t).map(|c| &c.result);
+        let cell = |t: &RealResult| {
+            format!("{:.2} ± {:.2}, {} lost, {:.0} s", t.mean, t.std, t.aircraft_lost, t.delay_s)
+        };
+        let mut row: Vec<String> = REAL_TESTED
+            .iter()
+            .map(|&t| match (find(t), t) {
+                (None, _) => "not run".into(),
+                (Some(x), Tested::Planner) => format!("{} ({})", cell(x), x.unresolved.unwrap_or(0)),
+                (Some(x), _) => cell(x),
+            })
+            .collect();
+        let best = r.real_curves.iter().find(|(s, _)| *s == sector).and_then(|(_, scores)| {
+            let full = scores.len() >= ROLLING_WINDOW;
+            let means = rolling_mean(scores, ROLLING_WINDOW);
+            let skip = if full { ROLLING_WINDOW - 1 } else { 0 };
+            means.into_iter().enumerate().skip(skip).max_by(|x, y| x.1.total_cmp(&y.1))
+        });
+        row.push(best.map_or("not run".into(), |(i, m)| format!("{m:.2} ({})", i + 1)));
+        let (learned, mvp, planner) =
+            (find(Tested::Learned(Framework::Maasa)), find(Tested::Mvp), find(Tested::Planner));
+        row.push(learned.zip(mvp).map_or("—".into(), |(l, m)| format!("{:+.2}", l.mean - m.mean)));
+        row.push(
+            learned.zip(planner).map_or("—".into(), |(l, p)| format!("{:.0} %", 100.0 * l.mean / p.mean)),
+        );
+        let _ = writeln!(md, "| {} | {} |", sector.0, row.join(" | "));
     }
-    stage_times(&mut md, r);
-    md
 }
 
 /// The machines the stages computed on, each with its count of stages when
@@ -324,9 +385,9 @@ fn stage_times(md: &mut String, r: &Results<'_>) {
     let _ = writeln!(md, "\n## Stage times\n");
     let _ = writeln!(md, "Seconds of the process that finished each stage (a training resumed after a kill counts only its last process; stages run side by side share the machine).\n");
     let _ = writeln!(md, "| training | episodes played | seconds | s per episode |\n|---|---|---|---|");
-    for curve in &r.curves {
-        let stage = Stage::Train(curve.condition, curve.framework);
-        let episodes = curve.scores.len();
+    let paper = r.curves.iter().map(|c| (Stage::Train(c.condition, c.framework), c.scores.len()));
+    let real = r.real_curves.iter().map(|(s, scores)| (Stage::TrainReal(*s), scores.len()));
+    for (stage, episodes) in paper.chain(real) {
         let seconds =
             r.timings.iter().find(|(s, _)| *s == stage).and_then(|(_, c)| c.as_ref()).map(|c| c.seconds);
         let (secs, per) = match seconds {
@@ -338,7 +399,7 @@ fn stage_times(md: &mut String, r: &Results<'_>) {
     let tests: Vec<f64> = r
         .timings
         .iter()
-        .filter(|(s, _)| matches!(s, Stage::Test(..)))
+        .filter(|(s, _)| matches!(s, Stage::Test(..) | Stage::TestReal(..)))
         .filter_map(|(_, c)| c.as_ref())
         .map(|c| c.seconds)
         .collect();

@@ -3,7 +3,7 @@
 //! what is missing. Training runs call `learning` through the training
 //! command's run loop; test cells call `eval` directly.
 
-use super::plan::{Budget, Condition, Guard, Stage, StageSettings, Tested};
+use super::plan::{real_recipe, Budget, Condition, Guard, Sector, Stage, StageSettings, Tested};
 use crate::progress::Progress;
 use crate::train::{self, RunOptions, LOG};
 use crate::write;
@@ -79,6 +79,21 @@ impl TestResult {
     }
 }
 
+/// The stored result of one real-airspace test cell (exact detection).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct RealResult {
+    pub mean: f64,
+    pub std: f64,
+    pub aircraft_lost: usize,
+    pub episodes: usize,
+    /// Mean delay of the aircraft at their goal, s.
+    pub delay_s: f64,
+    /// The planner's arrivals with no candidate speed adding no loss.
+    pub unresolved: Option<usize>,
+    /// Which weights a learned policy was tested with.
+    pub weights: Option<String>,
+}
+
 /// Runs a profile's stages into `out`, each once.
 pub struct Stages<'a> {
     pub out: &'a Path,
@@ -100,6 +115,8 @@ pub enum Output {
     Scores(Vec<f64>),
     /// A test cell.
     Test(TestResult),
+    /// A real-airspace test cell.
+    Real(RealResult),
 }
 
 /// A finished stage: its output and what it cost.
@@ -173,6 +190,22 @@ impl Stages<'_> {
         self.out.join("runs").join(format!("{}-{}", c.key(), f.name()))
     }
 
+    /// A real sector's training run folder.
+    pub fn real_run_dir(&self, s: Sector) -> PathBuf {
+        self.out.join("runs").join(format!("real-{}-maasa", s.0))
+    }
+
+    /// A real sector, with the budget's traffic.
+    fn real_scenario(&self, s: Sector) -> Result<Scenario> {
+        let mut scenario = Scenario::suite(s.0)?;
+        scenario.sim.los_detection = LosDetection::Exact;
+        if let Some(n) = self.budget.aircraft {
+            scenario.traffic.aircraft = n;
+        }
+        scenario.traffic.validate()?;
+        Ok(scenario)
+    }
+
     /// The scenario of a condition, with the budget's traffic.
     pub fn scenario(&self, c: &Condition) -> Result<Scenario> {
         let mut s = Scenario::builtin(c.case.key())?;
@@ -199,6 +232,14 @@ impl Stages<'_> {
             Stage::Test(c, t, d, g) => {
                 let (result, cost) = self.test(&c, t, d, g)?;
                 (Output::Test(result), cost)
+            }
+            Stage::TrainReal(s) => {
+                let (scores, cost) = self.train_real(s)?;
+                (Output::Scores(scores), cost)
+            }
+            Stage::TestReal(s, t) => {
+                let (result, cost) = self.test_real(s, t)?;
+                (Output::Real(result), cost)
             }
         };
         Ok(Finished { output, cost })
@@ -265,19 +306,87 @@ impl Stages<'_> {
         let (_, cost) = self.cached(&Stage::Train(*c, f), || {
             let mut config = TrainConfig::preset(self.budget.preset, f, self.budget.episodes(c), TRAIN_SEED);
             config.env.reward_functions = RewardParams::first(c.models);
-            config.ppo.precision = self.budget.precision;
-            if let Some(w) = self.workers {
-                anyhow::ensure!((1..=1024).contains(&w), "--workers must be 1 to 1024, got {w}");
-                config.workers = w;
-            }
-            let run =
-                RunOptions { out: dir.clone(), resume: true, checkpoint_every: 20, until_converged: true };
-            train::train(self.scenario(c)?, config, &run, |_, done, _| {
-                self.progress.message(&format!("train {} {}: episode {done}", c.key(), f.name()))
-            })?;
-            Ok(true)
+            self.run_training(self.scenario(c)?, config, &dir, true, &format!("{} {}", c.key(), f.name()))
         })?;
         Ok((train::read_scores(&dir.join(LOG))?, cost))
+    }
+
+    /// Trains MAASA on a real sector with the recipe (once); returns its
+    /// training scores and cost. Not stopped at the paper's convergence,
+    /// as the study's runs were not.
+    pub fn train_real(&self, s: Sector) -> Result<(Vec<f64>, Option<Cost>)> {
+        let dir = self.real_run_dir(s);
+        let (_, cost) = self.cached(&Stage::TrainReal(s), || {
+            let config = real_recipe(self.budget.real_episodes, TRAIN_SEED);
+            self.run_training(self.real_scenario(s)?, config, &dir, false, &format!("real {}", s.0))
+        })?;
+        Ok((train::read_scores(&dir.join(LOG))?, cost))
+    }
+
+    /// One training run into `dir` with the budget's precision and workers.
+    fn run_training(
+        &self,
+        scenario: Scenario,
+        mut config: TrainConfig,
+        dir: &Path,
+        until_converged: bool,
+        label: &str,
+    ) -> Result<bool> {
+        config.ppo.precision = self.budget.precision;
+        if let Some(w) = self.workers {
+            anyhow::ensure!((1..=1024).contains(&w), "--workers must be 1 to 1024, got {w}");
+            config.workers = w;
+        }
+        let run = RunOptions { out: dir.to_path_buf(), resume: true, checkpoint_every: 20, until_converged };
+        train::train(scenario, config, &run, |_, done, _| {
+            self.progress.message(&format!("train {label}: episode {done}"))
+        })?;
+        Ok(true)
+    }
+
+    /// Tests a policy of the real-airspace table on a real sector (once).
+    pub fn test_real(&self, s: Sector, tested: Tested) -> Result<(RealResult, Option<Cost>)> {
+        let stage = Stage::TestReal(s, tested);
+        if let Some(needed) = stage.needs().filter(|n| !self.result_file(n).exists() && !self.collect) {
+            bail!("stage {} needs stage {} finished first (see --list-stages)", stage.name(), needed.name());
+        }
+        self.cached(&stage, || {
+            let scenario = self.real_scenario(s)?;
+            let episodes = self.budget.test_episodes;
+            if tested == Tested::Planner {
+                let t = crate::eval::planner_test(&scenario, episodes, TEST_SEED_BASE);
+                return Ok(RealResult {
+                    mean: t.score.mean,
+                    std: t.score.std,
+                    aircraft_lost: t.aircraft_lost,
+                    episodes,
+                    delay_s: t.delay_s.mean,
+                    unresolved: Some(t.unresolved),
+                    weights: None,
+                });
+            }
+            let config = real_recipe(self.budget.real_episodes, TRAIN_SEED).env;
+            let (name, weights) = match tested {
+                Tested::Learned(_) => {
+                    let file = crate::policies::weights_file(&self.real_run_dir(s));
+                    let label = file.file_name().map(|n| n.to_string_lossy().into_owned());
+                    (file.display().to_string(), label)
+                }
+                other => (other.key().to_owned(), None),
+            };
+            let models = config.reward_functions.len();
+            let make = crate::policies::factory(&name, &scenario, models, (false, self.budget.precision))?;
+            let e = evaluate(&scenario, &config, &*make, episodes, TEST_SEED_BASE);
+            Ok(RealResult {
+                mean: e.score.mean,
+                std: e.score.std,
+                aircraft_lost: e.aircraft_lost,
+                episodes,
+                delay_s: e.delay_s.mean,
+                unresolved: None,
+                weights,
+            })
+        })
     }
 
     /// Tests a policy under a condition and a detection convention, alone
