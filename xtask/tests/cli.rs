@@ -550,12 +550,13 @@ fn stress_tables_every_policy_at_every_density() {
 }
 
 #[test]
-fn fuzzed_sector_files_and_checkpoints_never_panic() {
+fn fuzzed_sector_files_checkpoints_and_command_lines_never_panic() {
     let dir = std::env::temp_dir().join(format!("xtask-fuzz-{}", std::process::id()));
     let (ok, out, err) = xtask(&["fuzz", "--cases", "2000", "--seed", "7", "--out", dir.to_str().unwrap()]);
     assert!(ok, "{out}{err}");
     assert!(out.contains("0 panics, 0 over 2 s"), "{out}");
     assert!(out.contains("(0 damaged and still loadable)"), "{out}");
+    assert!(out.contains("20 command-line cases (") && out.contains("): 0 failed"), "{out}");
     std::fs::remove_dir_all(dir).ok();
 }
 

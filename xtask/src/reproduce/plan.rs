@@ -26,7 +26,7 @@ pub enum Profile {
     Converge,
     /// The paper's budget and PPO preset: 150k training episodes, 200 test episodes.
     Paper,
-    /// Real airspace: four sectors of the suite where MVP falls short of
+    /// Real airspace: three sectors of the suite where MVP falls short of
     /// the planner's ceiling, MAASA trained 1,000 episodes with the
     /// `c10f1` recipe ([`real_recipe`]) beside Hold, rule, MVP and the
     /// planner; 100 test episodes, exact detection.
@@ -114,10 +114,11 @@ impl Budget {
             Profile::Paper => budget(150_000, 200, all, true, Preset::Paper),
             // docs/real-airspace.md, "Kickstarting from the rule policy": on
             // 1,000 episodes the recipe's seed-1 runs test at 43.74 / 43.10 /
-            // 39.86 / 41.82 (MVP 39.58 / 41.86 / 41.14 / 41.84), each run
-            // 20–36 min two side by side (AMD EPYC, AVX2): two waves of two.
+            // 39.86 (MVP 39.58 / 41.86 / 41.14): above MVP, above it by
+            // less, below it. Three trainings on two cores: two side by
+            // side, then one alone ("The `real` profile" there for times).
             Profile::Real => Budget {
-                real: ["jp-central", "es-central", "de-south", "us-texas"].map(Sector).to_vec(),
+                real: ["jp-central", "es-central", "de-south"].map(Sector).to_vec(),
                 real_episodes: 1_000,
                 ..budget(0, 100, Vec::new(), false, Preset::Ours)
             },

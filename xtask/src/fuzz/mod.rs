@@ -1,13 +1,17 @@
 //! `cargo xtask fuzz`: hostile inputs driven through the library entry
 //! points in-process — sector files (parse, validate, describe, build an
 //! environment, fly a few steps) and checkpoint files (load, restore) — with
-//! every panic caught and every case timed. Every accepted sector is also
+//! every panic caught and every case timed, and hostile command lines run
+//! as child processes ([`cli`]). Every accepted sector is also
 //! checked against its geodesics (`scenarios::oracle`): an accepted sector
 //! whose plane disagrees with its file is a wrong answer. Cases come from a seeded
 //! generator, so a failing case is found again by its seed and index.
 
+mod cli;
+
 use anyhow::{bail, Result};
 use clap::Args;
+use cli::{CliCases, CliOutcome};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -29,6 +33,9 @@ pub struct FuzzArgs {
     /// Where failing cases are written.
     #[arg(long, default_value = "out/fuzz")]
     out: PathBuf,
+    /// One command-line case per this many sector cases (0: none).
+    #[arg(long, default_value_t = 100)]
+    cli_every: u64,
 }
 
 /// Values that have broken parsers and arithmetic before.
@@ -190,10 +197,10 @@ fn checkpoint_case(bytes: &[u8], rng: &mut ChaCha8Rng, path: &std::path::Path) -
 
 pub fn run(args: FuzzArgs) -> Result<()> {
     let bases = [
-        include_str!("../../scenarios/data/a.toml"),
-        include_str!("../../scenarios/data/b.toml"),
-        include_str!("../../scenarios/data/c.toml"),
-        include_str!("../../scenarios/data/d.toml"),
+        include_str!("../../../scenarios/data/a.toml"),
+        include_str!("../../../scenarios/data/b.toml"),
+        include_str!("../../../scenarios/data/c.toml"),
+        include_str!("../../../scenarios/data/d.toml"),
     ];
     // A real checkpoint to damage: one update of a tiny run.
     let dir = std::env::temp_dir().join(format!("xtask-fuzz-{}", std::process::id()));
@@ -210,6 +217,8 @@ pub fn run(args: FuzzArgs) -> Result<()> {
         std::fs::read(&p)?
     };
     let damaged = dir.join("damaged.safetensors");
+    let commands = if args.cli_every > 0 { Some(CliCases::new(&dir.join("cli"))?) } else { None };
+    let (mut cli_refused, mut cli_stopped, mut cli_failed, mut cli_cases) = (0u64, 0u64, 0u64, 0u64);
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
     let (mut accepted, mut loaded, mut panics, mut slow, mut wrong) = (0u64, 0u64, 0u64, 0u64, 0u64);
     let mut slowest = Duration::ZERO;
@@ -238,6 +247,31 @@ pub fn run(args: FuzzArgs) -> Result<()> {
         if bad {
             crate::write::atomic(&args.out.join(format!("case-{}-{i}.toml", args.seed)), text.as_bytes())?;
         }
+        if let Some(commands) = commands.as_ref().filter(|_| i % args.cli_every == 0) {
+            let argv = commands.draw(&mut rng);
+            cli_cases += 1;
+            match commands.run(&argv)? {
+                CliOutcome::Succeeded => {}
+                CliOutcome::Refused => cli_refused += 1,
+                CliOutcome::Stopped => {
+                    cli_stopped += 1;
+                    // Kept to look at: a long job is not a failure, a hang would be.
+                    let case = serde_json::json!({ "argv": argv, "why": "still running at the time limit" });
+                    crate::write::atomic(
+                        &args.out.join(format!("stopped-{}-{i}.json", args.seed)),
+                        serde_json::to_string_pretty(&case)?.as_bytes(),
+                    )?;
+                }
+                CliOutcome::Failed(why) => {
+                    cli_failed += 1;
+                    let case = serde_json::json!({ "argv": argv, "why": why });
+                    crate::write::atomic(
+                        &args.out.join(format!("command-{}-{i}.json", args.seed)),
+                        serde_json::to_string_pretty(&case)?.as_bytes(),
+                    )?;
+                }
+            }
+        }
         if i % 50 == 0 {
             match catch_unwind(AssertUnwindSafe(|| checkpoint_case(&ckpt_bytes, &mut rng, &damaged))) {
                 Ok(r) => loaded += u64::from(r?),
@@ -261,7 +295,11 @@ pub fn run(args: FuzzArgs) -> Result<()> {
         SLOW.as_secs(),
         slowest.as_secs_f64()
     );
-    if panics > 0 || slow > 0 || wrong > 0 {
+    println!(
+        "{cli_cases} command-line cases ({cli_refused} refused with a clear error, {cli_stopped} long jobs accepted and stopped): \
+         {cli_failed} failed (a panic, an abort, an unclear refusal or a file named that is not there)"
+    );
+    if panics > 0 || slow > 0 || wrong > 0 || cli_failed > 0 {
         bail!("failing cases written to {}", args.out.display());
     }
     Ok(())
