@@ -25,7 +25,8 @@ fn every_shipped_sector_agrees_with_its_geodesics() {
         }
     }
     // Well inside the bounds: the oracle's tolerance is not what passes them.
-    assert!(worst.length_error < 6e-4 && worst.intersection_nmi < 0.1, "{worst:?}");
+    // Worst measured: 0.049 % and 0.045 nmi.
+    assert!(worst.length_error < 6e-4 && worst.intersection_nmi < 0.06, "{worst:?}");
 }
 
 #[test]
@@ -42,4 +43,19 @@ fn a_sector_whose_plane_does_not_match_its_file_is_caught() {
         Err(Disagreement::Intersection { apart_nmi, .. }) => assert!(apart_nmi > INTERSECTION_TOLERANCE_NMI),
         other => panic!("expected an intersection disagreement, got {other:?}"),
     }
+}
+
+#[test]
+fn the_equator_and_the_prime_meridian_cross_at_the_origin() {
+    // By symmetry both geodesics cross at (0°, 0°), the middle of each
+    // route, and the plane (centred on 0°) finds the crossing there too.
+    let text = "name = \"origin\"\nprojection = \"centred\"\n\
+        [[routes]]\nid = \"equator\"\nwaypoints = [{ lat = 0.0, lon = -1.0 }, { lat = 0.0, lon = 1.0 }]\n\
+        [[routes]]\nid = \"meridian\"\nwaypoints = [{ lat = -1.0, lon = 0.0 }, { lat = 1.0, lon = 0.0 }]\n";
+    let s = Scenario::from_toml(text, "origin.toml").unwrap();
+    let x = &s.sector.intersections()[0];
+    let half = |r: usize| s.sector.routes()[r].length() / 2.0;
+    assert!((x.along[0] - half(0)).abs() < 1e-6 && (x.along[1] - half(1)).abs() < 1e-6, "{x:?}");
+    let a = check(&s).unwrap();
+    assert!(a.intersection_nmi < 1e-6, "{a:?}");
 }
