@@ -91,7 +91,7 @@ pub fn check(s: &Scenario) -> Result<Agreement, Disagreement> {
         let [a, b] = x.routes;
         let apart = to_nmi(crossing_error(&g, s, [a, b], x.along));
         agreement.intersection_nmi = agreement.intersection_nmi.max(apart);
-        if !(apart <= INTERSECTION_TOLERANCE_NMI) {
+        if apart.is_nan() || apart > INTERSECTION_TOLERANCE_NMI {
             return Err(Disagreement::Intersection {
                 routes: [s.routes[a].id.clone(), s.routes[b].id.clone()],
                 apart_nmi: apart,
