@@ -26,7 +26,7 @@ pub enum Profile {
     Converge,
     /// The paper's budget and PPO preset: 150k training episodes, 200 test episodes.
     Paper,
-    /// Real airspace: three sectors of the suite where MVP falls short of
+    /// Real airspace: two sectors of the suite where MVP falls short of
     /// the planner's ceiling, MAASA trained 1,000 episodes with the
     /// `c10f1` recipe ([`real_recipe`]) beside Hold, rule, MVP and the
     /// planner; 100 test episodes, exact detection.
@@ -113,12 +113,12 @@ impl Budget {
             },
             Profile::Paper => budget(150_000, 200, all, true, Preset::Paper),
             // docs/real-airspace.md, "Kickstarting from the rule policy": on
-            // 1,000 episodes the recipe's seed-1 runs test at 43.74 / 43.10 /
-            // 39.86 (MVP 39.58 / 41.86 / 41.14): above MVP, above it by
-            // less, below it. Three trainings on two cores: two side by
-            // side, then one alone ("The `real` profile" there for times).
+            // 1,000 episodes the recipe's seed-1 runs test at 43.74 and
+            // 39.86 (MVP 39.58 and 41.14): one sector above MVP, one below.
+            // Two trainings side by side, 45–70 min each on the AVX2 EPYC
+            // ("The `real` profile" there): one wave, inside 2 hours.
             Profile::Real => Budget {
-                real: ["jp-central", "es-central", "de-south"].map(Sector).to_vec(),
+                real: ["jp-central", "de-south"].map(Sector).to_vec(),
                 real_episodes: 1_000,
                 ..budget(0, 100, Vec::new(), false, Preset::Ours)
             },
