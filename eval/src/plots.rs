@@ -1,6 +1,7 @@
 //! Figures as SVG and PNG (plotters): line charts (learning curves, aircraft
-//! airborne over time) and bar charts (LOS totals). Each figure is written to
-//! `STEM.svg` and `STEM.png` through temporary files and renames.
+//! airborne over time) and bar charts (LOS totals). Each is drawn in memory
+//! and returned as a [`Figure`]; writing it is the caller's (`cargo xtask`
+//! writes every file through one atomic write).
 //!
 //! Text is drawn with a font shipped in the crate (DejaVu Sans,
 //! `eval/fonts/`, its licence beside it) through plotters' `ab_glyph`
@@ -8,7 +9,6 @@
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use std::path::{Path, PathBuf};
 
 /// Figure size, px.
 const SIZE: (u32, u32) = (900, 540);
@@ -36,14 +36,20 @@ fn register_font() -> Result<(), String> {
     ok.then_some(()).ok_or_else(|| "the shipped font eval/fonts/DejaVuSans.ttf does not parse".to_owned())
 }
 
-/// A figure that could not be written.
+/// A figure that could not be drawn.
 #[derive(Debug, thiserror::Error)]
-#[error("cannot write figure {path}: {message}")]
+#[error("cannot draw the figure: {message}")]
 pub struct PlotError {
-    /// The file.
-    pub path: PathBuf,
     /// Why.
     pub message: String,
+}
+
+/// A drawn figure: the same picture as SVG text and as PNG bytes.
+pub struct Figure {
+    /// The SVG document.
+    pub svg: String,
+    /// The PNG file's bytes (8-bit RGB).
+    pub png: Vec<u8>,
 }
 
 /// One named series of (x, y) points.
@@ -55,43 +61,40 @@ pub struct Series<'a> {
 }
 
 fn both(
-    stem: &Path,
     draw: impl Fn(
         &DrawingArea<SVGBackend<'_>, Shift>,
         &DrawingArea<BitMapBackend<'_>, Shift>,
     ) -> Result<(), String>,
-) -> Result<(), PlotError> {
-    let err = |path: &Path, message: String| PlotError { path: path.to_owned(), message };
-    let (svg, png) = (stem.with_extension("svg"), stem.with_extension("png"));
-    register_font().map_err(|m| err(&png, m))?;
-    let tmp =
-        |p: &Path| p.with_extension(format!("{}.tmp", p.extension().and_then(|e| e.to_str()).unwrap_or("")));
-    if let Some(dir) = stem.parent() {
-        std::fs::create_dir_all(dir).map_err(|e| err(&svg, e.to_string()))?;
-    }
-    // The bitmap backend picks its encoder from the extension, so its temporary keeps `.png` last.
-    let png_tmp = png
-        .with_file_name(format!(".tmp.{}", png.file_name().and_then(|n| n.to_str()).unwrap_or("figure.png")));
-    let svg_tmp = tmp(&svg);
+) -> Result<Figure, PlotError> {
+    let err = |message: String| PlotError { message };
+    register_font().map_err(err)?;
+    let mut svg = String::new();
+    let mut rgb = vec![0u8; SIZE.0 as usize * SIZE.1 as usize * 3];
     {
-        let s = SVGBackend::new(&svg_tmp, SIZE).into_drawing_area();
-        let b = BitMapBackend::new(&png_tmp, SIZE).into_drawing_area();
-        draw(&s, &b).map_err(|m| err(&svg, m))?;
-        s.present().map_err(|e| err(&svg, e.to_string()))?;
-        b.present().map_err(|e| err(&png, e.to_string()))?;
+        let s = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
+        let b = BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area();
+        draw(&s, &b).map_err(err)?;
+        s.present().map_err(|e| err(e.to_string()))?;
+        b.present().map_err(|e| err(e.to_string()))?;
     }
-    std::fs::rename(&svg_tmp, &svg).map_err(|e| err(&svg, e.to_string()))?;
-    std::fs::rename(&png_tmp, &png).map_err(|e| err(&png, e.to_string()))
+    let mut png = Vec::new();
+    let mut encoder = png::Encoder::new(&mut png, SIZE.0, SIZE.1);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    encoder
+        .write_header()
+        .and_then(|mut w| w.write_image_data(&rgb))
+        .map_err(|e| err(format!("PNG encoding: {e}")))?;
+    Ok(Figure { svg, png })
 }
 
 /// A line chart of `series`.
 pub fn line_chart(
-    stem: &Path,
     title: &str,
     x_label: &str,
     y_label: &str,
     series: &[Series<'_>],
-) -> Result<(), PlotError> {
+) -> Result<Figure, PlotError> {
     let pts = series.iter().flat_map(|s| s.points.iter());
     let (mut x0, mut x1, mut y0, mut y1) =
         (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
@@ -136,14 +139,14 @@ pub fn line_chart(
             .map_err(|e| e.to_string())
     }
     let range = (x0, x1, y0, y1);
-    both(stem, |s, b| {
+    both(|s, b| {
         draw(s, title, (x_label, y_label), range, series)?;
         draw(b, title, (x_label, y_label), range, series)
     })
 }
 
 /// A bar chart of labelled values.
-pub fn bar_chart(stem: &Path, title: &str, y_label: &str, bars: &[(String, f64)]) -> Result<(), PlotError> {
+pub fn bar_chart(title: &str, y_label: &str, bars: &[(String, f64)]) -> Result<Figure, PlotError> {
     let top = bars.iter().map(|b| b.1).fold(0.0, f64::max).max(1.0) * 1.15;
     fn draw<B: DrawingBackend>(
         area: &DrawingArea<B, Shift>,
@@ -181,7 +184,7 @@ pub fn bar_chart(stem: &Path, title: &str, y_label: &str, bars: &[(String, f64)]
             .map_err(|e| e.to_string())?;
         Ok(())
     }
-    both(stem, |s, b| {
+    both(|s, b| {
         draw(s, title, y_label, top, bars)?;
         draw(b, title, y_label, top, bars)
     })

@@ -2,9 +2,9 @@
 //! moments, with a JSON metadata entry (`maasa`) for the framework, reward
 //! functions, episode and update counters and the learner's RNG state.
 //! Tensors are named `model{m}.{param}`, `model{m}.adam_m1.{param}` and
-//! `model{m}.adam_m2.{param}`. Files are written to a temporary name and
-//! renamed, so a crash never leaves a torn checkpoint in place of a good one.
-//! A CRC-32 in the metadata covers the metadata's values and every tensor
+//! `model{m}.adam_m2.{param}`. A checkpoint is encoded to bytes here and
+//! written by the caller (`cargo xtask` writes every file atomically, so a
+//! crash never leaves a torn checkpoint in place of a good one). A CRC-32 in the metadata covers the metadata's values and every tensor
 //! (format 3; format 2 covered the tensors only, format 1 nothing): a
 //! damaged file is refused, naming it.
 
@@ -16,7 +16,6 @@ use rand_chacha::ChaCha8Rng;
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 
@@ -36,6 +35,9 @@ pub enum CheckpointError {
         /// Why.
         source: std::io::Error,
     },
+    /// The weights could not be encoded.
+    #[error("cannot encode a checkpoint: {0}")]
+    Encode(String),
     /// The file is not a valid checkpoint (truncated, corrupt, wrong format).
     #[error("checkpoint {path} is not a valid checkpoint: {reason}")]
     Corrupt {
@@ -126,9 +128,8 @@ fn checksum<'a>(meta: Option<&Meta>, tensors: impl Iterator<Item = (&'a str, &'a
     format!("{:08x}", h.finalize())
 }
 
-/// Writes a checkpoint atomically.
-pub fn save(path: &Path, meta: &Meta, nets: &mut [CpuNet], opts: &mut [Adam]) -> Result<(), CheckpointError> {
-    let io = |source| CheckpointError::Io { path: path.to_owned(), source };
+/// A checkpoint's file bytes.
+pub fn encode(meta: &Meta, nets: &mut [CpuNet], opts: &mut [Adam]) -> Result<Vec<u8>, CheckpointError> {
     let mut tensors = Vec::new();
     for (m, (net, opt)) in nets.iter_mut().zip(opts.iter_mut()).enumerate() {
         add(&mut tensors, &format!("model{m}"), &export(net));
@@ -149,25 +150,7 @@ pub fn save(path: &Path, meta: &Meta, nets: &mut [CpuNet], opts: &mut [Adam]) ->
     let sum = checksum(Some(meta), tensors.iter().map(|(n, _, data)| (n.as_str(), data.as_slice())));
     json[CHECKSUM_KEY] = serde_json::Value::String(sum);
     let metadata = Some(HashMap::from([(META_KEY.to_owned(), json.to_string())]));
-    let bytes = safetensors::serialize(views, &metadata)
-        .map_err(|e| CheckpointError::Corrupt { path: path.to_owned(), reason: e.to_string() })?;
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).map_err(io)?;
-    // One temporary name per process, removed when the write fails; the
-    // folder synced so the rename survives a crash.
-    let name = path.file_name().map_or("checkpoint".into(), |n| n.to_string_lossy());
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    let written = std::fs::File::create(&tmp)
-        .and_then(|mut f| f.write_all(&bytes).and_then(|_| f.sync_all()))
-        .and_then(|_| std::fs::rename(&tmp, path));
-    if written.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    written.map_err(io)?;
-    if let Ok(d) = std::fs::File::open(dir) {
-        let _ = d.sync_all();
-    }
-    Ok(())
+    safetensors::serialize(views, &metadata).map_err(|e| CheckpointError::Encode(e.to_string()))
 }
 
 /// Reads and checks a checkpoint.

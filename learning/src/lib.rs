@@ -18,7 +18,8 @@
 //!         let _ = (episode, e.score);
 //!     }
 //! }
-//! trainer.save(std::path::Path::new("run/checkpoint.safetensors"))?;
+//! let bytes = trainer.checkpoint()?; // a safetensors file, to write where you like
+//! # let _ = bytes;
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 

@@ -347,8 +347,9 @@ impl Trainer {
         &self.nets
     }
 
-    /// Writes a checkpoint (atomically).
-    pub fn save(&mut self, path: &Path) -> Result<(), CheckpointError> {
+    /// The checkpoint of this point of training, as file bytes
+    /// ([`checkpoint::load`] and [`Trainer::resume`] read it back).
+    pub fn checkpoint(&mut self) -> Result<Vec<u8>, CheckpointError> {
         let meta = Meta {
             format: checkpoint::FORMAT_VERSION,
             framework: self.config.framework,
@@ -360,7 +361,7 @@ impl Trainer {
             adam_steps: self.opts.iter().map(Adam::steps).collect(),
             rng: self.rng.clone(),
         };
-        checkpoint::save(path, &meta, &mut self.nets, &mut self.opts)
+        checkpoint::encode(&meta, &mut self.nets, &mut self.opts)
     }
 
     /// Plays the next batch of episodes and updates every model:

@@ -168,9 +168,10 @@ fn results_do_not_depend_on_the_number_of_threads() {
 fn checkpoints_round_trip_bit_for_bit_and_resume_exactly() {
     let dir = std::env::temp_dir().join(format!("ckpt-{}", std::process::id()));
     let path = dir.join("checkpoint.safetensors");
+    std::fs::create_dir_all(&dir).unwrap();
     let mut a = Trainer::new(scenario(), tiny_config(2)).unwrap();
     a.step().unwrap();
-    a.save(&path).unwrap();
+    std::fs::write(&path, a.checkpoint().unwrap()).unwrap();
 
     // Loaded as policies: the same outputs, bit for bit.
     let policies = LearnedPolicy::load_all(&path).unwrap();
@@ -201,10 +202,11 @@ fn checkpoints_round_trip_bit_for_bit_and_resume_exactly() {
 fn the_attention_form_is_saved_and_a_resume_with_another_is_refused() {
     let dir = std::env::temp_dir().join(format!("ckpt-attention-{}", std::process::id()));
     let path = dir.join("checkpoint.safetensors");
+    std::fs::create_dir_all(&dir).unwrap();
     let authors = TrainConfig { attention: Attention::Authors, ..tiny_config(1) };
     let mut a = Trainer::new(scenario(), authors.clone()).unwrap();
     a.step().unwrap();
-    a.save(&path).unwrap();
+    std::fs::write(&path, a.checkpoint().unwrap()).unwrap();
     let meta = checkpoint::load(&path).unwrap().meta;
     assert_eq!(meta.attention, Attention::Authors);
     let b = Trainer::resume(scenario(), authors, &path).unwrap();
@@ -229,7 +231,7 @@ fn bad_checkpoints_are_clear_errors_and_never_overwrite() {
     std::fs::create_dir_all(&dir).unwrap();
     let good = dir.join("good.safetensors");
     let mut t = Trainer::new(scenario(), tiny_config(1)).unwrap();
-    t.save(&good).unwrap();
+    std::fs::write(&good, t.checkpoint().unwrap()).unwrap();
     let bytes = std::fs::read(&good).unwrap();
 
     let truncated = dir.join("truncated.safetensors");

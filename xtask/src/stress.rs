@@ -207,7 +207,7 @@ fn write(args: &StressArgs, base: &Scenario, levels: &[Level], rows: &[Row]) -> 
         let data = series(f);
         let s: Vec<Series<'_>> = data.iter().map(|(n, p)| Series { name: n, points: p.clone() }).collect();
         let path = PathBuf::from(format!("{}-{suffix}", stem.display()));
-        line_chart(&path, &format!("Stress on {}", base.name), &x_label, y, &s)?;
+        crate::write::figure(&path, &line_chart(&format!("Stress on {}", base.name), &x_label, y, &s)?)?;
     }
     println!("wrote {}.{{csv,md}} and its figures", stem.display());
     Ok(())

@@ -391,7 +391,7 @@ pub fn train(
         // it, before the update changes them (the paper tests "the best model
         // weights from training").
         if let Some(info) = new_best {
-            trainer.save(&run.out.join(BEST))?;
+            crate::write::atomic(&run.out.join(BEST), &trainer.checkpoint()?)?;
             crate::write::atomic(&run.out.join(BEST_INFO), serde_json::to_string_pretty(&info)?.as_bytes())?;
         }
         let report = match trainer.learn(played) {
@@ -432,7 +432,7 @@ pub fn train(
         progress(&report, trainer.episode(), best.current());
         let done = trainer.episode() >= episodes || (run.until_converged && best.converged());
         if trainer.episode() - last_saved >= run.checkpoint_every || done {
-            trainer.save(&ckpt)?;
+            crate::write::atomic(&ckpt, &trainer.checkpoint()?)?;
             last_saved = trainer.episode();
         }
     }

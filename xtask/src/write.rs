@@ -45,6 +45,12 @@ pub fn atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     Ok(())
 }
 
+/// Writes a figure as `STEM.svg` and `STEM.png`, each atomically.
+pub fn figure(stem: &Path, figure: &eval::plots::Figure) -> Result<()> {
+    atomic(&stem.with_extension("svg"), figure.svg.as_bytes())?;
+    atomic(&stem.with_extension("png"), &figure.png)
+}
+
 /// Takes an exclusive lock on `path` (created if missing), held until the
 /// returned file is dropped, or says that `holder` has it. The kernel
 /// drops the lock of a killed process, so a kill never leaves one stale.

@@ -213,7 +213,7 @@ pub fn run(args: FuzzArgs) -> Result<()> {
         let mut t = learning::Trainer::new(s, c)?;
         t.step()?;
         let p = dir.join("good.safetensors");
-        t.save(&p)?;
+        crate::write::atomic(&p, &t.checkpoint()?)?;
         std::fs::read(&p)?
     };
     let damaged = dir.join("damaged.safetensors");

@@ -3,6 +3,7 @@
 
 use super::plan::{Case, Condition, Tested, FRAMEWORKS};
 use super::report::Results;
+use crate::write;
 use agents::{EnvConfig, Policy, RulePolicy};
 use airspace::LosDetection;
 use anyhow::Result;
@@ -27,13 +28,8 @@ pub fn draw(dir: &Path, r: &Results<'_>) -> Result<Vec<String>> {
             })
             .collect();
         let stem = format!("fig5-learning-{}", case.key());
-        line_chart(
-            &dir.join(&stem),
-            &format!("Case {}: training score, {ROLLING_WINDOW}-episode rolling mean", case.label()),
-            "training episode",
-            "score",
-            &series,
-        )?;
+        let title = format!("Case {}: training score, {ROLLING_WINDOW}-episode rolling mean", case.label());
+        write::figure(&dir.join(&stem), &line_chart(&title, "training episode", "score", &series)?)?;
         stems.push(stem);
     }
 
@@ -51,13 +47,8 @@ pub fn draw(dir: &Path, r: &Results<'_>) -> Result<Vec<String>> {
     }
     let series: Vec<Series<'_>> =
         airborne.iter().map(|(n, p)| Series { name: n, points: p.clone() }).collect();
-    line_chart(
-        &dir.join("fig4-airborne"),
-        "Aircraft in the sector (rule-based controller, one episode)",
-        "minutes",
-        "aircraft",
-        &series,
-    )?;
+    let title = "Aircraft in the sector (rule-based controller, one episode)";
+    write::figure(&dir.join("fig4-airborne"), &line_chart(title, "minutes", "aircraft", &series)?)?;
     stems.push("fig4-airborne".into());
 
     let mut bars = Vec::new();
@@ -70,12 +61,8 @@ pub fn draw(dir: &Path, r: &Results<'_>) -> Result<Vec<String>> {
         }
     }
     if !bars.is_empty() {
-        bar_chart(
-            &dir.join("fig6-los-models"),
-            "Case C: aircraft lost in test, by number of models",
-            "aircraft lost",
-            &bars,
-        )?;
+        let title = "Case C: aircraft lost in test, by number of models";
+        write::figure(&dir.join("fig6-los-models"), &bar_chart(title, "aircraft lost", &bars)?)?;
         stems.push("fig6-los-models".into());
     }
     Ok(stems)

@@ -62,7 +62,7 @@ pub fn run(args: CurvesArgs) -> Result<()> {
             })
             .collect();
         let title = format!("{}, {ROLLING_WINDOW}-episode rolling mean", args.title);
-        line_chart(stem, &title, "training episode", "score", &series)?;
+        crate::write::figure(stem, &line_chart(&title, "training episode", "score", &series)?)?;
         println!("figure: {}.png, {}.svg", stem.display(), stem.display());
     }
     Ok(())
