@@ -20,10 +20,11 @@ mod episode;
 pub mod intent;
 pub mod plots;
 pub mod replay;
+pub mod safety;
 mod stats;
 pub mod warning;
 
-pub use episode::{measure, EpisodeMetrics};
+pub use episode::{in_conflict, measure, EpisodeMetrics, CONFLICT_LOOK_AHEAD_S};
 pub use intent::IntentStats;
 pub use stats::Stats;
 
@@ -79,9 +80,22 @@ pub fn evaluate(
     episodes: usize,
     seed: u64,
 ) -> Evaluation {
+    evaluate_range(scenario, config, make_policy, 0..episodes as u64, seed)
+}
+
+/// [`evaluate`] over the test episodes of indices `episodes` (episode `i`
+/// has seed `episode_seed(seed, i)`): a long test run in parts flies the
+/// same episodes as one run.
+pub fn evaluate_range(
+    scenario: &Scenario,
+    config: &EnvConfig,
+    make_policy: &(dyn Fn(usize) -> Box<dyn Policy> + Sync),
+    episodes: std::ops::Range<u64>,
+    seed: u64,
+) -> Evaluation {
     let env = Env::new(scenario.clone(), config.clone()).expect("a valid environment config");
     let mut names = Vec::new();
-    let results: Vec<(EpisodeMetrics, IntentObserver, WarningObserver)> = (0..episodes as u64)
+    let results: Vec<(EpisodeMetrics, IntentObserver, WarningObserver)> = episodes
         .into_par_iter()
         .map_init(
             || {

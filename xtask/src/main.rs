@@ -11,6 +11,7 @@ mod precision;
 mod progress;
 mod replay;
 mod reproduce;
+mod safety;
 mod scenario;
 mod sight;
 mod stress;
@@ -55,6 +56,9 @@ enum Command {
     Fuzz(fuzz::FuzzArgs),
     /// The convergence study's scoreboard and curves from training run folders.
     Study(study::StudyArgs),
+    /// LOS per flight hour with exact upper bounds, conflicts and the domino
+    /// effect, over test episodes until a number of flight hours.
+    Safety(safety::SafetyArgs),
     /// Learning speed: inference, PPO step and end-to-end training, ours
     /// against PyTorch's when it is installed.
     Bench(bench::BenchArgs),
@@ -84,6 +88,7 @@ fn run(command: Command) -> Result<()> {
         Command::Reproduce(args) => reproduce::run(args),
         Command::Bench(args) => bench::run(args),
         Command::Study(args) => study::run(args),
+        Command::Safety(args) => safety::run(args),
         Command::Fuzz(args) => fuzz::run(args),
     }
 }

@@ -811,3 +811,69 @@ fn study_tables_name_the_record_and_field_they_cannot_read() {
     assert!(!ok && err.contains("field `/aircraft_lost` is not a count (-1)"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn safety_flies_until_its_flight_hours_and_a_rerun_continues_the_same_episodes() {
+    let dir = std::env::temp_dir().join(format!("xtask-safety-{}", std::process::id()));
+    let out = dir.join("s");
+    let o = out.to_str().unwrap();
+    let run = |hours: &str| {
+        xtask(&[
+            "safety",
+            "--scenario",
+            "a",
+            "--policy",
+            "rule",
+            "--part",
+            "2",
+            "--flight-hours",
+            hours,
+            "--out",
+            o,
+        ])
+    };
+    let (ok, text, err) = run("100");
+    assert!(ok, "{err}");
+    // Case A: about 30 flight hours an episode, so two parts of two.
+    assert!(text.contains("part 1:") && !text.contains("part 2:"), "{text}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["exact"]["episodes"], 4);
+    let hours = report["exact"]["flight_hours"].as_f64().unwrap();
+    assert!(hours >= 100.0, "{hours}");
+    let (events, bound) = (
+        report["exact"]["los"]["events"].as_u64().unwrap(),
+        report["exact"]["los"]["upper_bound"].as_f64().unwrap(),
+    );
+    assert!(bound > events as f64 / hours, "{report}");
+    assert!(out.join("los-bound.png").exists() && out.join("report.md").exists());
+    // More hours: the kept parts are read, one more is flown, the first four episodes unchanged.
+    let first = std::fs::read(out.join("parts/part-0.json")).unwrap();
+    let (ok, text, err) = run("150");
+    assert!(ok && text.contains("part 2:"), "{text}{err}");
+    assert_eq!(std::fs::read(out.join("parts/part-0.json")).unwrap(), first);
+    // Another policy into the same folder is refused; so are degenerate flags.
+    let (ok, _, err) = xtask(&["safety", "--scenario", "a", "--policy", "hold", "--part", "2", "--out", o]);
+    assert!(!ok && err.contains("holds a run with other settings"), "{err}");
+    for (hours, part, says) in [
+        ("0", "2", "--flight-hours must be a positive"),
+        ("nan", "2", "--flight-hours"),
+        ("10", "0", "--part must be 1 to"),
+    ] {
+        let (ok, _, err) = xtask(&[
+            "safety",
+            "--scenario",
+            "a",
+            "--policy",
+            "rule",
+            "--part",
+            part,
+            "--flight-hours",
+            hours,
+            "--out",
+            o,
+        ]);
+        assert!(!ok && err.contains(says), "{hours} {part}: {err}");
+    }
+    std::fs::remove_dir_all(dir).ok();
+}
