@@ -418,8 +418,9 @@ fn stage_times(md: &mut String, r: &Results<'_>) {
 fn shield_table(md: &mut String, r: &Results<'_>) {
     let _ = writeln!(md, "\n## Runtime assurance — each policy alone and under the shield (fallback MVP)\n");
     let _ = writeln!(md, "The shield (`agents::Shield`, `eval --shield mvp`) predicts each aircraft's closest approach over 300 s under the proposed advisories and substitutes MVP's advisory where a LOS is predicted under the proposal and MVP's advisory is predicted to keep separation or to lose it later (substitution rule `{}`, the default). \
-                         Same test episodes as above; aircraft lost under exact detection (pairs) and under the paper's check; delay is the mean per episode.\n", agents::Substitution::default().name());
-    let _ = writeln!(md, "| case | policy | alone: score | alone: lost, exact (pairs) | shielded: score | shielded: lost, exact (pairs) | shielded: lost, paper's check | decisions overridden | delay alone / shielded, s |\n|---|---|---|---|---|---|---|---|---|");
+                         Same test episodes as above; aircraft lost under exact detection (pairs) and under the paper's check; delay is the mean per episode; \
+                         LOS per flight hour under exact detection with its exact one-sided 95 % upper bound (`eval::safety`; `cargo xtask safety` flies as many flight hours as asked).\n", agents::Substitution::default().name());
+    let _ = writeln!(md, "| case | policy | alone: score | alone: lost, exact (pairs) | shielded: score | shielded: lost, exact (pairs) | shielded: lost, paper's check | decisions overridden | delay alone / shielded, s | LOS per flight hour (≤ 95 % bound), alone / shielded |\n|---|---|---|---|---|---|---|---|---|---|");
     for &case in &r.budget.cases {
         let c = Condition::main(case);
         for t in FRAMEWORKS.iter().map(|&f| Tested::Learned(f)).chain(Tested::BASELINES) {
@@ -428,9 +429,14 @@ fn shield_table(md: &mut String, r: &Results<'_>) {
             let paper = r.find_guarded(&c, t, LosDetection::IntrudersAtSteps, Guard::Shielded);
             let (Some(a), Some(s)) = (alone, shielded) else { continue };
             let delay = |t: &TestResult| t.delay_s.map_or("-".to_owned(), |d| format!("{d:.0}"));
+            let rate = |t: &TestResult| {
+                t.los_rate().map_or("-".to_owned(), |r| {
+                    format!("{:.2e} (≤ {:.2e})", r.per_flight_hour, r.upper_bound)
+                })
+            };
             let _ = writeln!(
                 md,
-                "| {} | {} | {} | {} ({}) | {} | {} ({}) | {} | {} | {} / {} |",
+                "| {} | {} | {} | {} ({}) | {} | {} ({}) | {} | {} | {} / {} | {} / {} |",
                 case.label(),
                 t.key(),
                 a.cell(),
@@ -442,7 +448,9 @@ fn shield_table(md: &mut String, r: &Results<'_>) {
                 paper.map_or("-".to_owned(), |p| p.aircraft_lost.to_string()),
                 s.override_rate.map_or("-".to_owned(), |o| format!("{:.2} %", 100.0 * o)),
                 delay(a),
-                delay(s)
+                delay(s),
+                rate(a),
+                rate(s)
             );
         }
     }

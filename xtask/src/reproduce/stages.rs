@@ -47,6 +47,10 @@ pub struct TestResult {
     pub override_rate: Option<f64>,
     /// Which weights a learned policy was tested with.
     pub weights: Option<String>,
+    /// Flight hours of every aircraft over the test (absent from stage files
+    /// written before it was kept).
+    #[serde(default)]
+    pub flight_hours: Option<f64>,
 }
 
 impl TestResult {
@@ -70,7 +74,13 @@ impl TestResult {
             delay_s: Some(e.delay_s.mean),
             override_rate: e.shield.map(|(decisions, overrides)| overrides as f64 / decisions.max(1) as f64),
             weights,
+            flight_hours: Some(e.episodes.iter().map(|m| m.flight_hours).sum()),
         }
+    }
+
+    /// LOS (pairs) per flight hour and its exact 95 % upper bound (`eval::safety`).
+    pub fn los_rate(&self) -> Option<eval::safety::Rate> {
+        self.flight_hours.map(|h| eval::safety::Rate::of(self.los_pairs as u64, h))
     }
 
     /// `mean ± std (median m)`.
