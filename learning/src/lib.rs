@@ -35,6 +35,7 @@ pub mod params;
 mod policy;
 pub mod ppo;
 pub mod rollout;
+pub mod run_folder;
 mod train;
 
 pub use checkpoint::CheckpointError;

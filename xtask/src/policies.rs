@@ -1,10 +1,9 @@
 //! Policies by name: the baselines, or a training run folder.
 
-use agents::{HoldPolicy, MvpPolicy, Policy, RandomPolicy, RulePolicy, ShieldSpec};
+use agents::ShieldSpec;
 use anyhow::{bail, Result};
-use learning::{LearnedPolicy, Precision};
+use learning::Precision;
 use scenarios::Scenario;
-use std::path::Path;
 
 /// The first `models` reward functions of Table III: the one check of `--models`.
 pub fn reward_functions(models: usize) -> Result<Vec<agents::RewardParams>> {
@@ -15,44 +14,22 @@ pub fn reward_functions(models: usize) -> Result<Vec<agents::RewardParams>> {
     Ok(agents::RewardParams::first(models))
 }
 
-/// The baselines' names: a name here is the baseline, even where a file or
-/// folder of that name exists.
-pub const BASELINES: [&str; 4] = ["random", "hold", "rule", "mvp"];
+pub use learning::run_folder::{weights_file, Factory, BASELINES};
 
-/// Makes one policy per model.
-pub type Factory = Box<dyn Fn(usize) -> Box<dyn Policy> + Sync>;
-
-/// `random`, `hold`, `rule`, `mvp`, a folder written by `cargo xtask train` (its
-/// best weights, as the paper tests, or its latest when it has no best yet),
-/// or a checkpoint file; a learned policy's model count must be `models`,
-/// and it samples its advisories unless `greedy` (the most likely one), its
-/// network run in `precision`.
+/// `random`, `hold`, `rule`, `mvp`, a folder written by `cargo xtask train`
+/// or a checkpoint file (`learning::run_folder::policies`).
 pub fn factory(
     name: &str,
     scenario: &Scenario,
     models: usize,
     (greedy, precision): (bool, Precision),
 ) -> Result<Factory> {
-    let nominal = scenario.performance.speed_initial;
-    Ok(match name {
-        "random" => Box::new(|_| Box::new(RandomPolicy)),
-        "hold" => Box::new(|_| Box::new(HoldPolicy)),
-        "rule" => Box::new(move |_| Box::new(RulePolicy::new(nominal))),
-        "mvp" => Box::new(move |_| Box::new(MvpPolicy::new(nominal))),
-        path if Path::new(path).exists() => {
-            let file = weights_file(Path::new(path));
-            let mut learned = LearnedPolicy::load_all(&file)?
-                .into_iter()
-                .map(|p| p.with_precision(precision))
-                .collect::<Result<Vec<_>, _>>()?;
-            learned.iter_mut().for_each(|p| p.greedy = greedy);
-            let dir = file.display();
-            if learned.len() != models {
-                bail!("{dir} holds {} models; pass --models {}", learned.len(), learned.len());
-            }
-            Box::new(move |m| Box::new(learned[m].clone()))
+    let make = learning::run_folder::policies(name, scenario, models, greedy, precision);
+    make.map_err(|e| match e {
+        learning::run_folder::PolicyError::Unknown(_) => {
+            anyhow::anyhow!("{e} (eval also takes planner)")
         }
-        other => bail!("unknown policy `{other}`: expected random, hold, rule, mvp, planner (eval), a training run folder or a checkpoint file"),
+        e => e.into(),
     })
 }
 
@@ -61,19 +38,4 @@ pub fn shielded(make: Factory, spec: &str, scenario: &Scenario) -> Result<Factor
     let nominal = scenario.performance.speed_initial;
     let spec: ShieldSpec = spec.parse().map_err(|e| anyhow::anyhow!("--shield: {e}"))?;
     Ok(Box::new(move |m| Box::new(spec.wrap(make(m), nominal))))
-}
-
-/// The weights a path names: a file itself, or a run folder's best weights
-/// (its latest checkpoint when no best was kept).
-pub fn weights_file(path: &Path) -> std::path::PathBuf {
-    if path.is_dir() {
-        let best = path.join(crate::train::BEST);
-        if best.exists() {
-            best
-        } else {
-            path.join(crate::train::CHECKPOINT)
-        }
-    } else {
-        path.to_owned()
-    }
 }

@@ -51,17 +51,6 @@ impl SightFlags {
     }
 }
 
-/// What a run folder's `config.json` says an agent saw in training.
-#[derive(serde::Deserialize)]
-struct RunSight {
-    config: RunConfig,
-}
-
-#[derive(serde::Deserialize)]
-struct RunConfig {
-    env: EnvConfig,
-}
-
 impl SightFlags {
     /// The sight settings to test `policy` under: a run folder's own (its
     /// `config.json`) where the flags leave them out; a flag that differs
@@ -69,15 +58,8 @@ impl SightFlags {
     /// policy tested under another sight than it learned is another policy.
     pub fn apply_for(&self, env: &mut EnvConfig, policy: &std::path::Path) -> Result<()> {
         self.apply(env)?;
-        let file = policy.join("config.json");
-        if !policy.is_dir() || !file.exists() {
-            return Ok(());
-        }
-        let text =
-            std::fs::read_to_string(&file).with_context(|| format!("cannot read {}", file.display()))?;
-        let run: RunSight = serde_json::from_str(&text)
-            .with_context(|| format!("{}: not a training run's config", file.display()))?;
-        let trained = run.config.env;
+        let Some(trained) = learning::run_folder::trained_env(policy)? else { return Ok(()) };
+        let file = policy.join(learning::run_folder::CONFIG);
         let given = [
             ("intruders", self.intruders.is_some(), env.intruders != trained.intruders),
             ("max_intruders", self.max_intruders.is_some(), env.max_intruders != trained.max_intruders),

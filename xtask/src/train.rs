@@ -13,16 +13,7 @@ use scenarios::Scenario;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-/// The checkpoint's file name inside a run folder.
-pub const CHECKPOINT: &str = "checkpoint.safetensors";
-/// The best weights' file name inside a run folder.
-pub const BEST: &str = "best.safetensors";
-/// Which episode the best weights are from.
-pub const BEST_INFO: &str = "best.json";
-/// The run's settings.
-pub const CONFIG: &str = "config.json";
-/// The per-episode log's file name inside a run folder.
-pub const LOG: &str = "episodes.csv";
+pub use learning::run_folder::{BEST, BEST_INFO, CHECKPOINT, CONFIG, LOG};
 /// Held while a run writes its folder.
 const LOCK: &str = ".lock";
 
