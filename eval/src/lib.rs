@@ -71,6 +71,72 @@ pub struct Evaluation {
     pub warnings: WarningSummary,
 }
 
+/// What `cargo xtask eval --json` prints (and the Python binding's
+/// `evaluate` returns): a test's figures with the conventions they use.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// The scenario's name.
+    pub scenario: String,
+    /// The policy as named (a baseline or a path).
+    pub policy: String,
+    /// The weights file tested, for a learned policy.
+    pub weights: Option<String>,
+    /// Test episodes.
+    pub episodes: usize,
+    /// Score: mean, std and median over the episodes.
+    pub mean_score: f64,
+    /// See `mean_score`.
+    pub std_score: f64,
+    /// See `mean_score`.
+    pub median_score: f64,
+    /// The detection convention the losses were counted under.
+    pub los_detection: &'static str,
+    /// Aircraft lost to a loss of separation.
+    pub aircraft_lost: usize,
+    /// Losses of separation (pairs).
+    pub los_pairs: usize,
+    /// Mean of each episode's closest approach, nmi.
+    pub mean_episode_min_separation_nmi: f64,
+    /// Closest approach over the test, nmi.
+    pub min_separation_nmi: f64,
+    /// Non-hold advisories per episode.
+    pub mean_advisories: f64,
+    /// Mean delay per episode, s.
+    pub mean_delay_s: f64,
+    /// Under a shield: the share of decisions it overrode.
+    pub override_rate: Option<f64>,
+    /// The intruder rule the agents (and the warning times) used.
+    pub intruders: &'static str,
+    /// Warning times of the losses ([`warning`]): losses, those whose
+    /// aircraft had both flown ≥ 3 min, and of those the ones seen < 3 min.
+    pub warnings: WarningSummary,
+}
+
+impl Summary {
+    /// The summary of `e`, a test of `policy` on `scenario` under `config`.
+    pub fn of(e: &Evaluation, scenario: &Scenario, policy: &str, weights: Option<String>, config: &EnvConfig) -> Self {
+        Self {
+            scenario: scenario.name.clone(),
+            policy: policy.to_owned(),
+            weights,
+            episodes: e.episodes.len(),
+            mean_score: e.score.mean,
+            std_score: e.score.std,
+            median_score: e.score.median,
+            los_detection: scenario.sim.los_detection.name(),
+            aircraft_lost: e.aircraft_lost,
+            los_pairs: e.los_events,
+            mean_episode_min_separation_nmi: e.episode_min_separation_nmi.mean,
+            min_separation_nmi: e.min_separation_nmi,
+            mean_advisories: e.advisories.mean,
+            mean_delay_s: e.delay_s.mean,
+            override_rate: e.shield.map(|(decisions, overrides)| overrides as f64 / decisions.max(1) as f64),
+            intruders: config.intruders.name(),
+            warnings: e.warnings,
+        }
+    }
+}
+
 /// Runs `episodes` test episodes (in parallel; results do not depend on the
 /// thread count) with `make_policy(model)` controlling each model's aircraft.
 pub fn evaluate(

@@ -6,13 +6,16 @@ within the separation, each optimising one of the paper's reward functions
 R1..R5. The simulator, observation encoder and rewards are the Rust
 framework's (``agents::Env``); this package only lays them out for Python.
 
-Two interfaces:
+Two interfaces, and the framework's evaluation:
 
 * :func:`parallel_env` — a PettingZoo ``ParallelEnv`` (one episode, dicts
   keyed by agent id ``"aircraft_<i>"``), for RLlib, BenchMARL and friends;
 * :class:`VecEnv` — ``num_envs`` episodes stepped in one call with the GIL
   released, every array of a fixed shape ``(E, N, ...)`` indexed by slot
-  (slot ``i`` is aircraft ``i`` of the episode), for throughput.
+  (slot ``i`` is aircraft ``i`` of the episode), for throughput;
+* :func:`evaluate` — test episodes of a baseline or of a policy trained by
+  ``cargo xtask train``, with the same episodes, figures and JSON as
+  ``cargo xtask eval --json``.
 
 >>> import maasa_env
 >>> env = maasa_env.parallel_env(scenario="a", max_intruders=10)
@@ -23,6 +26,7 @@ Two interfaces:
 from __future__ import annotations
 
 import functools
+import json
 from typing import Any
 
 import numpy as np
@@ -34,6 +38,7 @@ from ._core import INTRUDER_FEATURES, OWNSHIP_FEATURES, TEST_SEED_BASE, episode_
 
 __all__ = [
     "ParallelEnv",
+    "evaluate",
     "VecEnv",
     "parallel_env",
     "episode_seed",
@@ -177,3 +182,18 @@ class ParallelEnv(_ParallelEnv):
 def parallel_env(scenario: str = "a", **kwargs: Any) -> ParallelEnv:
     """A :class:`ParallelEnv` over ``scenario``: a built-in case (``"a"``-``"d"``) or a sector file path."""
     return ParallelEnv(scenario, **kwargs)
+
+
+def evaluate(scenario: str, policy: str, **kwargs: Any) -> dict[str, Any]:
+    """Test episodes of ``policy`` on ``scenario``, as ``cargo xtask eval --json``.
+
+    ``policy`` is ``"random"``, ``"hold"``, ``"rule"``, ``"mvp"``, a run
+    folder written by ``cargo xtask train`` (its best weights, tested with
+    the sight it was trained with) or a checkpoint file. Keyword arguments:
+    ``episodes`` (200), ``seed`` (:data:`TEST_SEED_BASE`), ``models`` (3),
+    ``shield`` (e.g. ``"mvp"``), ``los_detection`` (``"exact"`` or
+    ``"intruders-at-steps"``), ``greedy`` (False). Returns the same keys and
+    numbers as the command line: ``mean_score``, ``aircraft_lost``,
+    ``los_pairs``, ``min_separation_nmi``, ``mean_delay_s``, ``warnings``...
+    """
+    return json.loads(_core.evaluate(scenario, policy, **kwargs))

@@ -1,6 +1,8 @@
 //! `maasa_env._core`: the Rust side of the Python binding.
 //!
-//! One class, [`VecEnv`], steps `E` copies of the environment in one call
+//! [`evaluate`] flies test episodes of a baseline or a trained policy as
+//! `cargo xtask eval --json` does (the same code: `learning::run_folder`
+//! and `eval::Summary`). One class, [`VecEnv`], steps `E` copies of the environment in one call
 //! with the GIL released (the copies in parallel on rayon's threads). Its
 //! arrays are laid out by *slot*: slot `i` of an environment is the
 //! aircraft with id `i` of the current episode, so every array has a fixed
@@ -367,19 +369,14 @@ impl VecEnv {
                 value_error(format!("unknown los_detection `{d}`: expected exact or intruders-at-steps"))
             })?;
         }
-        let all = RewardParams::TABLE_III.len();
-        if !(1..=all).contains(&models) {
-            return Err(value_error(format!(
-                "models must be 1 to {all} (the reward functions of Table III), got {models}"
-            )));
-        }
+        let reward_functions = reward_functions(models)?;
         const MAX_ENVS: usize = 4096;
         if !(1..=MAX_ENVS).contains(&num_envs) {
             return Err(value_error(format!("num_envs must be 1 to {MAX_ENVS}, got {num_envs}")));
         }
         let defaults = EnvConfig::default();
         let config = EnvConfig {
-            reward_functions: RewardParams::first(models),
+            reward_functions,
             max_intruders: max_intruders.unwrap_or(defaults.max_intruders),
             intruders: IntruderRule::from_name(intruders).ok_or_else(|| {
                 value_error(format!("unknown intruders `{intruders}`: expected reachable, zones or paper"))
@@ -563,6 +560,71 @@ impl VecEnv {
     }
 }
 
+/// Test episodes of a policy, as `cargo xtask eval --json` flies and
+/// reports them (the same episodes, figures and JSON): `policy` is a
+/// baseline name (random, hold, rule, mvp), a run folder of `cargo xtask
+/// train` (its best weights, tested with the sight it was trained with) or a
+/// checkpoint file. Returns the JSON text; the GIL is released meanwhile.
+#[pyfunction]
+#[pyo3(signature = (scenario, policy, episodes=200, seed=eval::TEST_SEED_BASE, models=3, shield=None, los_detection=None, greedy=false))]
+#[allow(clippy::too_many_arguments)]
+fn evaluate(
+    py: Python<'_>,
+    scenario: &str,
+    policy: &str,
+    episodes: usize,
+    seed: u64,
+    models: usize,
+    shield: Option<&str>,
+    los_detection: Option<&str>,
+    greedy: bool,
+) -> PyResult<String> {
+    if episodes == 0 {
+        return Err(value_error("episodes must be at least 1"));
+    }
+    let mut scenario = Scenario::load(scenario).map_err(value_error)?;
+    if let Some(d) = los_detection {
+        scenario.sim.los_detection = LosDetection::from_name(d).ok_or_else(|| {
+            value_error(format!("unknown los_detection `{d}`: expected exact or intruders-at-steps"))
+        })?;
+    }
+    let reward_functions = reward_functions(models)?;
+    let make = learning::run_folder::policies(policy, &scenario, models, greedy, learning::Precision::F32)
+        .map_err(value_error)?;
+    let make: learning::run_folder::Factory = match shield.map(str::parse::<ShieldSpec>).transpose() {
+        Err(e) => return Err(value_error(e)),
+        Ok(None) => make,
+        Ok(Some(spec)) => {
+            let nominal = scenario.performance.speed_initial;
+            Box::new(move |m| Box::new(spec.wrap(make(m), nominal)))
+        }
+    };
+    let mut config = EnvConfig { reward_functions, ..EnvConfig::default() };
+    let baseline = learning::run_folder::BASELINES.contains(&policy);
+    let path = std::path::Path::new(policy);
+    if !baseline {
+        if let Some(trained) = learning::run_folder::trained_env(path).map_err(value_error)? {
+            config.intruders = trained.intruders;
+            config.max_intruders = trained.max_intruders;
+            config.intruder_radius = trained.intruder_radius;
+        }
+    }
+    let e = py.detach(|| eval::evaluate(&scenario, &config, &*make, episodes, seed));
+    let weights = (!baseline).then(|| learning::run_folder::weights_file(path).display().to_string());
+    serde_json::to_string(&eval::Summary::of(&e, &scenario, policy, weights, &config)).map_err(value_error)
+}
+
+/// The first `models` reward functions of Table III, checked.
+fn reward_functions(models: usize) -> PyResult<Vec<RewardParams>> {
+    let all = RewardParams::TABLE_III.len();
+    if !(1..=all).contains(&models) {
+        return Err(value_error(format!(
+            "models must be 1 to {all} (the reward functions of Table III), got {models}"
+        )));
+    }
+    Ok(RewardParams::first(models))
+}
+
 /// The seed of episode `i` of a run with base seed `base`, as `cargo xtask eval` uses.
 #[pyfunction]
 fn episode_seed(base: u64, i: u64) -> u64 {
@@ -574,6 +636,7 @@ fn episode_seed(base: u64, i: u64) -> u64 {
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<VecEnv>()?;
     m.add_function(wrap_pyfunction!(episode_seed, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate, m)?)?;
     m.add("TEST_SEED_BASE", eval::TEST_SEED_BASE)?;
     m.add("OWNSHIP_FEATURES", OWNSHIP_FEATURES)?;
     m.add("INTRUDER_FEATURES", INTRUDER_FEATURES)?;

@@ -196,3 +196,56 @@ def test_a_shield_keeps_hold_separated_and_counts_its_overrides():
         s_score, s_pairs, s_overrides = results[shield]
         assert s_pairs.sum() == 0 and (s_score == 50).all(), shield
         assert (s_overrides > 0).all(), shield
+
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+TINY = """name = "tiny"
+[traffic]
+aircraft = 3
+interarrival_minutes = [1.0, 2.0]
+[[routes]]
+id = "e"
+waypoints = [{ lat = 41.0, lon = -93.2 }, { lat = 41.0, lon = -92.8 }]
+[[routes]]
+id = "n"
+waypoints = [{ lat = 40.85, lon = -93.0 }, { lat = 41.15, lon = -93.0 }]
+"""
+
+
+def xtask(*args):
+    """The Rust command line (built by `cargo test` in CI; built here otherwise)."""
+    import subprocess
+
+    out = subprocess.run(["cargo", "run", "-q", "-p", "xtask", "--", *args], cwd=ROOT, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    return out.stdout
+
+
+@pytest.mark.parametrize("policy, kwargs, flags", [
+    ("mvp", {"episodes": 4}, ["--episodes", "4"]),
+    ("rule", {"episodes": 3, "shield": "mvp", "los_detection": "intruders-at-steps"},
+     ["--episodes", "3", "--shield", "mvp", "--los-detection", "intruders-at-steps"]),
+])
+def test_evaluate_gives_the_command_lines_numbers_for_a_baseline(policy, kwargs, flags):
+    rust = json.loads(xtask("eval", "--scenario", "a", "--policy", policy, "--json", *flags))
+    assert maasa_env.evaluate("a", policy, **kwargs) == rust
+
+
+def test_evaluate_gives_the_command_lines_numbers_for_a_trained_run(tmp_path):
+    sector = tmp_path / "tiny.toml"
+    sector.write_text(TINY)
+    run = tmp_path / "run"
+    xtask("train", "--scenario", str(sector), "--episodes", "2", "--out", str(run), "--quiet")
+    rust = json.loads(xtask("eval", "--scenario", str(sector), "--policy", str(run), "--episodes", "5", "--json"))
+    ours = maasa_env.evaluate(str(sector), str(run), episodes=5)
+    assert ours == rust
+    assert ours["weights"].endswith("checkpoint.safetensors") or ours["weights"].endswith("best.safetensors")
+
+
+def test_evaluate_refuses_what_it_cannot_fly():
+    with pytest.raises(ValueError, match="unknown policy `nowhere`"):
+        maasa_env.evaluate("a", "nowhere")
+    with pytest.raises(ValueError, match="episodes must be at least 1"):
+        maasa_env.evaluate("a", "mvp", episodes=0)
+    with pytest.raises(ValueError, match="models must be 1 to 5"):
+        maasa_env.evaluate("a", "mvp", models=9)

@@ -59,32 +59,6 @@ pub struct EvalArgs {
     records: usize,
 }
 
-#[derive(Serialize)]
-struct Output<'a> {
-    scenario: &'a str,
-    policy: &'a str,
-    /// The weights file tested, for a learned policy.
-    weights: Option<String>,
-    episodes: usize,
-    mean_score: f64,
-    std_score: f64,
-    median_score: f64,
-    los_detection: &'static str,
-    aircraft_lost: usize,
-    los_pairs: usize,
-    mean_episode_min_separation_nmi: f64,
-    min_separation_nmi: f64,
-    mean_advisories: f64,
-    mean_delay_s: f64,
-    /// Under --shield: the share of decisions the shield overrode.
-    override_rate: Option<f64>,
-    /// The intruder rule the agents (and the warning times) used.
-    intruders: &'static str,
-    /// Warning times of the losses (`eval::warning`): losses, those whose
-    /// aircraft had both flown ≥ 3 min, and of those the ones seen < 3 min.
-    warnings: eval::warning::WarningSummary,
-}
-
 pub fn run(args: EvalArgs) -> Result<()> {
     if args.episodes == 0 {
         anyhow::bail!("--episodes 0: at least one test episode is needed");
@@ -125,27 +99,10 @@ pub fn run(args: EvalArgs) -> Result<()> {
             crate::write::atomic(&path, serde_json::to_string(&record)?.as_bytes())?;
         }
     }
-    let out = Output {
-        scenario: &scenario.name,
-        policy: &args.policy,
-        weights: (!crate::policies::BASELINES.contains(&args.policy.as_str())
-            && std::path::Path::new(&args.policy).exists())
-        .then(|| crate::policies::weights_file(std::path::Path::new(&args.policy)).display().to_string()),
-        episodes: args.episodes,
-        mean_score: e.score.mean,
-        std_score: e.score.std,
-        median_score: e.score.median,
-        los_detection: scenario.sim.los_detection.name(),
-        aircraft_lost: e.aircraft_lost,
-        los_pairs: e.los_events,
-        mean_episode_min_separation_nmi: e.episode_min_separation_nmi.mean,
-        min_separation_nmi: e.min_separation_nmi,
-        mean_advisories: e.advisories.mean,
-        mean_delay_s: e.delay_s.mean,
-        override_rate: e.shield.map(|(decisions, overrides)| overrides as f64 / decisions.max(1) as f64),
-        intruders: config.intruders.name(),
-        warnings: e.warnings,
-    };
+    let weights = (!crate::policies::BASELINES.contains(&args.policy.as_str())
+        && std::path::Path::new(&args.policy).exists())
+    .then(|| crate::policies::weights_file(std::path::Path::new(&args.policy)).display().to_string());
+    let out = eval::Summary::of(&e, &scenario, &args.policy, weights, &config);
     if args.json {
         println!("{}", serde_json::to_string_pretty(&out)?);
     } else {
