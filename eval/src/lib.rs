@@ -114,7 +114,13 @@ pub struct Summary {
 
 impl Summary {
     /// The summary of `e`, a test of `policy` on `scenario` under `config`.
-    pub fn of(e: &Evaluation, scenario: &Scenario, policy: &str, weights: Option<String>, config: &EnvConfig) -> Self {
+    pub fn of(
+        e: &Evaluation,
+        scenario: &Scenario,
+        policy: &str,
+        weights: Option<String>,
+        config: &EnvConfig,
+    ) -> Self {
         Self {
             scenario: scenario.name.clone(),
             policy: policy.to_owned(),

@@ -363,12 +363,7 @@ impl VecEnv {
         record: bool,
         shield: Option<&str>,
     ) -> PyResult<Self> {
-        let mut scenario = Scenario::load(scenario).map_err(value_error)?;
-        if let Some(d) = los_detection {
-            scenario.sim.los_detection = LosDetection::from_name(d).ok_or_else(|| {
-                value_error(format!("unknown los_detection `{d}`: expected exact or intruders-at-steps"))
-            })?;
-        }
+        let scenario = load_scenario(scenario, los_detection)?;
         let reward_functions = reward_functions(models)?;
         const MAX_ENVS: usize = 4096;
         if !(1..=MAX_ENVS).contains(&num_envs) {
@@ -582,12 +577,7 @@ fn evaluate(
     if episodes == 0 {
         return Err(value_error("episodes must be at least 1"));
     }
-    let mut scenario = Scenario::load(scenario).map_err(value_error)?;
-    if let Some(d) = los_detection {
-        scenario.sim.los_detection = LosDetection::from_name(d).ok_or_else(|| {
-            value_error(format!("unknown los_detection `{d}`: expected exact or intruders-at-steps"))
-        })?;
-    }
+    let scenario = load_scenario(scenario, los_detection)?;
     let reward_functions = reward_functions(models)?;
     let make = learning::run_folder::policies(policy, &scenario, models, greedy, learning::Precision::F32)
         .map_err(value_error)?;
@@ -612,6 +602,17 @@ fn evaluate(
     let e = py.detach(|| eval::evaluate(&scenario, &config, &*make, episodes, seed));
     let weights = (!baseline).then(|| learning::run_folder::weights_file(path).display().to_string());
     serde_json::to_string(&eval::Summary::of(&e, &scenario, policy, weights, &config)).map_err(value_error)
+}
+
+/// A built-in scenario or sector file, under `los_detection` when given.
+fn load_scenario(name: &str, los_detection: Option<&str>) -> PyResult<Scenario> {
+    let mut scenario = Scenario::load(name).map_err(value_error)?;
+    if let Some(d) = los_detection {
+        scenario.sim.los_detection = LosDetection::from_name(d).ok_or_else(|| {
+            value_error(format!("unknown los_detection `{d}`: expected exact or intruders-at-steps"))
+        })?;
+    }
+    Ok(scenario)
 }
 
 /// The first `models` reward functions of Table III, checked.
