@@ -84,11 +84,6 @@ impl ObsRows {
         &self.intruders[r.start * INTRUDER_FEATURES..r.end * INTRUDER_FEATURES]
     }
 
-    /// The most intruders any ownship has.
-    pub fn max_intruders(&self) -> usize {
-        self.offsets.windows(2).map(|w| (w[1] - w[0]) as usize).max().unwrap_or(0)
-    }
-
     /// Appends one ownship with its intruder rows (flat).
     pub fn push(&mut self, own: &[f32], intruders: &[f32]) {
         debug_assert_eq!(own.len(), OWNSHIP_FEATURES);

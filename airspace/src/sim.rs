@@ -518,7 +518,7 @@ impl Simulator {
 /// Along-track kinematics of one aircraft over a step: constant acceleration
 /// until the target speed, then constant speed.
 #[derive(Debug, Clone, Copy)]
-struct Kinematics {
+struct AlongTrack {
     s0: f64,
     v0: f64,
     acc: f64,
@@ -526,7 +526,7 @@ struct Kinematics {
     t_acc: f64,
 }
 
-impl Kinematics {
+impl AlongTrack {
     fn new(a: &Aircraft, dt: f64) -> Self {
         let acc = a.acceleration();
         let t_acc = if acc == 0.0 { 0.0 } else { ((a.target_speed - a.speed) / acc).min(dt) };
@@ -564,7 +564,7 @@ fn plan_step(
     times: &mut Vec<f64>,
     out: &mut Vec<Motion>,
 ) -> Plan {
-    let k = Kinematics::new(a, dt);
+    let k = AlongTrack::new(a, dt);
     let goal_along = route.length() - goal_distance;
     let (end, goal) =
         if k.along(dt) >= goal_along { (k.time_to(goal_along).clamp(0.0, dt), true) } else { (dt, false) };

@@ -207,7 +207,7 @@ fn update_in_scope(
             });
             let logp = logp_all.select(dev.tensor_from_vec(actions, (m,)));
             let log_ratio = logp - dev.tensor_from_vec(old_logp, (m,));
-            let lr: Vec<f32> = log_ratio.as_vec();
+            let log_ratios: Vec<f32> = log_ratio.as_vec();
             // The ratio carries the network's tape into the loss: never branch it off.
             let ratio = log_ratio.exp();
             let adv_t = dev.tensor_from_vec(adv, (m,));
@@ -259,9 +259,9 @@ fn update_in_scope(
             net.zero_grads(&mut g);
             *grads = Some(g);
 
-            let kl = lr.iter().map(|l| (l.exp() - 1.0) - l).sum::<f32>() / m as f32;
+            let kl = log_ratios.iter().map(|l| (l.exp() - 1.0) - l).sum::<f32>() / m as f32;
             let clipped =
-                lr.iter().filter(|l| (l.exp() - 1.0).abs() > cfg.clip_coef).count() as f32 / m as f32;
+                log_ratios.iter().filter(|l| (l.exp() - 1.0).abs() > cfg.clip_coef).count() as f32 / m as f32;
             for (s, v) in sums.iter_mut().zip([pl, vl, ce_value, ent, kl, clipped, norm, teacher_value]) {
                 *s += v as f64;
             }
