@@ -184,12 +184,17 @@ def parallel_env(scenario: str = "a", **kwargs: Any) -> ParallelEnv:
     return ParallelEnv(scenario, **kwargs)
 
 
-def evaluate(scenario: str, policy: str, **kwargs: Any) -> dict[str, Any]:
+def evaluate(scenario: str, policy: Any, **kwargs: Any) -> dict[str, Any]:
     """Test episodes of ``policy`` on ``scenario``, as ``cargo xtask eval --json``.
 
     ``policy`` is ``"random"``, ``"hold"``, ``"rule"``, ``"mvp"``, a run
     folder written by ``cargo xtask train`` (its best weights, tested with
-    the sight it was trained with) or a checkpoint file. Keyword arguments:
+    the sight it was trained with), a checkpoint file, or your own policy: a
+    callable ``policy(model, own, intruders, mask)`` called for each model's
+    agents at each decision step with ``own`` ``(B, 8)``, ``intruders``
+    ``(B, K, 10)`` and ``mask`` ``(B, K)`` (as :class:`VecEnv` lays them out),
+    returning ``B`` actions 0-2; it flies the same episodes and is measured
+    by the same code as ours. Keyword arguments:
     ``episodes`` (200), ``seed`` (:data:`TEST_SEED_BASE`), ``models`` (3),
     ``shield`` (e.g. ``"mvp"``), ``los_detection`` (``"exact"`` or
     ``"intruders-at-steps"``), ``greedy`` (False). Returns the same keys and

@@ -235,6 +235,80 @@ impl Policy for Given {
     }
 }
 
+/// A Python callable as a policy: `policy(model, own, intruders, mask)` on
+/// one model's agents at one decision step — `own` `(B, 8)` f32,
+/// `intruders` `(B, K, 10)` f32 (nearest first, zero-padded), `mask`
+/// `(B, K)` bool, as [`VecEnv`] lays them out — returning `B` actions 0–2.
+/// A failure is kept (the agents hold meanwhile) and raised once the
+/// evaluation is over.
+struct Callable {
+    callable: Py<PyAny>,
+    model: usize,
+    max_intruders: usize,
+    failure: std::sync::Arc<std::sync::Mutex<Option<String>>>,
+}
+
+impl Callable {
+    fn call(&self, batch: &ModelBatch, actions: &mut [SpeedAdvisory]) -> Result<(), String> {
+        let (b, k) = (batch.len(), self.max_intruders);
+        let mut own = Array2::<f32>::zeros((b, OWNSHIP_FEATURES));
+        let mut intruders = Array3::<f32>::zeros((b, k, INTRUDER_FEATURES));
+        let mut mask = Array2::<bool>::from_elem((b, k), false);
+        for i in 0..b {
+            own.row_mut(i).iter_mut().zip(batch.rows.own_row(i)).for_each(|(o, &x)| *o = x);
+            for (j, r) in batch.rows.intruder_range(i).take(k).enumerate() {
+                mask[(i, j)] = true;
+                let row = batch.rows.intruder_row(r);
+                intruders.slice_mut(ndarray::s![i, j, ..]).iter_mut().zip(row).for_each(|(o, &x)| *o = x);
+            }
+        }
+        Python::attach(|py| {
+            let out = self
+                .callable
+                .call1(py, (self.model, own.into_pyarray(py), intruders.into_pyarray(py), mask.into_pyarray(py)))
+                .map_err(|e| format!("the policy raised: {e}"))?;
+            let given: Vec<i64> =
+                out.extract(py).map_err(|e| format!("the policy returned no list of actions: {e}"))?;
+            if given.len() != b {
+                return Err(format!("the policy returned {} actions for {b} agents", given.len()));
+            }
+            for (a, &g) in actions.iter_mut().zip(&given) {
+                *a = match g {
+                    0 => SpeedAdvisory::Decelerate,
+                    1 => SpeedAdvisory::Hold,
+                    2 => SpeedAdvisory::Accelerate,
+                    other => return Err(format!("the policy returned action {other}: expected 0, 1 or 2")),
+                };
+            }
+            Ok(())
+        })
+    }
+}
+
+impl Policy for Callable {
+    fn name(&self) -> String {
+        "python".into()
+    }
+
+    fn act(
+        &mut self,
+        batch: &ModelBatch,
+        _: &Normalisation,
+        _: &mut dyn rand::RngCore,
+        actions: &mut [SpeedAdvisory],
+        _: Option<&mut [[f32; 3]]>,
+    ) -> bool {
+        let mut failure = self.failure.lock().unwrap_or_else(|e| e.into_inner());
+        if failure.is_some() {
+            actions.fill(SpeedAdvisory::Hold);
+        } else if let Err(e) = self.call(batch, actions) {
+            actions.fill(SpeedAdvisory::Hold);
+            *failure = Some(e);
+        }
+        false
+    }
+}
+
 impl Lane {
     fn reset(&mut self, seed: u64, record: bool) {
         self.episodes += 1;
@@ -558,15 +632,16 @@ impl VecEnv {
 /// Test episodes of a policy, as `cargo xtask eval --json` flies and
 /// reports them (the same episodes, figures and JSON): `policy` is a
 /// baseline name (random, hold, rule, mvp), a run folder of `cargo xtask
-/// train` (its best weights, tested with the sight it was trained with) or a
-/// checkpoint file. Returns the JSON text; the GIL is released meanwhile.
+/// train` (its best weights, tested with the sight it was trained with), a
+/// checkpoint file, or a Python callable ([`Callable`]). Returns the JSON
+/// text; the GIL is released but while a callable runs.
 #[pyfunction]
 #[pyo3(signature = (scenario, policy, episodes=200, seed=eval::TEST_SEED_BASE, models=3, shield=None, los_detection=None, greedy=false))]
 #[allow(clippy::too_many_arguments)]
 fn evaluate(
     py: Python<'_>,
     scenario: &str,
-    policy: &str,
+    policy: &Bound<'_, PyAny>,
     episodes: usize,
     seed: u64,
     models: usize,
@@ -579,8 +654,23 @@ fn evaluate(
     }
     let scenario = load_scenario(scenario, los_detection)?;
     let reward_functions = reward_functions(models)?;
-    let make = learning::run_folder::policies(policy, &scenario, models, greedy, learning::Precision::F32)
-        .map_err(value_error)?;
+    let failure = std::sync::Arc::new(std::sync::Mutex::new(None));
+    let (name, make): (String, learning::run_folder::Factory) = if let Ok(name) = policy.extract::<String>() {
+        let make = learning::run_folder::policies(&name, &scenario, models, greedy, learning::Precision::F32)
+            .map_err(value_error)?;
+        (name, make)
+    } else if policy.is_callable() {
+        let (callable, failure) = (policy.clone().unbind(), failure.clone());
+        let max_intruders = EnvConfig::default().max_intruders;
+        let make: learning::run_folder::Factory = Box::new(move |model| {
+            let callable = Python::attach(|py| callable.clone_ref(py));
+            Box::new(Callable { callable, model, max_intruders, failure: failure.clone() })
+        });
+        ("python".to_owned(), make)
+    } else {
+        return Err(value_error("policy must be a name, a path or a callable"));
+    };
+    let policy = name.as_str();
     let make: learning::run_folder::Factory = match shield.map(str::parse::<ShieldSpec>).transpose() {
         Err(e) => return Err(value_error(e)),
         Ok(None) => make,
@@ -590,7 +680,7 @@ fn evaluate(
         }
     };
     let mut config = EnvConfig { reward_functions, ..EnvConfig::default() };
-    let baseline = learning::run_folder::BASELINES.contains(&policy);
+    let baseline = learning::run_folder::BASELINES.contains(&policy) || policy == "python";
     let path = std::path::Path::new(policy);
     if !baseline {
         if let Some(trained) = learning::run_folder::trained_env(path).map_err(value_error)? {
@@ -600,6 +690,9 @@ fn evaluate(
         }
     }
     let e = py.detach(|| eval::evaluate(&scenario, &config, &*make, episodes, seed));
+    if let Some(why) = failure.lock().unwrap_or_else(|e| e.into_inner()).take() {
+        return Err(value_error(why));
+    }
     let weights = (!baseline).then(|| learning::run_folder::weights_file(path).display().to_string());
     serde_json::to_string(&eval::Summary::of(&e, &scenario, policy, weights, &config)).map_err(value_error)
 }

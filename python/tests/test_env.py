@@ -249,3 +249,29 @@ def test_evaluate_refuses_what_it_cannot_fly():
         maasa_env.evaluate("a", "mvp", episodes=0)
     with pytest.raises(ValueError, match="models must be 1 to 5"):
         maasa_env.evaluate("a", "mvp", models=9)
+
+
+def test_evaluate_flies_a_python_callable_on_the_same_episodes():
+    seen = []
+
+    def hold(model, own, intruders, mask):
+        seen.append((model, own.shape, intruders.shape, mask.shape, own.dtype, mask.dtype))
+        return np.full(own.shape[0], HOLD)
+
+    ours = maasa_env.evaluate("a", hold, episodes=3)
+    rust_hold = maasa_env.evaluate("a", "hold", episodes=3)
+    assert ours["policy"] == "python" and ours["weights"] is None
+    for key in ("mean_score", "aircraft_lost", "los_pairs", "min_separation_nmi", "mean_delay_s", "warnings"):
+        assert ours[key] == rust_hold[key], key
+    model, own, intruders, mask, own_dtype, mask_dtype = seen[0]
+    assert model in (0, 1, 2) and own[1] == maasa_env.OWNSHIP_FEATURES
+    assert intruders[1:] == (mask[1], maasa_env.INTRUDER_FEATURES) and own_dtype == np.float32 and mask_dtype == bool
+
+
+def test_a_failing_callable_is_raised_after_the_evaluation():
+    with pytest.raises(ValueError, match="the policy raised"):
+        maasa_env.evaluate("a", lambda *args: 1 / 0, episodes=1)
+    with pytest.raises(ValueError, match="returned action 7"):
+        maasa_env.evaluate("a", lambda m, own, i, k: [7] * own.shape[0], episodes=1)
+    with pytest.raises(ValueError, match="actions for"):
+        maasa_env.evaluate("a", lambda m, own, i, k: [], episodes=1)

@@ -115,7 +115,7 @@ impl Budget {
             // docs/real-airspace.md, "Kickstarting from the rule policy": on
             // 1,000 episodes the recipe's seed-1 runs test at 43.74 and
             // 39.86 (MVP 39.58 and 41.14): one sector above MVP, one below.
-            // Two trainings side by side, 45–70 min each on the AVX2 EPYC
+            // Two trainings side by side, 57 and 80 min each on the AVX2 EPYC
             // ("The `real` profile" there): one wave, inside 2 hours.
             Profile::Real => Budget {
                 real: ["jp-central", "de-south"].map(Sector).to_vec(),
