@@ -1,6 +1,6 @@
 //! `maasa_env._core`: the Rust side of the Python binding.
 //!
-//! [`evaluate`] flies test episodes of a baseline or a trained policy as
+//! `evaluate` flies test episodes of a baseline or a trained policy as
 //! `cargo xtask eval --json` does (the same code: `learning::run_folder`
 //! and `eval::Summary`). One class, [`VecEnv`], steps `E` copies of the environment in one call
 //! with the GIL released (the copies in parallel on rayon's threads). Its
@@ -265,7 +265,10 @@ impl Callable {
         Python::attach(|py| {
             let out = self
                 .callable
-                .call1(py, (self.model, own.into_pyarray(py), intruders.into_pyarray(py), mask.into_pyarray(py)))
+                .call1(
+                    py,
+                    (self.model, own.into_pyarray(py), intruders.into_pyarray(py), mask.into_pyarray(py)),
+                )
                 .map_err(|e| format!("the policy raised: {e}"))?;
             let given: Vec<i64> =
                 out.extract(py).map_err(|e| format!("the policy returned no list of actions: {e}"))?;
