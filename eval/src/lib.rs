@@ -71,6 +71,10 @@ pub struct Evaluation {
     pub warnings: WarningSummary,
 }
 
+/// The most test episodes one evaluation flies: their per-episode metrics
+/// are kept in memory (about 100 bytes each).
+pub const MAX_TEST_EPISODES: usize = 10_000_000;
+
 /// What `cargo xtask eval --json` prints (and the Python binding's
 /// `evaluate` returns): a test's figures with the conventions they use.
 #[derive(Debug, Clone, Serialize)]

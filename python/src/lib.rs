@@ -652,8 +652,11 @@ fn evaluate(
     los_detection: Option<&str>,
     greedy: bool,
 ) -> PyResult<String> {
-    if episodes == 0 {
-        return Err(value_error("episodes must be at least 1"));
+    if !(1..=eval::MAX_TEST_EPISODES).contains(&episodes) {
+        return Err(value_error(format!(
+            "episodes must be 1 to {}, got {episodes}",
+            eval::MAX_TEST_EPISODES
+        )));
     }
     let scenario = load_scenario(scenario, los_detection)?;
     let reward_functions = reward_functions(models)?;

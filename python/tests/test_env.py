@@ -245,8 +245,10 @@ def test_evaluate_gives_the_command_lines_numbers_for_a_trained_run(tmp_path):
 def test_evaluate_refuses_what_it_cannot_fly():
     with pytest.raises(ValueError, match="unknown policy `nowhere`"):
         maasa_env.evaluate("a", "nowhere")
-    with pytest.raises(ValueError, match="episodes must be at least 1"):
+    with pytest.raises(ValueError, match="episodes must be 1 to 10000000, got 0"):
         maasa_env.evaluate("a", "mvp", episodes=0)
+    with pytest.raises(ValueError, match="episodes must be 1 to 10000000"):
+        maasa_env.evaluate("a", "mvp", episodes=2**63)
     with pytest.raises(ValueError, match="models must be 1 to 5"):
         maasa_env.evaluate("a", "mvp", models=9)
 

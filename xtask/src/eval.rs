@@ -60,8 +60,8 @@ pub struct EvalArgs {
 }
 
 pub fn run(args: EvalArgs) -> Result<()> {
-    if args.episodes == 0 {
-        anyhow::bail!("--episodes 0: at least one test episode is needed");
+    if !(1..=eval::MAX_TEST_EPISODES).contains(&args.episodes) {
+        anyhow::bail!("--episodes must be 1 to {}, got {}", eval::MAX_TEST_EPISODES, args.episodes);
     }
     let mut scenario = Scenario::load(&args.scenario)?;
     if let Some(d) = &args.los_detection {

@@ -100,8 +100,8 @@ struct Row {
 pub fn run(args: StressArgs) -> Result<()> {
     let base = Scenario::load(&args.scenario)?;
     let levels = levels(&args.levels)?;
-    if args.episodes == 0 {
-        bail!("--episodes must be at least 1");
+    if !(1..=eval::MAX_TEST_EPISODES).contains(&args.episodes) {
+        bail!("--episodes must be 1 to {}, got {}", eval::MAX_TEST_EPISODES, args.episodes);
     }
     let config = agents::EnvConfig {
         reward_functions: crate::policies::reward_functions(args.models)?,

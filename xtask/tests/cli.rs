@@ -554,7 +554,7 @@ fn fuzzed_sector_files_checkpoints_and_command_lines_never_panic() {
     let dir = std::env::temp_dir().join(format!("xtask-fuzz-{}", std::process::id()));
     let (ok, out, err) = xtask(&["fuzz", "--cases", "2000", "--seed", "7", "--out", dir.to_str().unwrap()]);
     assert!(ok, "{out}{err}");
-    assert!(out.contains("0 panics, 0 over 2 s"), "{out}");
+    assert!(out.contains("0 panics, 0 over 2 s of CPU"), "{out}");
     assert!(out.contains("(0 damaged and still loadable)"), "{out}");
     assert!(out.contains("20 command-line cases (") && out.contains("): 0 failed"), "{out}");
     std::fs::remove_dir_all(dir).ok();
@@ -714,7 +714,16 @@ fn a_folder_named_like_a_baseline_is_not_taken_for_weights() {
     assert!(out.status.success() && text.contains("hold on A") && !text.contains("weights:"), "{text}");
     // No test episode at all is refused, not reported as NaN.
     let (ok, _, err) = xtask(&["eval", "--scenario", "a", "--policy", "hold", "--episodes", "0"]);
-    assert!(!ok && err.contains("--episodes 0"), "{err}");
+    assert!(!ok && err.contains("--episodes must be 1 to 10000000, got 0"), "{err}");
+    // Found by the command-line fuzzer: a count too large to hold was a capacity-overflow panic.
+    for policy in ["hold", "planner"] {
+        let (ok, _, err) =
+            xtask(&["eval", "--scenario", "a", "--policy", policy, "--episodes", "18446744073709551615"]);
+        assert!(
+            !ok && err.contains("--episodes must be 1 to 10000000") && !err.contains("panicked"),
+            "{err}"
+        );
+    }
     std::fs::remove_dir_all(dir).ok();
 }
 

@@ -17,9 +17,11 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-/// A case slower than this is a failure.
+/// A case that takes more of its thread's CPU time than this is a failure:
+/// CPU time, not wall time, so that a machine shared with other work does
+/// not make a fast case look slow.
 const SLOW: Duration = Duration::from_secs(2);
 
 #[derive(Args)]
@@ -226,7 +228,7 @@ pub fn run(args: FuzzArgs) -> Result<()> {
     std::panic::set_hook(Box::new(|_| {}));
     for i in 0..args.cases {
         let text = mutate(bases.choose(&mut rng).copied().unwrap_or_default(), &mut rng);
-        let t = Instant::now();
+        let t = cpu_time::ThreadTime::now();
         let outcome = catch_unwind(AssertUnwindSafe(|| sector_case(&text, i)));
         let took = t.elapsed();
         slowest = slowest.max(took);
@@ -289,7 +291,7 @@ pub fn run(args: FuzzArgs) -> Result<()> {
     std::fs::remove_dir_all(&dir).ok();
     println!(
         "{} sector cases ({accepted} accepted, the rest refused with an error; {wrong} accepted with a geometry the geodesic oracle disagrees with) \
-         and {} checkpoint cases ({loaded} damaged and still loadable): {panics} panics, {slow} over {} s, slowest {:.3} s",
+         and {} checkpoint cases ({loaded} damaged and still loadable): {panics} panics, {slow} over {} s of CPU, slowest {:.3} s of CPU",
         args.cases,
         args.cases.div_ceil(50),
         SLOW.as_secs(),
