@@ -115,8 +115,8 @@ impl Budget {
             // docs/real-airspace.md, "Kickstarting from the rule policy": on
             // 1,000 episodes the recipe's seed-1 runs test at 43.74 and
             // 39.86 (MVP 39.58 and 41.14): one sector above MVP, one below.
-            // Two trainings side by side, 57 and 80 min each on the AVX2 EPYC
-            // ("The `real` profile" there): one wave, inside 2 hours.
+            // Two trainings side by side: measured 21 min 17 s in all on the
+            // AVX2 EPYC ("The `real` profile" there), inside 2 hours.
             Profile::Real => Budget {
                 real: ["jp-central", "de-south"].map(Sector).to_vec(),
                 real_episodes: 1_000,
