@@ -354,12 +354,25 @@ impl Stages<'_> {
         Ok(true)
     }
 
+    /// A test stage whose training is not finished is refused (but under
+    /// `--collect`, which only reads).
+    fn check_needs(&self, stage: &Stage) -> Result<()> {
+        match stage.needs().filter(|n| !self.result_file(n).exists() && !self.collect) {
+            Some(needed) => {
+                bail!(
+                    "stage {} needs stage {} finished first (see --list-stages)",
+                    stage.name(),
+                    needed.name()
+                )
+            }
+            None => Ok(()),
+        }
+    }
+
     /// Tests a policy of the real-airspace table on a real sector (once).
     pub fn test_real(&self, s: Sector, tested: Tested) -> Result<(RealResult, Option<Cost>)> {
         let stage = Stage::TestReal(s, tested);
-        if let Some(needed) = stage.needs().filter(|n| !self.result_file(n).exists() && !self.collect) {
-            bail!("stage {} needs stage {} finished first (see --list-stages)", stage.name(), needed.name());
-        }
+        self.check_needs(&stage)?;
         self.cached(&stage, || {
             let scenario = self.real_scenario(s)?;
             let episodes = self.budget.test_episodes;
@@ -376,14 +389,7 @@ impl Stages<'_> {
                 });
             }
             let config = real_recipe(self.budget.real_episodes, TRAIN_SEED).env;
-            let (name, weights) = match tested {
-                Tested::Learned(_) => {
-                    let file = crate::policies::weights_file(&self.real_run_dir(s));
-                    let label = file.file_name().map(|n| n.to_string_lossy().into_owned());
-                    (file.display().to_string(), label)
-                }
-                other => (other.key().to_owned(), None),
-            };
+            let (name, weights) = policy_of(tested, |_| self.real_run_dir(s));
             let models = config.reward_functions.len();
             let make = crate::policies::factory(&name, &scenario, models, (false, self.budget.precision))?;
             let e = evaluate(&scenario, &config, &*make, episodes, TEST_SEED_BASE);
@@ -409,28 +415,13 @@ impl Stages<'_> {
         guard: Guard,
     ) -> Result<(TestResult, Option<Cost>)> {
         let stage = Stage::Test(*c, tested, detection, guard);
-        if let Some(needed) = stage.needs().filter(|n| !self.result_file(n).exists()) {
-            if !self.collect {
-                bail!(
-                    "stage {} needs stage {} finished first (see --list-stages)",
-                    stage.name(),
-                    needed.name()
-                );
-            }
-        }
+        self.check_needs(&stage)?;
         self.cached(&stage, || {
             let mut scenario = self.scenario(c)?;
             scenario.sim.los_detection = detection;
             let config =
                 EnvConfig { reward_functions: RewardParams::first(c.models), ..EnvConfig::default() };
-            let (name, weights) = match tested {
-                Tested::Learned(f) => {
-                    let file = crate::policies::weights_file(&self.run_dir(c, f));
-                    let label = file.file_name().map(|n| n.to_string_lossy().into_owned());
-                    (file.display().to_string(), label)
-                }
-                other => (other.key().to_owned(), None),
-            };
+            let (name, weights) = policy_of(tested, |f| self.run_dir(c, f));
             let mut make =
                 crate::policies::factory(&name, &scenario, c.models, (false, self.budget.precision))?;
             if let Some(shield) = guard.shield() {
@@ -439,6 +430,19 @@ impl Stages<'_> {
             let e = evaluate(&scenario, &config, &*make, self.budget.test_episodes, TEST_SEED_BASE);
             Ok(TestResult::of(&e, weights))
         })
+    }
+}
+
+/// The policy name a test flies and, for a learned one, its weights file's
+/// name (the run folder from `run`).
+fn policy_of(tested: Tested, run: impl FnOnce(Framework) -> PathBuf) -> (String, Option<String>) {
+    match tested {
+        Tested::Learned(f) => {
+            let file = crate::policies::weights_file(&run(f));
+            let label = file.file_name().map(|n| n.to_string_lossy().into_owned());
+            (file.display().to_string(), label)
+        }
+        other => (other.key().to_owned(), None),
     }
 }
 
