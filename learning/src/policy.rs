@@ -48,6 +48,11 @@ impl LearnedPolicy {
         Self::new(Arc::new(InferenceNet::new(net, framework)), model)
     }
 
+    /// The frozen network it acts with.
+    pub fn network(&self) -> &InferenceNet {
+        &self.net
+    }
+
     /// One policy per model of the checkpoint at `path`.
     pub fn load_all(path: &Path) -> Result<Vec<LearnedPolicy>, CheckpointError> {
         let ckpt = load(path)?;

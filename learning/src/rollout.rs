@@ -265,8 +265,9 @@ pub fn play_lockstep<R: Rng>(
         .collect()
 }
 
-/// Draws an action index from a distribution.
-pub(crate) fn sample<R: Rng + ?Sized>(p: &[f32; 3], rng: &mut R) -> usize {
+/// Draws an action index from a distribution (one uniform draw: the
+/// cumulative probabilities are walked in action order).
+pub fn sample<R: Rng + ?Sized>(p: &[f32; 3], rng: &mut R) -> usize {
     let u: f32 = rng.gen();
     if u < p[0] {
         0

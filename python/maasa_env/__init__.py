@@ -13,8 +13,11 @@ Two interfaces, and the framework's evaluation:
 * :class:`VecEnv` — ``num_envs`` episodes stepped in one call with the GIL
   released, every array of a fixed shape ``(E, N, ...)`` indexed by slot
   (slot ``i`` is aircraft ``i`` of the episode), for throughput;
-* :func:`evaluate` — test episodes of a baseline or of a policy trained by
-  ``cargo xtask train``, with the same episodes, figures and JSON as
+* :class:`Policy` — a policy trained by ``cargo xtask train``, loaded from
+  its run folder or checkpoint, acting on those arrays in Rust (actions,
+  their distributions and MAASA's intent predictions);
+* :func:`evaluate` — test episodes of a baseline, a trained policy or your
+  own Python policy, with the same episodes, figures and JSON as
   ``cargo xtask eval --json``.
 
 >>> import maasa_env
@@ -38,6 +41,7 @@ from ._core import INTRUDER_FEATURES, OWNSHIP_FEATURES, TEST_SEED_BASE, episode_
 
 __all__ = [
     "ParallelEnv",
+    "Policy",
     "evaluate",
     "VecEnv",
     "parallel_env",
@@ -52,6 +56,102 @@ __all__ = [
 ACTIONS = ("decelerate", "hold", "accelerate")
 
 VecEnv = _core.VecEnv
+
+
+class Policy:
+    """A policy trained by ``cargo xtask train``, acting in Rust.
+
+    ``Policy.load(path)`` takes a run folder (its best weights, as
+    ``cargo xtask eval`` tests them) or a checkpoint file. :meth:`act` gives
+    one model's agents their advisories from batched observations;
+    :meth:`act_env` the whole of a :class:`VecEnv` step. The network is the
+    one ``cargo xtask eval`` runs (same distributions, bit for bit), so a
+    loaded policy passed to :func:`evaluate` as a callable scores what the
+    run folder scores with ``greedy=True``.
+
+    A run folder also says what the policy was trained to see:
+    ``VecEnv(scenario, intruders=p.intruders, max_intruders=p.max_intruders)``
+    shows it the same.
+    """
+
+    def __init__(self, core: Any):
+        self._core = core
+
+    @classmethod
+    def load(cls, path: str, precision: str = "f32", seed: int = 0) -> "Policy":
+        """The policy of a run folder or checkpoint file; ``seed`` seeds its sampled advisories."""
+        return cls(_core.Policy.load(str(path), precision=precision, seed=seed))
+
+    @property
+    def models(self) -> int:
+        """Number of models (reward functions)."""
+        return self._core.models
+
+    @property
+    def framework(self) -> str:
+        """``"maasa"`` (with its intent head) or ``"d2mav-a"``."""
+        return self._core.framework
+
+    @property
+    def weights(self) -> str:
+        """The weights file it was loaded from."""
+        return self._core.weights
+
+    @property
+    def intruders(self) -> str | None:
+        """The intruder rule it was trained with (``None`` for a bare checkpoint)."""
+        return self._core.intruders
+
+    @property
+    def max_intruders(self) -> int | None:
+        """The intruder cap it was trained with (``None`` for a bare checkpoint)."""
+        return self._core.max_intruders
+
+    def act(self, model: int, own, intruders, mask, greedy: bool = True):
+        """``(actions, probs, intent)`` for ``B`` agents of ``model``.
+
+        ``own`` ``(B, 8)``, ``intruders`` ``(B, K, 10)``, ``mask`` ``(B, K)``;
+        ``actions`` ``(B,)`` (the most likely advisory, or sampled unless
+        ``greedy``), ``probs`` ``(B, 3)``, ``intent`` ``(B, K, 3)``: MAASA's
+        predicted distribution of each intruder's advisory (zero at padding;
+        ``None`` for D2MAV-A).
+        """
+        return self._core.act(
+            int(model),
+            np.ascontiguousarray(own, np.float32),
+            np.ascontiguousarray(intruders, np.float32),
+            np.ascontiguousarray(mask, bool),
+            greedy,
+        )
+
+    def __call__(self, model: int, own, intruders, mask):
+        """The greedy advisories: the callable form :func:`evaluate` flies."""
+        return self.act(model, own, intruders, mask)[0]
+
+    def act_env(self, arrays: dict[str, np.ndarray], greedy: bool = True) -> dict[str, np.ndarray]:
+        """One :class:`VecEnv` step's advisories, from the dict it returned.
+
+        Returns ``actions`` ``(E, N)`` (hold where no agent acts: give it to
+        ``VecEnv.step``), ``probs`` ``(E, N, 3)`` and, for MAASA, ``intent``
+        ``(E, N, K, 3)``, zero where no agent acts.
+        """
+        active, model = arrays["active"], arrays["model"]
+        e, n, k = arrays["mask"].shape
+        actions = np.ones((e, n), np.int64)
+        probs = np.zeros((e, n, 3), np.float32)
+        intent = np.zeros((e, n, k, 3), np.float32) if self.framework == "maasa" else None
+        for m in range(self.models):
+            at = np.nonzero(active & (model == m))
+            if len(at[0]) == 0:
+                continue
+            a, p, i = self.act(m, arrays["own"][at], arrays["intruders"][at], arrays["mask"][at], greedy)
+            actions[at], probs[at] = a, p
+            if intent is not None:
+                intent[at] = i
+        out = {"actions": actions, "probs": probs}
+        if intent is not None:
+            out["intent"] = intent
+        return out
 
 
 def _agent(slot: int) -> str:
@@ -189,7 +289,8 @@ def evaluate(scenario: str, policy: Any, **kwargs: Any) -> dict[str, Any]:
 
     ``policy`` is ``"random"``, ``"hold"``, ``"rule"``, ``"mvp"``, a run
     folder written by ``cargo xtask train`` (its best weights, tested with
-    the sight it was trained with), a checkpoint file, or your own policy: a
+    the sight it was trained with), a checkpoint file, a :class:`Policy`
+    (its greedy advisories), or your own policy: a
     callable ``policy(model, own, intruders, mask)`` called for each model's
     agents at each decision step with ``own`` ``(B, 8)``, ``intruders``
     ``(B, K, 10)`` and ``mask`` ``(B, K)`` (as :class:`VecEnv` lays them out),
@@ -197,8 +298,16 @@ def evaluate(scenario: str, policy: Any, **kwargs: Any) -> dict[str, Any]:
     by the same code as ours. Keyword arguments:
     ``episodes`` (200), ``seed`` (:data:`TEST_SEED_BASE`), ``models`` (3),
     ``shield`` (e.g. ``"mvp"``), ``los_detection`` (``"exact"`` or
-    ``"intruders-at-steps"``), ``greedy`` (False). Returns the same keys and
+    ``"intruders-at-steps"``), ``greedy`` (False), and for a baseline or a
+    callable the sight it is given, ``intruders`` (``"reachable"``,
+    ``"zones"`` or ``"paper"``) and ``max_intruders`` (a :class:`Policy`'s
+    own by default; a run folder always has its own). Returns the same keys and
     numbers as the command line: ``mean_score``, ``aircraft_lost``,
     ``los_pairs``, ``min_separation_nmi``, ``mean_delay_s``, ``warnings``...
     """
-    return json.loads(_core.evaluate(scenario, policy, **kwargs))
+    if isinstance(policy, Policy):
+        # Flown with the sight it was trained with, as a run folder is.
+        for key in ("intruders", "max_intruders"):
+            if kwargs.get(key) is None and getattr(policy, key) is not None:
+                kwargs[key] = getattr(policy, key)
+    return json.loads(_core.evaluate(str(scenario), policy, **kwargs))

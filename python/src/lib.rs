@@ -2,7 +2,8 @@
 //!
 //! `evaluate` flies test episodes of a baseline or a trained policy as
 //! `cargo xtask eval --json` does (the same code: `learning::run_folder`
-//! and `eval::Summary`). One class, [`VecEnv`], steps `E` copies of the environment in one call
+//! and `eval::Summary`). [`policy::TrainedPolicy`] (`maasa_env.Policy`) is a
+//! trained policy acting on batches of these arrays. [`VecEnv`] steps `E` copies of the environment in one call
 //! with the GIL released (the copies in parallel on rayon's threads). Its
 //! arrays are laid out by *slot*: slot `i` of an environment is the
 //! aircraft with id `i` of the current episode, so every array has a fixed
@@ -57,6 +58,8 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rayon::prelude::*;
 use scenarios::Scenario;
+
+mod policy;
 
 /// The arrays of one call, every environment's slots (see the module
 /// docs). Made zeroed each call (the allocator hands back zeroed pages), so
@@ -450,16 +453,12 @@ impl VecEnv {
         let config = EnvConfig {
             reward_functions,
             max_intruders: max_intruders.unwrap_or(defaults.max_intruders),
-            intruders: IntruderRule::from_name(intruders).ok_or_else(|| {
-                value_error(format!("unknown intruders `{intruders}`: expected reachable, zones or paper"))
-            })?,
+            intruders: intruder_rule(intruders)?,
             los_reward: los_reward.unwrap_or(defaults.los_reward),
             max_steps: max_steps.unwrap_or(defaults.max_steps),
             ..defaults
         };
-        if !(1..=256).contains(&config.max_intruders) {
-            return Err(value_error(format!("max_intruders must be 1 to 256, got {}", config.max_intruders)));
-        }
+        checked_max_intruders(config.max_intruders)?;
         if !config.los_reward.is_finite() {
             return Err(value_error(format!("los_reward must be finite, got {}", config.los_reward)));
         }
@@ -639,7 +638,7 @@ impl VecEnv {
 /// checkpoint file, or a Python callable ([`Callable`]). Returns the JSON
 /// text; the GIL is released but while a callable runs.
 #[pyfunction]
-#[pyo3(signature = (scenario, policy, episodes=200, seed=eval::TEST_SEED_BASE, models=3, shield=None, los_detection=None, greedy=false))]
+#[pyo3(signature = (scenario, policy, episodes=200, seed=eval::TEST_SEED_BASE, models=3, shield=None, los_detection=None, greedy=false, intruders=None, max_intruders=None))]
 #[allow(clippy::too_many_arguments)]
 fn evaluate(
     py: Python<'_>,
@@ -651,6 +650,8 @@ fn evaluate(
     shield: Option<&str>,
     los_detection: Option<&str>,
     greedy: bool,
+    intruders: Option<&str>,
+    max_intruders: Option<usize>,
 ) -> PyResult<String> {
     if !(1..=eval::MAX_TEST_EPISODES).contains(&episodes) {
         return Err(value_error(format!(
@@ -661,13 +662,20 @@ fn evaluate(
     let scenario = load_scenario(scenario, los_detection)?;
     let reward_functions = reward_functions(models)?;
     let failure = std::sync::Arc::new(std::sync::Mutex::new(None));
+    let mut config = EnvConfig { reward_functions, ..EnvConfig::default() };
+    if let Some(rule) = intruders {
+        config.intruders = intruder_rule(rule)?;
+    }
+    if let Some(k) = max_intruders {
+        config.max_intruders = checked_max_intruders(k)?;
+    }
     let (name, make): (String, learning::run_folder::Factory) = if let Ok(name) = policy.extract::<String>() {
         let make = learning::run_folder::policies(&name, &scenario, models, greedy, learning::Precision::F32)
             .map_err(value_error)?;
         (name, make)
     } else if policy.is_callable() {
         let (callable, failure) = (policy.clone().unbind(), failure.clone());
-        let max_intruders = EnvConfig::default().max_intruders;
+        let max_intruders = config.max_intruders;
         let make: learning::run_folder::Factory = Box::new(move |model| {
             let callable = Python::attach(|py| callable.clone_ref(py));
             Box::new(Callable { callable, model, max_intruders, failure: failure.clone() })
@@ -685,11 +693,15 @@ fn evaluate(
             Box::new(move |m| Box::new(spec.wrap(make(m), nominal)))
         }
     };
-    let mut config = EnvConfig { reward_functions, ..EnvConfig::default() };
     let baseline = learning::run_folder::BASELINES.contains(&policy) || policy == "python";
     let path = std::path::Path::new(policy);
     if !baseline {
         if let Some(trained) = learning::run_folder::trained_env(path).map_err(value_error)? {
+            if intruders.is_some() || max_intruders.is_some() {
+                return Err(value_error(format!(
+                    "{policy} is tested with the sight it was trained with: drop intruders and max_intruders"
+                )));
+            }
             config.intruders = trained.intruders;
             config.max_intruders = trained.max_intruders;
             config.intruder_radius = trained.intruder_radius;
@@ -714,6 +726,21 @@ fn load_scenario(name: &str, los_detection: Option<&str>) -> PyResult<Scenario> 
     Ok(scenario)
 }
 
+/// The intruder rule a name names.
+fn intruder_rule(name: &str) -> PyResult<IntruderRule> {
+    IntruderRule::from_name(name)
+        .ok_or_else(|| value_error(format!("unknown intruders `{name}`: expected reachable, zones or paper")))
+}
+
+/// An intruder cap, checked.
+fn checked_max_intruders(k: usize) -> PyResult<usize> {
+    if (1..=256).contains(&k) {
+        Ok(k)
+    } else {
+        Err(value_error(format!("max_intruders must be 1 to 256, got {k}")))
+    }
+}
+
 /// The first `models` reward functions of Table III, checked.
 fn reward_functions(models: usize) -> PyResult<Vec<RewardParams>> {
     let all = RewardParams::TABLE_III.len();
@@ -735,6 +762,7 @@ fn episode_seed(base: u64, i: u64) -> u64 {
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<VecEnv>()?;
+    m.add_class::<policy::TrainedPolicy>()?;
     m.add_function(wrap_pyfunction!(episode_seed, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate, m)?)?;
     m.add("TEST_SEED_BASE", eval::TEST_SEED_BASE)?;

@@ -277,3 +277,87 @@ def test_a_failing_callable_is_raised_after_the_evaluation():
         maasa_env.evaluate("a", lambda m, own, i, k: [7] * own.shape[0], episodes=1)
     with pytest.raises(ValueError, match="actions for"):
         maasa_env.evaluate("a", lambda m, own, i, k: [], episodes=1)
+
+
+@pytest.fixture(scope="module")
+def trained_run(tmp_path_factory):
+    """A two-episode training run on the tiny sector: (sector file, run folder)."""
+    folder = tmp_path_factory.mktemp("trained")
+    sector = folder / "tiny.toml"
+    sector.write_text(TINY)
+    run = folder / "run"
+    xtask("train", "--scenario", str(sector), "--episodes", "2", "--out", str(run), "--quiet")
+    return sector, run
+
+
+def test_a_loaded_policy_flies_as_the_run_folder_does(trained_run):
+    sector, run = trained_run
+    policy = maasa_env.Policy.load(run)
+    assert (policy.models, policy.framework, policy.intruders, policy.max_intruders) == (3, "maasa", "reachable", 32)
+    assert policy.weights.endswith(".safetensors")
+    rust = json.loads(xtask("eval", "--scenario", str(sector), "--policy", str(run), "--episodes", "5", "--greedy", "--json"))
+    ours = maasa_env.evaluate(sector, policy, episodes=5)
+    assert ours["policy"] == "python"
+    for key in ("mean_score", "aircraft_lost", "los_pairs", "min_separation_nmi", "mean_delay_s", "warnings"):
+        assert ours[key] == rust[key], key
+
+
+def test_a_loaded_policy_acts_on_vec_env_arrays_with_its_intent(trained_run):
+    sector, run = trained_run
+    policy = maasa_env.Policy.load(run)
+    env = maasa_env.VecEnv(str(sector), num_envs=2, seed=3, max_intruders=policy.max_intruders)
+    arrays = env.reset()
+    for _ in range(40):
+        out = policy.act_env(arrays)
+        active, mask = arrays["active"], arrays["mask"]
+        assert out["actions"].shape == active.shape and set(np.unique(out["actions"])) <= {0, 1, 2}
+        np.testing.assert_allclose(out["probs"][active].sum(-1), 1.0, rtol=1e-5)
+        assert np.all(out["actions"][active] == out["probs"][active].argmax(-1))
+        real = mask & active[..., None]
+        np.testing.assert_allclose(out["intent"][real].sum(-1), 1.0, rtol=1e-5)
+        assert np.all(out["intent"][~real] == 0)
+        if real.any():
+            break
+        arrays = env.step(out["actions"])
+    assert real.any(), "no intruder was seen in 40 steps"
+    # The batched call and one agent at a time give the same distributions.
+    m = int(arrays["model"][active][0])
+    at = np.nonzero(active & (arrays["model"] == m))
+    _, probs, intent = policy.act(m, arrays["own"][at], arrays["intruders"][at], arrays["mask"][at])
+    _, one, one_intent = policy.act(m, arrays["own"][at][:1], arrays["intruders"][at][:1], arrays["mask"][at][:1])
+    np.testing.assert_allclose(one, probs[:1], rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(one_intent, intent[:1], rtol=1e-6, atol=1e-7)
+
+
+def test_sampled_advisories_repeat_with_the_seed(trained_run):
+    _, run = trained_run
+    own = np.zeros((64, maasa_env.OWNSHIP_FEATURES), np.float32)
+    intruders = np.zeros((64, 4, maasa_env.INTRUDER_FEATURES), np.float32)
+    mask = np.zeros((64, 4), bool)
+    draw = lambda seed: maasa_env.Policy.load(run, seed=seed).act(0, own, intruders, mask, greedy=False)[0]
+    assert np.array_equal(draw(5), draw(5))
+    assert not np.array_equal(draw(5), draw(6))
+
+
+def test_a_policy_refuses_what_it_cannot_read_or_act_on(trained_run, tmp_path):
+    _, run = trained_run
+    with pytest.raises(ValueError, match="no such run folder or checkpoint"):
+        maasa_env.Policy.load(tmp_path / "nowhere")
+    bad = tmp_path / "bad.safetensors"
+    bad.write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError, match="bad.safetensors"):
+        maasa_env.Policy.load(bad)
+    with pytest.raises(ValueError, match="unknown precision"):
+        maasa_env.Policy.load(run, precision="f8")
+    policy = maasa_env.Policy.load(run)
+    own, intruders, mask = np.zeros((2, 8)), np.zeros((2, 3, 10)), np.zeros((2, 3), bool)
+    with pytest.raises(ValueError, match="model 3: this policy has models 0 to 2"):
+        policy.act(3, own, intruders, mask)
+    with pytest.raises(ValueError, match="own has 7 columns"):
+        policy.act(0, np.zeros((2, 7)), intruders, mask)
+    with pytest.raises(ValueError, match="mask has shape"):
+        policy.act(0, own, intruders, np.zeros((2, 4), bool))
+    with pytest.raises(ValueError, match="finite"):
+        policy.act(0, np.full((2, 8), np.nan), intruders, mask)
+    with pytest.raises(ValueError, match="tested with the sight it was trained with"):
+        maasa_env.evaluate("a", str(run), episodes=1, intruders="paper")
