@@ -128,6 +128,8 @@ impl Kinematics {
 }
 
 /// Which aircraft an ownship observes as intruders (see the module docs).
+#[derive(strum::IntoStaticStr, strum::EnumString, strum::VariantArray)]
+#[strum(serialize_all = "kebab-case")]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum IntruderRule {
@@ -145,21 +147,9 @@ pub enum IntruderRule {
 }
 
 impl IntruderRule {
-    /// Every rule.
-    pub const ALL: [IntruderRule; 3] = [IntruderRule::Paper, IntruderRule::Reachable, IntruderRule::Zones];
-
     /// The name used in flags and reports.
     pub fn name(self) -> &'static str {
-        match self {
-            IntruderRule::Paper => "paper",
-            IntruderRule::Reachable => "reachable",
-            IntruderRule::Zones => "zones",
-        }
-    }
-
-    /// Parses [`IntruderRule::name`].
-    pub fn from_name(name: &str) -> Option<Self> {
-        IntruderRule::ALL.into_iter().find(|r| r.name() == name)
+        self.into()
     }
 }
 

@@ -52,6 +52,8 @@ pub struct SimConfig {
 ///
 /// A counting convention, named so that every figure can say which one it
 /// uses (see `docs/conventions.md`).
+#[derive(strum::IntoStaticStr, strum::EnumString, strum::VariantArray)]
+#[strum(serialize_all = "kebab-case")]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum LosDetection {
@@ -70,15 +72,7 @@ pub enum LosDetection {
 impl LosDetection {
     /// The name used in files, flags and reports.
     pub fn name(self) -> &'static str {
-        match self {
-            LosDetection::Exact => "exact",
-            LosDetection::IntrudersAtSteps => "intruders-at-steps",
-        }
-    }
-
-    /// Parses [`LosDetection::name`].
-    pub fn from_name(name: &str) -> Option<Self> {
-        [LosDetection::Exact, LosDetection::IntrudersAtSteps].into_iter().find(|d| d.name() == name)
+        self.into()
     }
 }
 

@@ -4,6 +4,7 @@
 use agents::{observe_episode, Env, EnvConfig, EpisodeObserver, HoldPolicy, IntruderRule, Policy};
 use eval::warning::{LosWarning, WarningObserver};
 use scenarios::Scenario;
+use strum::VariantArray;
 
 const NMI: f64 = 1852.0;
 
@@ -40,7 +41,7 @@ fn a_right_angle_crossing_is_seen_from_the_entry() {
     let dlon = half / 41f64.to_radians().cos();
     let s =
         sector([(41.0, -94.0 - dlon), (41.0, -94.0 + dlon)], [(41.0 - half, -94.0), (41.0 + half, -94.0)]);
-    for rule in IntruderRule::ALL {
+    for &rule in IntruderRule::VARIANTS {
         let (w, v) = warnings(&s, rule);
         assert_eq!(w.len(), 1, "{rule:?}: {w:?}");
         let t = (30.0 - 3.0 / 2f64.sqrt()) * NMI / v;

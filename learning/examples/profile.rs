@@ -50,7 +50,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             println!("inference, B = {b}: median {:.1} µs a call", median(times) * 1e6);
         }
         "ppo" => {
-            let precision = Precision::from_name(&arg(1, "f32")).ok_or("precision: f32 or bf16")?.check()?;
+            let precision =
+                arg(1, "f32").parse::<Precision>().ok().ok_or("precision: f32 or bf16")?.check()?;
             let samples = Samples::synthetic(2048, 10, 0);
             let cfg = PpoConfig { update_epochs: 1, minibatch_size: 2048, precision, ..PpoConfig::default() };
             for _ in 0..calls {

@@ -23,11 +23,13 @@ use std::cell::Cell;
 ///
 /// ```
 /// use learning::Precision;
-/// assert_eq!(Precision::from_name("bf16"), Some(Precision::Bf16));
+/// assert_eq!("bf16".parse::<Precision>().ok(), Some(Precision::Bf16));
 /// assert_eq!(Precision::default(), Precision::F32);
 /// // `auto` is bf16 only where this machine runs it.
 /// assert!(Precision::auto().supported());
 /// ```
+#[derive(strum::IntoStaticStr, strum::EnumString, strum::VariantArray)]
+#[strum(serialize_all = "kebab-case")]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Precision {
@@ -49,15 +51,7 @@ pub struct PrecisionUnavailable;
 impl Precision {
     /// The name used in flags and reports.
     pub fn name(self) -> &'static str {
-        match self {
-            Precision::F32 => "f32",
-            Precision::Bf16 => "bf16",
-        }
-    }
-
-    /// The precision of a name (`f32`, `bf16`).
-    pub fn from_name(name: &str) -> Option<Self> {
-        [Precision::F32, Precision::Bf16].into_iter().find(|p| p.name() == name)
+        self.into()
     }
 
     /// Whether this machine runs it.

@@ -42,6 +42,8 @@ use scenarios::Scenario;
 use serde::{Deserialize, Serialize};
 
 /// The controller whose advisories a kickstarted learner is pulled towards.
+#[derive(strum::IntoStaticStr, strum::EnumString, strum::VariantArray)]
+#[strum(serialize_all = "kebab-case")]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Teacher {
@@ -54,21 +56,9 @@ pub enum Teacher {
 }
 
 impl Teacher {
-    /// Every teacher.
-    pub const ALL: [Teacher; 3] = [Teacher::Rule, Teacher::Mvp, Teacher::Planner];
-
     /// The name used in flags and files.
     pub fn name(self) -> &'static str {
-        match self {
-            Teacher::Rule => "rule",
-            Teacher::Mvp => "mvp",
-            Teacher::Planner => "planner",
-        }
-    }
-
-    /// Parses [`Teacher::name`].
-    pub fn from_name(name: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|t| t.name() == name)
+        self.into()
     }
 }
 

@@ -39,8 +39,21 @@ pub const TRUNK: usize = 256;
 pub const ACTIONS: usize = 3;
 
 /// Which of the two networks.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Hash,
+    Serialize,
+    Deserialize,
+    strum::IntoStaticStr,
+    strum::EnumString,
+    strum::VariantArray,
+)]
 #[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case")]
 pub enum Framework {
     /// With the intent head, trained jointly with the cross-entropy loss.
     Maasa,
@@ -56,10 +69,7 @@ impl Framework {
 
     /// The command-line name.
     pub fn name(self) -> &'static str {
-        match self {
-            Framework::Maasa => "maasa",
-            Framework::D2mavA => "d2mav-a",
-        }
+        self.into()
     }
 }
 

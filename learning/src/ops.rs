@@ -348,6 +348,8 @@ pub(crate) fn pair<const IA: usize, const IB: usize, const O: usize, T: Tape<f32
 /// assert_eq!(Attention::Authors.scale(128), 1.0);
 /// assert_eq!(Attention::Scaled.scale(16), 0.25);
 /// ```
+#[derive(strum::IntoStaticStr, strum::EnumString, strum::VariantArray)]
+#[strum(serialize_all = "kebab-case")]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Attention {
@@ -369,15 +371,7 @@ impl Attention {
 
     /// The command-line name.
     pub fn name(self) -> &'static str {
-        match self {
-            Attention::Scaled => "scaled",
-            Attention::Authors => "authors",
-        }
-    }
-
-    /// Parses [`Attention::name`].
-    pub fn from_name(name: &str) -> Option<Self> {
-        [Attention::Scaled, Attention::Authors].into_iter().find(|a| a.name() == name)
+        self.into()
     }
 
     /// Whether this is the default form (the one of checkpoints and run

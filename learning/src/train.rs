@@ -86,6 +86,8 @@ impl TrainConfig {
 /// Named sets of the PPO settings where the paper is silent. Both keep the
 /// paper's Table I (γ, λ, ε, β, the loss); they differ in batching,
 /// optimisation and initialisation.
+#[derive(strum::IntoStaticStr, strum::EnumString, strum::VariantArray)]
+#[strum(serialize_all = "kebab-case")]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Preset {
@@ -107,15 +109,7 @@ pub enum Preset {
 impl Preset {
     /// The name used in flags and reports.
     pub fn name(self) -> &'static str {
-        match self {
-            Preset::Ours => "ours",
-            Preset::Paper => "paper",
-        }
-    }
-
-    /// Parses [`Preset::name`].
-    pub fn from_name(name: &str) -> Option<Self> {
-        [Preset::Ours, Preset::Paper].into_iter().find(|p| p.name() == name)
+        self.into()
     }
 
     /// The form of the networks' attention.

@@ -719,7 +719,7 @@ fn evaluate(
 fn load_scenario(name: &str, los_detection: Option<&str>) -> PyResult<Scenario> {
     let mut scenario = Scenario::load(name).map_err(value_error)?;
     if let Some(d) = los_detection {
-        scenario.sim.los_detection = LosDetection::from_name(d).ok_or_else(|| {
+        scenario.sim.los_detection = d.parse::<LosDetection>().ok().ok_or_else(|| {
             value_error(format!("unknown los_detection `{d}`: expected exact or intruders-at-steps"))
         })?;
     }
@@ -728,7 +728,8 @@ fn load_scenario(name: &str, los_detection: Option<&str>) -> PyResult<Scenario> 
 
 /// The intruder rule a name names.
 fn intruder_rule(name: &str) -> PyResult<IntruderRule> {
-    IntruderRule::from_name(name)
+    name.parse::<IntruderRule>()
+        .ok()
         .ok_or_else(|| value_error(format!("unknown intruders `{name}`: expected reachable, zones or paper")))
 }
 

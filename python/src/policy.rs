@@ -45,7 +45,9 @@ impl TrainedPolicy {
     #[staticmethod]
     #[pyo3(signature = (path, precision="f32", seed=0))]
     fn load(path: &str, precision: &str, seed: u64) -> PyResult<Self> {
-        let precision = Precision::from_name(precision)
+        let precision = precision
+            .parse::<Precision>()
+            .ok()
             .ok_or_else(|| value_error(format!("unknown precision `{precision}`: expected f32 or bf16")))?;
         let dir = Path::new(path);
         if !dir.exists() {

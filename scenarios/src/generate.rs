@@ -32,6 +32,8 @@ use std::fmt::Write;
 const NMI: f64 = 1852.0;
 
 /// What a generated sector is made to contain.
+#[derive(strum::IntoStaticStr, strum::EnumString, strum::VariantArray)]
+#[strum(serialize_all = "kebab-case")]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Family {
     /// Three routes through one fix, at least 20° apart.
@@ -48,23 +50,9 @@ pub enum Family {
 }
 
 impl Family {
-    /// Every family.
-    pub const ALL: [Family; 4] =
-        [Family::SharedFix, Family::ShallowMerge, Family::Parallel, Family::EntryCrossing];
-
     /// The name used on the command line and in sector names.
     pub fn name(self) -> &'static str {
-        match self {
-            Family::SharedFix => "shared-fix",
-            Family::ShallowMerge => "shallow-merge",
-            Family::Parallel => "parallel",
-            Family::EntryCrossing => "entry-crossing",
-        }
-    }
-
-    /// Parses [`Family::name`].
-    pub fn from_name(name: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|f| f.name() == name)
+        self.into()
     }
 }
 

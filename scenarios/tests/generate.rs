@@ -8,6 +8,7 @@ use airspace::LatLon;
 use proptest::prelude::*;
 use scenarios::generate::{generate, generate_at, Family};
 use scenarios::Scenario;
+use strum::VariantArray;
 
 /// Distances agree within the projection's scale (the 0.1 % a sector is
 /// refused beyond) plus 0.1 nmi.
@@ -27,7 +28,7 @@ proptest! {
 
     #[test]
     fn generated_sectors_load_with_the_intersections_they_were_built_with(
-        family in proptest::sample::select(Family::ALL.to_vec()),
+        family in proptest::sample::select(Family::VARIANTS.to_vec()),
         seed in any::<u64>(),
         centre in centre(),
     ) {

@@ -65,7 +65,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
     }
     let mut scenario = Scenario::load(&args.scenario)?;
     if let Some(d) = &args.los_detection {
-        scenario.sim.los_detection = LosDetection::from_name(d).with_context(|| {
+        scenario.sim.los_detection = d.parse::<LosDetection>().ok().with_context(|| {
             format!("unknown --los-detection `{d}`: expected exact or intruders-at-steps")
         })?;
     }

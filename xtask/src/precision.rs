@@ -17,7 +17,9 @@ pub struct Flag {
 pub fn parse(s: &str) -> Result<Precision, String> {
     match s {
         "auto" => Ok(Precision::auto()),
-        _ => Precision::from_name(s)
+        _ => s
+            .parse::<Precision>()
+            .ok()
             .ok_or_else(|| format!("`{s}` is not a precision: f32, bf16 or auto"))?
             .check()
             .map_err(|e| e.to_string()),

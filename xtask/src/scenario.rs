@@ -7,6 +7,7 @@ use scenarios::airways::{sector_file, AirwayFile, AirwayRequest, GeoBox};
 use scenarios::generate::{generate, Family};
 use scenarios::{bluesky_scenario, draw_svg, EntryTimes, Scenario};
 use std::path::PathBuf;
+use strum::VariantArray;
 
 #[derive(Subcommand)]
 pub enum Command {
@@ -81,8 +82,10 @@ pub enum Command {
 pub fn run(command: Command) -> Result<()> {
     match command {
         Command::Generate { family, seed, out } => {
-            let names: Vec<&str> = Family::ALL.iter().map(|f| f.name()).collect();
-            let family = Family::from_name(&family)
+            let names: Vec<&str> = Family::VARIANTS.iter().map(|f| f.name()).collect();
+            let family = family
+                .parse::<Family>()
+                .ok()
                 .with_context(|| format!("unknown --family `{family}`: expected {}", names.join(", ")))?;
             let g = generate(family, seed);
             write::atomic(&out, g.text.as_bytes())?;

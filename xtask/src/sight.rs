@@ -31,7 +31,7 @@ impl SightFlags {
     /// Sets the environment's sight settings from the flags, checked.
     pub fn apply(&self, env: &mut EnvConfig) -> Result<()> {
         if let Some(name) = &self.intruders {
-            env.intruders = IntruderRule::from_name(name).with_context(|| {
+            env.intruders = name.parse::<IntruderRule>().ok().with_context(|| {
                 format!("unknown --intruders `{name}`: expected reachable, zones or paper")
             })?;
         }

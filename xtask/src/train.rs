@@ -149,14 +149,19 @@ pub fn config(args: &TrainArgs) -> Result<TrainConfig> {
     if args.episodes == 0 {
         bail!("--episodes must be at least 1");
     }
-    let preset = Preset::from_name(&args.preset)
+    let preset = args
+        .preset
+        .parse::<Preset>()
+        .ok()
         .with_context(|| format!("unknown --preset `{}`: expected ours or paper", args.preset))?;
     let mut c = TrainConfig::preset(preset, framework(&args.framework)?, args.episodes, args.seed);
     c.env.reward_functions = crate::policies::reward_functions(args.models)?;
     args.sight.apply(&mut c.env)?;
     c.ppo.precision = args.precision.value;
     if let Some(name) = &args.attention {
-        c.attention = Attention::from_name(name)
+        c.attention = name
+            .parse::<Attention>()
+            .ok()
             .with_context(|| format!("unknown --attention `{name}`: expected scaled or authors"))?;
     }
     if let Some(r) = args.los_reward {
@@ -199,7 +204,9 @@ pub fn config(args: &TrainArgs) -> Result<TrainConfig> {
         c.ppo.minibatch_size = n;
     }
     if let Some(name) = &args.kickstart {
-        let teacher = Teacher::from_name(name)
+        let teacher = name
+            .parse::<Teacher>()
+            .ok()
             .with_context(|| format!("unknown --kickstart `{name}`: expected rule, mvp or planner"))?;
         let (coef, episodes) = (args.kickstart_coef, args.kickstart_episodes);
         if !(coef.is_finite() && coef > 0.0) {

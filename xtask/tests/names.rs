@@ -1,0 +1,37 @@
+//! Every settings enum's flag name is its file name: `strum` (flags,
+//! reports) and `serde` (config and checkpoint files) derive both from the
+//! variant with one rule, kebab-case; this checks they agree and parse back.
+
+use strum::VariantArray;
+
+fn agree<T>()
+where
+    T: VariantArray + serde::Serialize + std::str::FromStr + PartialEq + std::fmt::Debug + Copy,
+    &'static str: From<T>,
+{
+    for &v in T::VARIANTS {
+        let name: &'static str = v.into();
+        assert_eq!(serde_json::to_string(&v).unwrap(), format!("\"{name}\""), "{v:?}");
+        assert_eq!(name.parse::<T>().ok(), Some(v), "{name}");
+    }
+}
+
+#[test]
+fn flag_names_are_file_names_and_parse_back() {
+    agree::<agents::IntruderRule>();
+    agree::<airspace::LosDetection>();
+    agree::<learning::Attention>();
+    agree::<learning::Framework>();
+    agree::<learning::Preset>();
+    agree::<learning::Precision>();
+    agree::<learning::kickstart::Teacher>();
+    assert_eq!(learning::Framework::D2mavA.name(), "d2mav-a");
+    assert_eq!(airspace::LosDetection::IntrudersAtSteps.name(), "intruders-at-steps");
+    assert!("Paper".parse::<agents::IntruderRule>().is_err());
+}
+
+#[test]
+fn family_names_are_the_command_lines() {
+    let names: Vec<&str> = scenarios::generate::Family::VARIANTS.iter().map(|f| f.name()).collect();
+    assert_eq!(names, ["shared-fix", "shallow-merge", "parallel", "entry-crossing"]);
+}
