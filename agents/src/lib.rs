@@ -35,7 +35,7 @@ pub use obs::{
     feature, IntruderRule, Kinematics, ModelBatch, Normalisation, Observation, Visibility, INTRUDER_FEATURES,
     OWNSHIP_FEATURES,
 };
-pub use policy::{HoldPolicy, Policy, RandomPolicy, RulePolicy};
+pub use policy::{HoldPolicy, Policy, RandomPolicy, Resolver, RulePolicy};
 pub use record::{
     observe_episode, record_episode, AircraftState, EpisodeObserver, EpisodeRecord, EpisodeRecorder, Flight,
     StepRecord, StepView,

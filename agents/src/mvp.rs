@@ -27,11 +27,10 @@
 //! It sees what a learned agent sees: the encoder's intruders (within the
 //! intruder radius, nearest first), not every aircraft of the sector.
 
-use crate::obs::{ModelBatch, Normalisation, OWNSHIP_FEATURES};
-use crate::policy::{act_each, towards, Policy};
+use crate::obs::{ModelBatch, Normalisation};
+use crate::policy::{towards, Resolver};
 use airspace::SpeedAdvisory;
 use glam::DVec2;
-use rand::RngCore;
 
 /// MVP, speed only (see the module docs).
 #[derive(Debug, Clone, Copy)]
@@ -81,6 +80,12 @@ impl MvpPolicy {
         }
         conflict.then(|| dv.dot(along))
     }
+}
+
+impl Resolver for MvpPolicy {
+    fn name(&self) -> String {
+        "mvp".into()
+    }
 
     fn decide(&self, batch: &ModelBatch, norm: &Normalisation, k: usize) -> SpeedAdvisory {
         match self.speed_change(batch, norm, k) {
@@ -91,23 +96,5 @@ impl MvpPolicy {
                 towards(norm.kinematics_of(batch.rows.own_row(k)).speed, self.nominal_speed, self.tolerance)
             }
         }
-    }
-}
-
-impl Policy for MvpPolicy {
-    fn name(&self) -> String {
-        "mvp".into()
-    }
-
-    fn act(
-        &mut self,
-        batch: &ModelBatch,
-        norm: &Normalisation,
-        _rng: &mut dyn RngCore,
-        actions: &mut [SpeedAdvisory],
-        probs: Option<&mut [[f32; 3]]>,
-    ) -> bool {
-        debug_assert_eq!(batch.rows.own.len(), actions.len() * OWNSHIP_FEATURES);
-        act_each(actions, probs, |k| self.decide(batch, norm, k))
     }
 }

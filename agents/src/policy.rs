@@ -133,6 +133,66 @@ impl RulePolicy {
     pub fn new(nominal_speed: f64) -> Self {
         Self { margin: 1.3, lookahead: 120.0, nominal_speed, tolerance: 3.0 }
     }
+}
+
+/// The advisory that brings speed `v` back within `tolerance` of `nominal` (m/s).
+pub(crate) fn towards(v: f64, nominal: f64, tolerance: f64) -> SpeedAdvisory {
+    if v < nominal - tolerance {
+        SpeedAdvisory::Accelerate
+    } else if v > nominal + tolerance {
+        SpeedAdvisory::Decelerate
+    } else {
+        SpeedAdvisory::Hold
+    }
+}
+
+/// A deterministic policy that decides each agent on its own row: the rule
+/// and MVP. Every resolver is a [`Policy`] whose distributions put all their
+/// mass on the advisory taken.
+pub trait Resolver: Send {
+    /// A short name for reports.
+    fn name(&self) -> String;
+
+    /// Agent `k` of `batch`'s advisory.
+    fn decide(&self, batch: &ModelBatch, norm: &Normalisation, k: usize) -> SpeedAdvisory;
+}
+
+impl<R: Resolver> Policy for R {
+    fn name(&self) -> String {
+        Resolver::name(self)
+    }
+
+    fn act(
+        &mut self,
+        batch: &ModelBatch,
+        norm: &Normalisation,
+        _rng: &mut dyn RngCore,
+        actions: &mut [SpeedAdvisory],
+        probs: Option<&mut [[f32; 3]]>,
+    ) -> bool {
+        debug_assert_eq!(batch.rows.own.len(), actions.len() * OWNSHIP_FEATURES);
+        for (k, a) in actions.iter_mut().enumerate() {
+            *a = self.decide(batch, norm, k);
+        }
+        let Some(p) = probs else { return false };
+        for (p, a) in p.iter_mut().zip(actions) {
+            *p = [0.0; 3];
+            p[a.index()] = 1.0;
+        }
+        true
+    }
+}
+
+/// The unsigned angle between two headings, radians in [0, π].
+fn angle_between(a: f64, b: f64) -> f64 {
+    let d = (a - b).rem_euclid(std::f64::consts::TAU);
+    d.min(std::f64::consts::TAU - d)
+}
+
+impl Resolver for RulePolicy {
+    fn name(&self) -> String {
+        "rule".into()
+    }
 
     fn decide(&self, batch: &ModelBatch, norm: &Normalisation, k: usize) -> SpeedAdvisory {
         let own = norm.kinematics_of(batch.rows.own_row(k));
@@ -169,58 +229,5 @@ impl RulePolicy {
             }
         }
         towards(own_v, self.nominal_speed, self.tolerance)
-    }
-}
-
-/// The advisory that brings speed `v` back within `tolerance` of `nominal` (m/s).
-pub(crate) fn towards(v: f64, nominal: f64, tolerance: f64) -> SpeedAdvisory {
-    if v < nominal - tolerance {
-        SpeedAdvisory::Accelerate
-    } else if v > nominal + tolerance {
-        SpeedAdvisory::Decelerate
-    } else {
-        SpeedAdvisory::Hold
-    }
-}
-
-/// [`Policy::act`] of a deterministic policy: `decide(k)` for each agent,
-/// and, when asked, distributions with all mass on the advisory taken.
-pub(crate) fn act_each(
-    actions: &mut [SpeedAdvisory],
-    probs: Option<&mut [[f32; 3]]>,
-    decide: impl Fn(usize) -> SpeedAdvisory,
-) -> bool {
-    for (k, a) in actions.iter_mut().enumerate() {
-        *a = decide(k);
-    }
-    let Some(p) = probs else { return false };
-    for (p, a) in p.iter_mut().zip(actions) {
-        *p = [0.0; 3];
-        p[a.index()] = 1.0;
-    }
-    true
-}
-
-/// The unsigned angle between two headings, radians in [0, π].
-fn angle_between(a: f64, b: f64) -> f64 {
-    let d = (a - b).rem_euclid(std::f64::consts::TAU);
-    d.min(std::f64::consts::TAU - d)
-}
-
-impl Policy for RulePolicy {
-    fn name(&self) -> String {
-        "rule".into()
-    }
-
-    fn act(
-        &mut self,
-        batch: &ModelBatch,
-        norm: &Normalisation,
-        _rng: &mut dyn RngCore,
-        actions: &mut [SpeedAdvisory],
-        probs: Option<&mut [[f32; 3]]>,
-    ) -> bool {
-        debug_assert_eq!(batch.rows.own.len(), actions.len() * OWNSHIP_FEATURES);
-        act_each(actions, probs, |k| self.decide(batch, norm, k))
     }
 }
