@@ -13,6 +13,7 @@ mod replay;
 mod reproduce;
 mod safety;
 mod scenario;
+mod settings;
 mod sight;
 mod stress;
 mod study;

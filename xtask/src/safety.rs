@@ -122,10 +122,12 @@ pub fn run(args: SafetyArgs) -> Result<()> {
         Ok(text) => {
             let then: Settings = serde_json::from_str(&text)
                 .with_context(|| format!("{} is not a safety run's settings", settings_file.display()))?;
-            if then != settings {
+            let differ = crate::settings::differences(&serde_json::to_value(&then)?, &settings, &[])?;
+            if !differ.is_empty() {
                 bail!(
-                    "{} holds a run with other settings ({then:?}): give another --out",
-                    args.out.display()
+                    "{} holds a run with other settings ({}): give another --out",
+                    args.out.display(),
+                    differ.join("; ")
                 );
             }
         }

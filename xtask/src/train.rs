@@ -238,36 +238,26 @@ struct RunFile {
     config: TrainConfig,
 }
 
-/// Refuses to resume a run with other settings, naming the first that differs.
+/// Refuses to resume a run with other settings, naming every one that
+/// differs. `--episodes` (and the learning-rate schedule it sets), the
+/// workers and `--until-converged` may change on a resume.
 fn check_same_run(path: &Path, now: &RunFile) -> Result<()> {
     let Ok(text) = std::fs::read_to_string(path) else { return Ok(()) };
-    let saved: serde_json::Value =
+    let mut saved: serde_json::Value =
         serde_json::from_str(&text).with_context(|| format!("{} is not valid JSON", path.display()))?;
     // Through text, as the saved file was, so floats compare as written.
-    let now: serde_json::Value = serde_json::from_str(&serde_json::to_string(now)?)?;
-    let mut fields = vec![("scenario", &saved["scenario"], &now["scenario"])];
-    for f in ["framework", "attention", "seed", "env", "ppo", "episodes_per_update", "lockstep", "kickstart"]
-    {
-        fields.push((f, &saved["config"][f], &now["config"][f]));
+    let mut now: serde_json::Value = serde_json::from_str(&serde_json::to_string(now)?)?;
+    // Files leave the default attention form out.
+    for v in [&mut saved, &mut now] {
+        if v["config"]["attention"].is_null() {
+            v["config"]["attention"] = Attention::default().name().into();
+        }
     }
-    for (field, a, b) in fields {
-        // The learning rate schedule depends on --episodes; everything else must match.
-        let (mut a, mut b) = (a.clone(), b.clone());
-        if field == "ppo" {
-            a.as_object_mut().map(|o| o.remove("learning_rate"));
-            b.as_object_mut().map(|o| o.remove("learning_rate"));
-        }
-        if field == "attention" {
-            // Files leave the default form out.
-            for v in [&mut a, &mut b] {
-                if v.is_null() {
-                    *v = Attention::default().name().into();
-                }
-            }
-        }
-        if a != b {
-            bail!("--resume: {} was trained with {field} = {a}, this command asks for {b}", path.display());
-        }
+    const MAY_CHANGE: [&str; 4] =
+        ["until_converged", "config.episodes", "config.workers", "config.ppo.learning_rate"];
+    let differ = crate::settings::differences(&saved, &now, &MAY_CHANGE)?;
+    if !differ.is_empty() {
+        bail!("--resume: {} was trained with other settings: {}", path.display(), differ.join("; "));
     }
     Ok(())
 }

@@ -14,7 +14,6 @@ use eval::{evaluate, Evaluation, Stats, TEST_SEED_BASE};
 use learning::{Framework, TrainConfig};
 use scenarios::Scenario;
 use serde::{Deserialize, Serialize};
-use serde_json::Value;
 use std::path::{Path, PathBuf};
 
 /// The seed of every training run of a profile.
@@ -171,14 +170,7 @@ impl<T> StageFile<T> {
     fn checked(self, path: &Path, now: &StageSettings) -> Result<(T, Option<Cost>)> {
         match self {
             StageFile::Timed { settings: Some(then), .. } if then != *now => {
-                let (then, now) = (serde_json::to_value(then)?, serde_json::to_value(now)?);
-                let differ: Vec<String> = then
-                    .as_object()
-                    .into_iter()
-                    .flatten()
-                    .filter(|&(k, v)| now.get(k) != Some(v))
-                    .map(|(k, v)| format!("{k} = {v}, this budget's {}", now.get(k).unwrap_or(&Value::Null)))
-                    .collect();
+                let differ = crate::settings::differences(&serde_json::to_value(then)?, now, &[])?;
                 bail!(
                     "{} was written under other settings ({}): give another --out, or delete the file \
                      (and a training's run folder, OUT/runs/…) to redo the stage",
@@ -488,7 +480,7 @@ mod tests {
             StageFile::Timed { result: true, seconds: 1.0, settings: Some(settings(1_000)), machine: None };
         let e = file.checked(Path::new("out/stages/train-b.json"), &settings(1_500)).unwrap_err().to_string();
         assert!(e.starts_with("out/stages/train-b.json was written under other settings"), "{e}");
-        assert!(e.contains("train_episodes = 1000, this budget's 1500"), "{e}");
+        assert!(e.contains("train_episodes = 1000, now 1500"), "{e}");
         assert!(!e.contains("preset"), "only what differs is named: {e}");
     }
 }
