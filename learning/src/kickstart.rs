@@ -4,7 +4,7 @@
 //!
 //! The learner plays every episode itself; at every state it visits, the
 //! teacher ([`Teacher`], a deterministic controller) names the advisory it
-//! would take, `a*`. The rule and MVP teachers see what the learner sees;
+//! would take, `a*`. The rule, MVP and shielded-rule teachers see what the learner sees;
 //! the planner teacher is privileged: it knows the episode's whole traffic
 //! ([`agents::planner`]) and names the advisory towards its planned speed
 //! for the aircraft. An update's loss gains
@@ -34,7 +34,7 @@
 //! ```
 
 use agents::planner::{plan_episode, Plan};
-use agents::{Env, MvpPolicy, Policy, RulePolicy};
+use agents::{Env, MvpPolicy, Policy, RulePolicy, Shield};
 use airspace::SpeedAdvisory;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -53,6 +53,12 @@ pub enum Teacher {
     Mvp,
     /// [`agents::planner`]: the centralised plan of the episode's traffic.
     Planner,
+    /// The rule under the MVP shield ([`agents::Shield`], its default
+    /// settings: `--policy rule --shield mvp`): the rule's advisory, MVP's
+    /// where the shield predicts a loss under the rule's. On four of the
+    /// five real sectors where MVP alone beats the rule, it beats both
+    /// (`docs/real-airspace.md`).
+    ShieldedRule,
 }
 
 impl Teacher {
@@ -80,6 +86,10 @@ impl Teaching {
         let policy: Option<Box<dyn Policy>> = match teacher {
             Teacher::Rule => Some(Box::new(RulePolicy::new(nominal))),
             Teacher::Mvp => Some(Box::new(MvpPolicy::new(nominal))),
+            Teacher::ShieldedRule => Some(Box::new(Shield::new(
+                Box::new(RulePolicy::new(nominal)),
+                Box::new(MvpPolicy::new(nominal)),
+            ))),
             Teacher::Planner => None,
         };
         Self { teacher, policy, plan: None, advice: Vec::new(), rng: ChaCha8Rng::seed_from_u64(0) }

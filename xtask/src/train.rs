@@ -100,8 +100,9 @@ pub struct TrainArgs {
     pub attention: Option<String>,
     #[command(flatten)]
     pub sight: crate::sight::SightFlags,
-    /// Kickstart from a teacher (rule, mvp, or planner: privileged, it knows
-    /// the episode's traffic): the loss gains a
+    /// Kickstart from a teacher (rule, mvp, shielded-rule: the rule under the
+    /// MVP shield, or planner: privileged, it knows the episode's traffic):
+    /// the loss gains a
     /// cross-entropy towards its advisories, weighted --kickstart-coef at the
     /// start and falling linearly to --kickstart-floor at --kickstart-episodes.
     #[arg(long)]
@@ -204,10 +205,9 @@ pub fn config(args: &TrainArgs) -> Result<TrainConfig> {
         c.ppo.minibatch_size = n;
     }
     if let Some(name) = &args.kickstart {
-        let teacher = name
-            .parse::<Teacher>()
-            .ok()
-            .with_context(|| format!("unknown --kickstart `{name}`: expected rule, mvp or planner"))?;
+        let teacher = name.parse::<Teacher>().ok().with_context(|| {
+            format!("unknown --kickstart `{name}`: expected rule, mvp, shielded-rule or planner")
+        })?;
         let (coef, episodes) = (args.kickstart_coef, args.kickstart_episodes);
         if !(coef.is_finite() && coef > 0.0) {
             bail!("--kickstart-coef must be a positive number, got {coef}");

@@ -3,7 +3,8 @@
 //! checked (`xtask/tests/docs.rs` fails when the document and the records
 //! disagree).
 //!
-//! The records are `eval --json` outputs: `real-baselines/S-{random,rule}.json`,
+//! The records are `eval --json` outputs: `real-baselines/S-{random,rule}.json`
+//! (and `S-rule-shield-mvp.json`, the rule under the MVP shield),
 //! `real-warnings/S-{hold,mvp}-{paper,reachable,zones}.json` (S under the
 //! three intruder rules), `real-planner/S-planner.json`, and one folder per
 //! training run in `real-learning/` (`config.json`, `best.json`,
@@ -76,7 +77,7 @@ fn get<'a>(records: &'a BTreeMap<String, Record>, dir: &Path, stem: &str) -> Res
     records.get(stem).with_context(|| format!("{} has no {stem}.json", dir.display()))
 }
 
-/// The four tables, as Markdown.
+/// The five tables, as Markdown.
 pub fn tables(records: &Path) -> Result<String> {
     let (base_dir, warn_dir, plan_dir) =
         (records.join("real-baselines"), records.join("real-warnings"), records.join("real-planner"));
@@ -88,8 +89,8 @@ pub fn tables(records: &Path) -> Result<String> {
     }
     let mut md = String::new();
 
-    md.push_str("| sector | Hold | Random | rule | MVP | planner | MVP lost | planner lost (unresolved) | MVP / planner delay, s |\n");
-    md.push_str("|---|---|---|---|---|---|---|---|---|\n");
+    md.push_str("| sector | Hold | Random | rule | MVP | rule under the MVP shield | planner | MVP lost | planner lost (unresolved) | MVP / planner delay, s |\n");
+    md.push_str("|---|---|---|---|---|---|---|---|---|---|\n");
     for s in &sectors {
         let hold = get(&warn, &warn_dir, &format!("{s}-hold-reachable"))?;
         let mvp = get(&warn, &warn_dir, &format!("{s}-mvp-reachable"))?;
@@ -103,9 +104,13 @@ pub fn tables(records: &Path) -> Result<String> {
             ],
             None => ["—".into(), "—".into(), "—".into()],
         };
+        let shielded_rule = match base.get(&format!("{s}-rule-shield-mvp")) {
+            Some(r) => format!("{:.2}", r.num("/mean_score")?),
+            None => "—".into(),
+        };
         let _ = writeln!(
             md,
-            "| {s} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {} | {} | {:.0} / {} |",
+            "| {s} | {:.2} | {:.2} | {:.2} | {:.2} | {shielded_rule} | {} | {} | {} | {:.0} / {} |",
             hold.num("/mean_score")?,
             random.num("/mean_score")?,
             rule.num("/mean_score")?,
@@ -208,6 +213,82 @@ pub fn tables(records: &Path) -> Result<String> {
             kicked.join("; ")
         );
     }
+    md.push('\n');
+    md.push_str(&recipe_table(&runs, &base, &base_dir, &warn, &warn_dir, &plan, &plan_dir)?);
+    Ok(md)
+}
+
+/// The recipe on every sector it was tested on, against the baselines and
+/// the planner, alone and shielded, with a summary line counted from the
+/// rows (one row per run; the summary takes each sector's median run).
+fn recipe_table(
+    runs: &[Run],
+    base: &BTreeMap<String, Record>,
+    base_dir: &Path,
+    warn: &BTreeMap<String, Record>,
+    warn_dir: &Path,
+    plan: &BTreeMap<String, Record>,
+    plan_dir: &Path,
+) -> Result<String> {
+    let mut md = String::from(
+        "| sector | seed | episodes | MAASA: score, lost, delay s | − MVP | − rule | / planner | shielded by MVP: score, lost | shielded by the rule: score, lost | planner lost |\n\
+         |---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    // Per sector: (learned − MVP, learned − rule, learned / planner) of each run.
+    let mut by_sector: BTreeMap<&str, Vec<[f64; 3]>> = BTreeMap::new();
+    for run in runs.iter().filter(|r| r.recipe) {
+        let Some(test) = &run.test else { continue };
+        let s = run.sector.as_str();
+        let learned = test.num("/mean_score")?;
+        let mvp = get(warn, warn_dir, &format!("{s}-mvp-reachable"))?.num("/mean_score")?;
+        let rule = get(base, base_dir, &format!("{s}-rule"))?.num("/mean_score")?;
+        let planner = get(plan, plan_dir, &format!("{s}-planner"))?;
+        let ceiling = planner.num("/mean_score")?;
+        let shielded = |fallback: &str| -> Result<String> {
+            run.shielded.get(fallback).map_or(Ok("—".into()), |r| {
+                Ok(format!("{:.2}, {}", r.num("/mean_score")?, r.count("/aircraft_lost")?))
+            })
+        };
+        by_sector.entry(s).or_default().push([learned - mvp, learned - rule, learned / ceiling]);
+        let _ = writeln!(
+            md,
+            "| {s} | {} | {} | {} | {:+.2} | {:+.2} | {:.0} % | {} | {} | {} |",
+            run.seed,
+            run.episodes,
+            test_cell(test)?,
+            learned - mvp,
+            learned - rule,
+            100.0 * learned / ceiling,
+            shielded("mvp")?,
+            shielded("rule")?,
+            planner.count("/aircraft_lost")?,
+        );
+    }
+    let median = |mut v: Vec<f64>| -> f64 {
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        if n % 2 == 1 {
+            v[n / 2]
+        } else {
+            (v[n / 2 - 1] + v[n / 2]) / 2.0
+        }
+    };
+    let sectors: Vec<[f64; 3]> = by_sector
+        .values()
+        .map(|rows| std::array::from_fn(|i| median(rows.iter().map(|r| r[i]).collect())))
+        .collect();
+    if !sectors.is_empty() {
+        let count = |i: usize| sectors.iter().filter(|r| r[i] >= 0.0).count();
+        let _ = writeln!(
+            md,
+            "\nOver the {} sectors (each sector's median run): MAASA ≥ MVP on {}, ≥ the rule on {}; \
+             median MAASA / planner {:.0} %.",
+            sectors.len(),
+            count(0),
+            count(1),
+            100.0 * median(sectors.iter().map(|r| r[2]).collect())
+        );
+    }
     Ok(md)
 }
 
@@ -225,8 +306,15 @@ struct Run {
     name: String,
     sector: String,
     seed: u64,
+    episodes: u64,
     intruders: String,
     kickstarted: bool,
+    /// The real profile's recipe (`reproduce::plan::real_recipe`): MAASA
+    /// kickstarted from the rule, weight 10 falling to a floor of 1 at
+    /// episode 1,000.
+    recipe: bool,
+    /// `test-shield-F.json`: the best weights under the shield with fallback F.
+    shielded: BTreeMap<String, Record>,
     scores: Vec<f64>,
     best: Record,
     test: Option<Record>,
@@ -245,12 +333,25 @@ impl Run {
         let log = dir.join("episodes.csv.gz");
         let file = std::fs::File::open(&log).with_context(|| format!("cannot read {}", log.display()))?;
         let test = dir.join("test.json");
+        let kick = |pointer: &str| config.value.pointer(&format!("/config/kickstart{pointer}")).cloned();
+        let recipe = text("/config/framework")? == "maasa"
+            && kick("/teacher") == Some("rule".into())
+            && kick("/coef").and_then(|v| v.as_f64()) == Some(10.0)
+            && kick("/floor").and_then(|v| v.as_f64()) == Some(1.0)
+            && kick("/episodes").and_then(|v| v.as_u64()) == Some(1000);
+        let shielded = folder(dir)?
+            .into_iter()
+            .filter_map(|(stem, r)| stem.strip_prefix("test-shield-").map(|f| (f.to_owned(), r)))
+            .collect();
         Ok(Self {
             name: dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
             sector: text("/scenario")?,
             seed: config.count("/config/seed")?,
+            episodes: config.count("/config/episodes")?,
             intruders: text("/config/env/intruders")?,
             kickstarted: config.value.pointer("/config/kickstart").is_some_and(|k| !k.is_null()),
+            recipe,
+            shielded,
             scores: crate::train::scores_in(GzDecoder::new(file), &log)?,
             best: Record::read(&dir.join("best.json"))?,
             test: if test.exists() { Some(Record::read(&test)?) } else { None },
