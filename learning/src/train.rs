@@ -145,8 +145,8 @@ impl Preset {
                 4,
             ),
             Preset::Paper => (
+                // Table I's learning rate, 1e-4, is `PpoConfig::default()`'s.
                 PpoConfig {
-                    learning_rate: 1e-4,
                     update_epochs: 8,
                     minibatch_size: 512,
                     max_grad_norm: None,
