@@ -128,6 +128,30 @@ pub fn markdown(r: &Results<'_>) -> String {
         r.seconds.map_or("Stages run apart, then collected (`--collect`): no single wall time".to_owned(), |s| format!("Wall time {s:.0} s")),
         machines(r)
     );
+    conventions(&mut md, r);
+
+    if !b.cases.is_empty() {
+        paper_tables(&mut md, r);
+    }
+    if !b.real.is_empty() {
+        real_table(&mut md, r);
+    }
+    let _ = writeln!(md, "\n## Real time\n");
+    match r.realtime {
+        Some((n, ms, per)) => {
+            let _ = writeln!(md, "Case D at its peak, {n} aircraft: {ms:.2} ms per decision step for the whole sector ({per:.3} ms per aircraft), against a 12 s decision step (median of 21).");
+        }
+        None => {
+            let _ = writeln!(md, "Not measured.");
+        }
+    }
+    stage_times(&mut md, r);
+    md
+}
+
+/// Where this report's counting differs from the paper's, and how cells read.
+fn conventions(md: &mut String, r: &Results<'_>) {
+    let b = r.budget;
     let _ = writeln!(md, "## Conventions\n");
     let _ = writeln!(md, "| what | this report | the paper |\n|---|---|---|");
     let _ = writeln!(md, "| LOS detection (Tables V–VII) | `exact`: every pair, inside the step | `intruders-at-steps`: intruders only, at the 12 s instants (table \"What the paper's check misses\") |");
@@ -155,28 +179,21 @@ pub fn markdown(r: &Results<'_>) -> String {
         b.preset.name()
     );
     let _ = writeln!(md, "Cells are `mean ± std (median)` of the score (aircraft that reached their goal without a loss of separation).\n");
-
-    if !b.cases.is_empty() {
-        paper_tables(&mut md, r);
-    }
-    if !b.real.is_empty() {
-        real_table(&mut md, r);
-    }
-    let _ = writeln!(md, "\n## Real time\n");
-    match r.realtime {
-        Some((n, ms, per)) => {
-            let _ = writeln!(md, "Case D at its peak, {n} aircraft: {ms:.2} ms per decision step for the whole sector ({per:.3} ms per aircraft), against a 12 s decision step (median of 21).");
-        }
-        None => {
-            let _ = writeln!(md, "Not measured.");
-        }
-    }
-    stage_times(&mut md, r);
-    md
 }
 
-/// Tables IV–IX of the paper's case studies.
+/// Tables IV–IX of the paper's case studies, each its own function.
 fn paper_tables(md: &mut String, r: &Results<'_>) {
+    table_iv(md, r);
+    table_v(md, r);
+    paper_check_table(md, r);
+    shield_table(md, r);
+    table_vi(md, r);
+    table_vii(md, r);
+    intent_tables(md, r);
+}
+
+/// Table IV: training episodes until convergence.
+fn table_iv(md: &mut String, r: &Results<'_>) {
     let b = r.budget;
     let _ = writeln!(md, "## Table IV — training episodes until convergence ({ROLLING_WINDOW}-episode rolling mean = {PERFECT_SCORE})\n");
     let _ = writeln!(md, "| case | MAASA | D2MAV-A | MAASA best rolling mean | D2MAV-A best rolling mean | paper MAASA | paper D2MAV-A |\n|---|---|---|---|---|---|---|");
@@ -224,7 +241,11 @@ fn paper_tables(md: &mut String, r: &Results<'_>) {
             p(pd)
         );
     }
+}
 
+/// Table V: test scores of the learned policies and the baselines.
+fn table_v(md: &mut String, r: &Results<'_>) {
+    let b = r.budget;
     let _ = writeln!(md, "\n## Table V — test scores (exact detection)\n");
     let _ = writeln!(md, "| case | MAASA | D2MAV-A | Random | Hold | Rule-based | MVP (speed) | paper MAASA | paper D2MAV-A | paper Random |\n|---|---|---|---|---|---|---|---|---|---|");
     for &case in &b.cases {
@@ -239,7 +260,11 @@ fn paper_tables(md: &mut String, r: &Results<'_>) {
         let p = paper::test_scores(case);
         let _ = writeln!(md, "| {} | {} | {} | {} | {} |", case.label(), row.join(" | "), p[0], p[1], p[2]);
     }
+}
 
+/// What the paper's check misses: each tested policy under both detections.
+fn paper_check_table(md: &mut String, r: &Results<'_>) {
+    let b = r.budget;
     let _ = writeln!(md, "\n## What the paper's check misses — aircraft lost under each detection\n");
     let _ = writeln!(md, "The same test episodes flown twice: with the paper's check (`intruders-at-steps`, aircraft end only at a LOS it sees) and with exact detection. \
                          The difference is what a 12 s intruder-only check does not see.\n");
@@ -263,9 +288,10 @@ fn paper_tables(md: &mut String, r: &Results<'_>) {
             }
         }
     }
+}
 
-    shield_table(md, r);
-
+/// Table VI: case C by number of models.
+fn table_vi(md: &mut String, r: &Results<'_>) {
     let _ =
         writeln!(md, "\n## Table VI — case C, number of models (score; aircraft lost, exact detection)\n");
     let _ = writeln!(md, "| models | MAASA | D2MAV-A | paper MAASA | paper D2MAV-A |\n|---|---|---|---|---|");
@@ -278,7 +304,10 @@ fn paper_tables(md: &mut String, r: &Results<'_>) {
             r.learned_cell(&c, Framework::D2mavA, true)
         );
     }
+}
 
+/// Table VII: case C by inter-arrival window.
+fn table_vii(md: &mut String, r: &Results<'_>) {
     let _ = writeln!(md, "\n## Table VII — case C, inter-arrival window (exact detection)\n");
     let _ = writeln!(md, "| window | MAASA | D2MAV-A | paper MAASA | paper D2MAV-A |\n|---|---|---|---|---|");
     for (ia, pm, pd) in paper::WINDOWS {
@@ -290,7 +319,11 @@ fn paper_tables(md: &mut String, r: &Results<'_>) {
             r.learned_cell(&c, Framework::D2mavA, false)
         );
     }
+}
 
+/// Tables VIII–IX: intent prediction.
+fn intent_tables(md: &mut String, r: &Results<'_>) {
+    let b = r.budget;
     let _ = writeln!(md, "\n## Tables VIII–IX — intent prediction (MAASA, 3 models)\n");
     let _ = writeln!(md, "| case | accuracy | paper | W1 predicted, values as samples | W1 uniform, values as samples | paper predicted | paper uniform | W1 predicted, ordered support | W1 uniform, ordered support |\n|---|---|---|---|---|---|---|---|---|");
     for &case in &b.cases {
