@@ -290,7 +290,7 @@ def evaluate(scenario: str, policy: Any, **kwargs: Any) -> dict[str, Any]:
     ``policy`` is ``"random"``, ``"hold"``, ``"rule"``, ``"mvp"``, a run
     folder written by ``cargo xtask train`` (its best weights, tested with
     the sight it was trained with), a checkpoint file, a :class:`Policy`
-    (its greedy advisories), or your own policy: a
+    (its greedy advisories, as ``eval --greedy``), or your own policy: a
     callable ``policy(model, own, intruders, mask)`` called for each model's
     agents at each decision step with ``own`` ``(B, 8)``, ``intruders``
     ``(B, K, 10)`` and ``mask`` ``(B, K)`` (as :class:`VecEnv` lays them out),
@@ -306,8 +306,10 @@ def evaluate(scenario: str, policy: Any, **kwargs: Any) -> dict[str, Any]:
     ``los_pairs``, ``min_separation_nmi``, ``mean_delay_s``, ``warnings``...
     """
     if isinstance(policy, Policy):
-        # Flown with the sight it was trained with, as a run folder is.
+        # Flown with the sight it was trained with, as a run folder is, and
+        # greedily by its Rust networks on every thread (not as a callable).
         for key in ("intruders", "max_intruders"):
             if kwargs.get(key) is None and getattr(policy, key) is not None:
                 kwargs[key] = getattr(policy, key)
+        policy = policy._core
     return json.loads(_core.evaluate(str(scenario), policy, **kwargs))

@@ -673,6 +673,8 @@ fn evaluate(
         let make = learning::run_folder::policies(&name, &scenario, models, greedy, learning::Precision::F32)
             .map_err(value_error)?;
         (name, make)
+    } else if let Ok(trained) = policy.extract::<PyRef<'_, policy::TrainedPolicy>>() {
+        (trained.weights_path().to_owned(), trained.greedy_factory(models)?)
     } else if policy.is_callable() {
         let (callable, failure) = (policy.clone().unbind(), failure.clone());
         let max_intruders = config.max_intruders;

@@ -18,6 +18,7 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray2, PyReado
 use pyo3::prelude::*;
 use rand::{rngs::StdRng, SeedableRng};
 use std::path::Path;
+use std::sync::Arc;
 
 /// What `act` returns: actions `(B,)`, their distributions `(B, 3)` and,
 /// for MAASA, the intent predicted for each intruder row `(B, K, 3)`.
@@ -26,7 +27,7 @@ type Acted<'py> = (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray2<f32>>, Option<
 /// A trained policy: one frozen network per model (reward function).
 #[pyclass(module = "maasa_env._core", name = "Policy")]
 pub struct TrainedPolicy {
-    nets: Vec<InferenceNet>,
+    nets: Vec<Arc<InferenceNet>>,
     weights: String,
     intruders: Option<String>,
     max_intruders: Option<usize>,
@@ -34,6 +35,38 @@ pub struct TrainedPolicy {
     ws: Workspace,
     /// Draws the sampled (non-greedy) advisories.
     rng: StdRng,
+}
+
+impl TrainedPolicy {
+    /// Its greedy policies, one per model, for `eval::evaluate`: the
+    /// networks themselves, not a Python callable, so an evaluation runs
+    /// without the GIL on every thread, as `cargo xtask eval --greedy`.
+    pub fn greedy_factory(&self, models: usize) -> PyResult<learning::run_folder::Factory> {
+        if self.nets.len() != models {
+            return Err(value_error(format!(
+                "{} holds {} models; pass models = {}",
+                self.weights,
+                self.nets.len(),
+                self.nets.len()
+            )));
+        }
+        let policies: Vec<LearnedPolicy> = self
+            .nets
+            .iter()
+            .enumerate()
+            .map(|(m, net)| {
+                let mut p = LearnedPolicy::new(net.clone(), m);
+                p.greedy = true;
+                p
+            })
+            .collect();
+        Ok(Box::new(move |m| Box::new(policies[m].clone())))
+    }
+
+    /// The weights file it was loaded from.
+    pub fn weights_path(&self) -> &str {
+        &self.weights
+    }
 }
 
 #[pymethods]
@@ -57,7 +90,7 @@ impl TrainedPolicy {
         let nets = LearnedPolicy::load_all(&file)
             .map_err(|e| value_error(PolicyError::from(e)))?
             .into_iter()
-            .map(|p| p.with_precision(precision).map(|p| p.network().clone()))
+            .map(|p| p.with_precision(precision).map(|p| Arc::new(p.network().clone())))
             .collect::<Result<Vec<_>, _>>()
             .map_err(value_error)?;
         let trained = trained_env(dir).map_err(value_error)?;

@@ -296,10 +296,13 @@ def test_a_loaded_policy_flies_as_the_run_folder_does(trained_run):
     assert (policy.models, policy.framework, policy.intruders, policy.max_intruders) == (3, "maasa", "reachable", 32)
     assert policy.weights.endswith(".safetensors")
     rust = json.loads(xtask("eval", "--scenario", str(sector), "--policy", str(run), "--episodes", "5", "--greedy", "--json"))
+    # Flown by its Rust networks (every thread, no GIL), and as a Python callable of `act`.
     ours = maasa_env.evaluate(sector, policy, episodes=5)
-    assert ours["policy"] == "python"
+    called = maasa_env.evaluate(sector, lambda *obs: policy(*obs), episodes=5)
+    assert ours["weights"] == policy.weights and called["policy"] == "python"
     for key in ("mean_score", "aircraft_lost", "los_pairs", "min_separation_nmi", "mean_delay_s", "warnings"):
         assert ours[key] == rust[key], key
+        assert called[key] == rust[key], key
 
 
 def test_a_loaded_policy_acts_on_vec_env_arrays_with_its_intent(trained_run):
