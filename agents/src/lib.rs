@@ -31,15 +31,12 @@ pub use env::{
     LOS_REWARD_OURS, LOS_REWARD_PAPER,
 };
 pub use mvp::MvpPolicy;
-pub use obs::{
-    feature, IntruderRule, Kinematics, ModelBatch, Normalisation, Observation, Visibility, INTRUDER_FEATURES,
-    OWNSHIP_FEATURES,
-};
+pub use obs::{feature, IntruderRule, Kinematics, ModelBatch, Normalisation, Observation, Visibility};
 pub use policy::{HoldPolicy, Policy, RandomPolicy, Resolver, RulePolicy};
 pub use record::{
     observe_episode, record_episode, AircraftState, EpisodeObserver, EpisodeRecord, EpisodeRecorder, Flight,
     StepRecord, StepView,
 };
 pub use reward::RewardParams;
-pub use rows::ObsRows;
+pub use rows::{ObsRows, INTRUDER_FEATURES, OWNSHIP_FEATURES};
 pub use shield::{Fallback, Override, Shield, ShieldSpec, Substitution};

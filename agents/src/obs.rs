@@ -3,7 +3,7 @@
 //!
 //! # Features and their normalisation (the one place they are defined)
 //!
-//! Ownship row, [`OWNSHIP_FEATURES`] = 8 values:
+//! Ownship row, [`OWNSHIP_FEATURES`](crate::OWNSHIP_FEATURES) = 8 values:
 //!
 //! | # | value | encoding | range |
 //! |---|---|---|---|
@@ -16,7 +16,7 @@
 //! | 6 | loss-of-separation distance | `/ R`, `R` the intruder radius (50 nmi) | (0, 1] |
 //! | 7 | model id | `m / max(M − 1, 1)` | [0, 1] |
 //!
-//! Intruder row, [`INTRUDER_FEATURES`] = 10 values: 0–5 as the ownship's but
+//! Intruder row, [`INTRUDER_FEATURES`](crate::INTRUDER_FEATURES) = 10 values: 0–5 as the ownship's but
 //! for the intruder, then
 //!
 //! | # | value | encoding | range |
@@ -53,17 +53,13 @@
 //! close are inside one zone together: each is within the reach of the
 //! other's route).
 
-use crate::rows::ObsRows;
+use crate::rows::{index, ObsRows};
 use airspace::zones::ConflictZones;
 use airspace::{Aircraft, AircraftId, Performance, Relation, Sector, Simulator};
 use glam::DVec2;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
 
-/// Values in an ownship row.
-pub const OWNSHIP_FEATURES: usize = 8;
-/// Values in an intruder row.
-pub const INTRUDER_FEATURES: usize = 10;
 /// The default intruder radius, m (50 nmi).
 pub const INTRUDER_RADIUS: f64 = 50.0 * 1852.0;
 /// Meeting-point distance of two aircraft on the same path.
@@ -480,10 +476,4 @@ fn zone_features(
 #[allow(clippy::cast_possible_truncation)]
 pub(crate) fn to_f32(x: f64) -> f32 {
     x as f32
-}
-
-/// An aircraft's or a row's index as stored (u32): a sector file holds at
-/// most 10,000 aircraft, with at most 256 intruders each.
-pub(crate) fn index(i: usize) -> u32 {
-    u32::try_from(i).expect("sector limits keep indices far below 2³²")
 }

@@ -1,7 +1,8 @@
 //! The `Policy` trait that learned and classical controllers share, and the
 //! baselines: Random, Hold and a rule-based controller.
 
-use crate::obs::{feature, ModelBatch, Normalisation, NEVER_MEET, OWNSHIP_FEATURES, SAME_PATH};
+use crate::obs::{feature, ModelBatch, Normalisation, NEVER_MEET, SAME_PATH};
+use crate::rows::OWNSHIP_FEATURES;
 use airspace::SpeedAdvisory;
 use rand::{Rng, RngCore};
 

@@ -19,7 +19,16 @@
 //! assert_eq!(rows.offsets, [0, 2, 2]);
 //! ```
 
-use crate::obs::{index, INTRUDER_FEATURES, OWNSHIP_FEATURES};
+/// Values in an ownship row (the features: [`crate::obs`]).
+pub const OWNSHIP_FEATURES: usize = 8;
+/// Values in an intruder row.
+pub const INTRUDER_FEATURES: usize = 10;
+
+/// An aircraft's or a row's index as stored (u32): a sector file holds at
+/// most 10,000 aircraft, with at most 256 intruders each.
+pub(crate) fn index(i: usize) -> u32 {
+    u32::try_from(i).expect("sector limits keep indices far below 2³²")
+}
 use std::ops::Range;
 
 /// Ownship rows and their ragged intruder rows (see the module docs).

@@ -8,7 +8,7 @@
 //! (format 3; format 2 covered the tensors only, format 1 nothing): a
 //! damaged file is refused, naming it.
 
-use crate::net::Framework;
+use crate::arch::Framework;
 use crate::ops::Attention;
 use crate::params::{export, import, Adam, CpuNet, NamedValues};
 use agents::RewardParams;

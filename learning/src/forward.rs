@@ -5,8 +5,8 @@
 //! named by [`Layer`] (the table of `net.rs`); each pass finds their
 //! weights itself.
 
+use crate::arch::{Framework, ACTIONS, HIDDEN, LEAKY_SLOPE, TRUNK};
 pub(crate) use crate::net::Layer;
-use crate::net::{Framework, ACTIONS, HIDDEN, LEAKY_SLOPE, TRUNK};
 use crate::ops::Activation;
 
 /// One of the network's two inputs (data: they get no gradient).

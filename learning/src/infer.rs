@@ -23,11 +23,12 @@
 //! assert_eq!(out.intent.map(|i| i.len()), Some(1));
 //! ```
 
+use crate::arch::Framework;
 use crate::forward::{forward, Input, Layer, Outputs, Pass};
 use crate::kernels::{
     self, AttentionState, DenseInput, FrozenWeight, Precision, PrecisionUnavailable, Segments, WeightView,
 };
-use crate::net::{Framework, Network};
+use crate::net::Network;
 use crate::ops::{Activation, Attention, Weights};
 use agents::ObsRows;
 use dfdx::prelude::*;

@@ -23,6 +23,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod arch;
 pub mod batch;
 pub mod checkpoint;
 mod forward;
@@ -38,9 +39,10 @@ pub mod rollout;
 pub mod run_folder;
 mod train;
 
+pub use arch::Framework;
 pub use checkpoint::CheckpointError;
 pub use kernels::{vector_isa, with_precision, Precision, PrecisionUnavailable};
-pub use net::{Framework, Network};
+pub use net::Network;
 pub use ops::Attention;
 pub use policy::LearnedPolicy;
 pub use ppo::{Init, PpoConfig, UpdateStats};

@@ -11,7 +11,7 @@
 //! ```
 //!
 //! Every layer but the attention projections and the output heads is
-//! followed by a leaky ReLU of slope [`LEAKY_SLOPE`]. Intruders are ragged:
+//! followed by a leaky ReLU of slope [`LEAKY_SLOPE`](crate::arch::LEAKY_SLOPE). Intruders are ragged:
 //! the `N` intruder rows of all `B` ownships run as one flat batch, and
 //! ownship `i` attends over its own rows only, so there is no padding and an
 //! ownship with no intruder pools to zero. A layer on a concatenation
@@ -22,56 +22,12 @@
 //! pass on frozen weights. The weights are dfdx `Linear` modules, so
 //! dfdx's visitors, optimiser kernel and safetensors apply unchanged.
 
+use crate::arch::{Framework, ACTIONS, HIDDEN, TRUNK};
 use crate::forward::{forward, Input, Outputs, Pass};
 use crate::ops::{self, Activation, Attention, NextLayer, Operand, Weights, WeightsOf};
 use agents::{INTRUDER_FEATURES, OWNSHIP_FEATURES};
 use dfdx::nn::modules::{Linear, ModuleVisitor, TensorCollection, UnbiasedLinear};
 use dfdx::prelude::*;
-use serde::{Deserialize, Serialize};
-
-/// The leaky ReLU slope (the paper's Table I).
-pub const LEAKY_SLOPE: f32 = 0.2;
-/// Width of the preprocessing, intent and attention layers.
-pub const HIDDEN: usize = 128;
-/// Width of the two layers before the heads.
-pub const TRUNK: usize = 256;
-/// Number of actions.
-pub const ACTIONS: usize = 3;
-
-/// Which of the two networks.
-#[derive(
-    Debug,
-    Clone,
-    Copy,
-    PartialEq,
-    Eq,
-    Hash,
-    Serialize,
-    Deserialize,
-    strum::IntoStaticStr,
-    strum::EnumString,
-    strum::VariantArray,
-)]
-#[serde(rename_all = "kebab-case")]
-#[strum(serialize_all = "kebab-case")]
-pub enum Framework {
-    /// With the intent head, trained jointly with the cross-entropy loss.
-    Maasa,
-    /// Without it (L_CE = 0).
-    D2mavA,
-}
-
-impl Framework {
-    /// Whether the network has and trains an intent head.
-    pub fn has_intent(self) -> bool {
-        self == Framework::Maasa
-    }
-
-    /// The command-line name.
-    pub fn name(self) -> &'static str {
-        self.into()
-    }
-}
 
 /// The network's layers, described once: each row is a layer's parameter
 /// name (as checkpoints save it), its [`Layer`] and its dfdx module with

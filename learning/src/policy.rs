@@ -1,9 +1,10 @@
 //! A trained model as an [`agents::Policy`].
 
+use crate::arch::Framework;
 use crate::checkpoint::{load, CheckpointError};
 use crate::infer::{InferenceNet, Workspace};
 use crate::kernels::{Precision, PrecisionUnavailable};
-use crate::net::{Framework, Network};
+use crate::net::Network;
 use crate::params::CpuNet;
 use crate::rollout::sample;
 use agents::{ModelBatch, Normalisation, Policy};

@@ -3,9 +3,9 @@
 //! field of [`PpoConfig`]; the defaults are the paper's Table I where it
 //! gives one, CleanRL's otherwise.
 
+use crate::arch::Framework;
 use crate::batch::gather;
 use crate::kernels::{with_precision, Precision};
-use crate::net::Framework;
 use crate::params::{Adam, CpuGrads, CpuNet};
 use crate::rollout::Samples;
 use dfdx::prelude::*;

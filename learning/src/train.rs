@@ -5,11 +5,12 @@
 //! runs PPO on each model's transitions (agents of model m train model m
 //! only).
 
+use crate::arch::Framework;
 use crate::checkpoint::{self, CheckpointError, Meta};
 use crate::infer::InferenceNet;
 use crate::kernels::PrecisionUnavailable;
 use crate::kickstart::{Kickstart, Teaching};
-use crate::net::{Framework, Network};
+use crate::net::Network;
 use crate::ops::Attention;
 use crate::params::{glorot_init, orthogonal_init, Adam, CpuGrads, CpuNet};
 use crate::ppo::{update, Init, NonFiniteLoss, PpoConfig, UpdateStats};

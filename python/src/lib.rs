@@ -2,7 +2,7 @@
 //!
 //! `evaluate` flies test episodes of a baseline or a trained policy as
 //! `cargo xtask eval --json` does (the same code: `learning::run_folder`
-//! and `eval::Summary`). [`policy::TrainedPolicy`] (`maasa_env.Policy`) is a
+//! and `eval::Summary`). `policy::TrainedPolicy` (`maasa_env.Policy`) is a
 //! trained policy acting on batches of these arrays. [`VecEnv`] steps `E` copies of the environment in one call
 //! with the GIL released (the copies in parallel on rayon's threads). Its
 //! arrays are laid out by *slot*: slot `i` of an environment is the
