@@ -206,7 +206,9 @@ pub fn config(args: &TrainArgs) -> Result<TrainConfig> {
     }
     if let Some(name) = &args.kickstart {
         let teacher = name.parse::<Teacher>().ok().with_context(|| {
-            format!("unknown --kickstart `{name}`: expected rule, mvp, shielded-rule or planner")
+            let names: Vec<&str> =
+                <Teacher as strum::VariantArray>::VARIANTS.iter().map(|t| t.name()).collect();
+            format!("unknown --kickstart `{name}`: expected {}", names.join(", "))
         })?;
         let (coef, episodes) = (args.kickstart_coef, args.kickstart_episodes);
         if !(coef.is_finite() && coef > 0.0) {

@@ -578,7 +578,10 @@ fn hostile_command_lines_are_clear_errors() {
         (&["--workers", "1000000"], "--workers must be 1 to 1024"),
         (&["--aircraft", "18446744073709551615"], "aircraft"),
         (&["--aircraft", "1000000000"], "aircraft"),
-        (&["--kickstart", "oracle"], "unknown --kickstart `oracle`: expected rule, mvp or planner"),
+        (
+            &["--kickstart", "oracle"],
+            "unknown --kickstart `oracle`: expected rule, mvp, planner, shielded-rule",
+        ),
         (&["--kickstart", "rule", "--kickstart-coef", "0"], "--kickstart-coef must be a positive number"),
         (&["--kickstart", "rule", "--kickstart-coef", "NaN"], "--kickstart-coef must be a positive number"),
         (&["--kickstart", "rule", "--kickstart-episodes", "0"], "--kickstart-episodes must be at least 1"),
