@@ -231,11 +231,13 @@ fn recipe_table(
     plan_dir: &Path,
 ) -> Result<String> {
     let mut md = String::from(
-        "| sector | seed | episodes | MAASA: score, lost, delay s | − MVP | − rule | / planner | shielded by MVP: score, lost | shielded by the rule: score, lost | planner lost |\n\
-         |---|---|---|---|---|---|---|---|---|---|\n",
+        "| sector | seed | episodes | MAASA: score, lost, delay s | − MVP | − rule | − rule under the MVP shield | / planner | shielded by MVP: score, lost | shielded by the rule: score, lost | planner lost |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|\n",
     );
-    // Per sector: (learned − MVP, learned − rule, learned / planner) of each run.
-    let mut by_sector: BTreeMap<&str, Vec<[f64; 3]>> = BTreeMap::new();
+    // Per sector, of each run: learned − MVP, learned − rule, learned /
+    // planner, learned − the shielded rule, learned under the MVP shield −
+    // the shielded rule (NaN where a record is missing).
+    let mut by_sector: BTreeMap<&str, Vec<[f64; 5]>> = BTreeMap::new();
     for run in runs.iter().filter(|r| r.recipe) {
         let Some(test) = &run.test else { continue };
         let s = run.sector.as_str();
@@ -249,15 +251,30 @@ fn recipe_table(
                 Ok(format!("{:.2}, {}", r.num("/mean_score")?, r.count("/aircraft_lost")?))
             })
         };
-        by_sector.entry(s).or_default().push([learned - mvp, learned - rule, learned / ceiling]);
+        let shielded_rule = match base.get(&format!("{s}-rule-shield-mvp")) {
+            Some(r) => r.num("/mean_score")?,
+            None => f64::NAN,
+        };
+        let learned_shielded = match run.shielded.get("mvp") {
+            Some(r) => r.num("/mean_score")?,
+            None => f64::NAN,
+        };
+        by_sector.entry(s).or_default().push([
+            learned - mvp,
+            learned - rule,
+            learned / ceiling,
+            learned - shielded_rule,
+            learned_shielded - shielded_rule,
+        ]);
         let _ = writeln!(
             md,
-            "| {s} | {} | {} | {} | {:+.2} | {:+.2} | {:.0} % | {} | {} | {} |",
+            "| {s} | {} | {} | {} | {:+.2} | {:+.2} | {:+.2} | {:.0} % | {} | {} | {} |",
             run.seed,
             run.episodes,
             test_cell(test)?,
             learned - mvp,
             learned - rule,
+            learned - shielded_rule,
             100.0 * learned / ceiling,
             shielded("mvp")?,
             shielded("rule")?,
@@ -273,7 +290,7 @@ fn recipe_table(
             (v[n / 2 - 1] + v[n / 2]) / 2.0
         }
     };
-    let sectors: Vec<[f64; 3]> = by_sector
+    let sectors: Vec<[f64; 5]> = by_sector
         .values()
         .map(|rows| std::array::from_fn(|i| median(rows.iter().map(|r| r[i]).collect())))
         .collect();
@@ -281,11 +298,14 @@ fn recipe_table(
         let count = |i: usize| sectors.iter().filter(|r| r[i] >= 0.0).count();
         let _ = writeln!(
             md,
-            "\nOver the {} sectors (each sector's median run): MAASA ≥ MVP on {}, ≥ the rule on {}; \
+            "\nOver the {} sectors (each sector's median run): MAASA ≥ MVP on {}, ≥ the rule on {}, \
+             ≥ the rule under the MVP shield on {}; under the MVP shield itself, ≥ the rule under it on {}; \
              median MAASA / planner {:.0} %.",
             sectors.len(),
             count(0),
             count(1),
+            count(3),
+            count(4),
             100.0 * median(sectors.iter().map(|r| r[2]).collect())
         );
     }
