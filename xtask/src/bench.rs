@@ -8,6 +8,10 @@
 //! `import torch` works with the given Python. Every figure is the median of
 //! `--reps` timings after a warm-up.
 //!
+//! With `--converge N`, also the time to a trained policy: case A from
+//! scratch to the paper's convergence (`train --until-converged`, seed 1),
+//! wall seconds and episodes, at most `N` episodes.
+//!
 //! Each figure is taken in every precision asked for (`--precision`; by
 //! default f32 and, where the CPU has AMX, bf16), ours against PyTorch's
 //! f32 and its `torch.autocast("cpu", dtype=torch.bfloat16)`.
@@ -51,6 +55,52 @@ pub struct BenchArgs {
     /// f32, and bf16 where this machine runs it).
     #[arg(long, value_delimiter = ',', value_parser = crate::precision::parse)]
     precision: Vec<Precision>,
+    /// Also time a trained policy: MAASA on case A from scratch until
+    /// converged (`train --scenario a --until-converged --seed 1`, preset
+    /// `ours`, all cores), at most this many episodes, in each precision.
+    /// Minutes, not seconds: off unless asked.
+    #[arg(long, value_name = "EPISODES")]
+    converge: Option<u64>,
+}
+
+/// Time to a trained policy in one precision.
+#[derive(Serialize)]
+struct Converged {
+    precision: Precision,
+    /// Wall seconds of the training, process start included.
+    seconds: f64,
+    /// Episodes played.
+    episodes: u64,
+    /// Whether it converged within the cap.
+    converged: bool,
+}
+
+/// `train --until-converged` on case A, run as a child of this binary (the
+/// command a user runs, nothing else in its process).
+fn time_to_converge(cap: u64, p: Precision) -> Result<Converged> {
+    let dir = std::env::temp_dir().join(format!("xtask-bench-converge-{}-{}", std::process::id(), p.name()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let exe = std::env::current_exe().context("cannot find this binary")?;
+    let start = Instant::now();
+    let out = Command::new(exe)
+        .args(["train", "--scenario", "a", "--until-converged", "--seed", "1", "--quiet"])
+        .args(["--episodes", &cap.to_string(), "--precision", p.name(), "--out"])
+        .arg(&dir)
+        .output()
+        .context("cannot run train")?;
+    let seconds = start.elapsed().as_secs_f64();
+    if !out.status.success() {
+        bail!("train --until-converged failed: {}", String::from_utf8_lossy(&out.stderr));
+    }
+    let log = dir.join(learning::run_folder::LOG);
+    let file = std::fs::File::open(&log).with_context(|| format!("cannot read {}", log.display()))?;
+    let scores = crate::train::scores_in(file, &log)?;
+    let episodes = scores.len() as u64;
+    let converged =
+        eval::curves::first_convergence(&scores, eval::curves::ROLLING_WINDOW, eval::curves::PERFECT_SCORE)
+            .is_some();
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(Converged { precision: p, seconds, episodes, converged })
 }
 
 const BATCHES: [usize; 3] = [1, 32, 256];
@@ -62,6 +112,8 @@ struct Figures {
     slots: usize,
     ours: Vec<Ours>,
     torch: Option<TorchFigures>,
+    /// With `--converge`.
+    converge: Vec<Converged>,
 }
 
 /// Our figures in one precision.
@@ -233,7 +285,20 @@ pub fn run(args: BenchArgs) -> Result<()> {
         println!("  PPO step: {:.2}x", f.ppo_step_s / h.ppo_step_s);
         println!("  case A training: {:.2}x", h.case_a_agent_steps_per_s / f.case_a_agent_steps_per_s);
     }
-    let figures = Figures { threads, slots: args.slots, ours, torch };
+    let converge: Vec<Converged> = match args.converge {
+        Some(cap) => precisions.iter().map(|&p| time_to_converge(cap, p)).collect::<Result<_>>()?,
+        None => Vec::new(),
+    };
+    for c in &converge {
+        println!(
+            "{} case A to convergence (train --until-converged, seed 1): {:.0} s, {} episodes{}",
+            c.precision.name(),
+            c.seconds,
+            c.episodes,
+            if c.converged { "" } else { ", not converged within the cap" }
+        );
+    }
+    let figures = Figures { threads, slots: args.slots, ours, torch, converge };
     if let Some(path) = &args.json {
         crate::write::atomic(path, serde_json::to_string_pretty(&figures)?.as_bytes())?;
     }
