@@ -41,7 +41,7 @@ impl TrafficConfig {
             return Err(TrafficError::NoAircraft);
         }
         if self.aircraft > MAX_AIRCRAFT {
-            return Err(TrafficError::TooManyAircraft(self.aircraft));
+            return Err(TrafficError::TooManyAircraft { got: self.aircraft, max: MAX_AIRCRAFT });
         }
         let (min, max) = (self.interarrival_min, self.interarrival_max);
         if !(min.is_finite() && max.is_finite() && min > 0.0 && min <= max) {

@@ -122,9 +122,14 @@ pub enum TrafficError {
     /// No aircraft to send.
     #[error("`aircraft` must be at least 1")]
     NoAircraft,
-    /// More aircraft than [`crate::arrivals::MAX_AIRCRAFT`].
-    #[error("`aircraft` must be at most {max}, got {0}", max = crate::arrivals::MAX_AIRCRAFT)]
-    TooManyAircraft(usize),
+    /// More aircraft than the limit (`arrivals::MAX_AIRCRAFT`).
+    #[error("`aircraft` must be at most {max}, got {got}")]
+    TooManyAircraft {
+        /// The aircraft asked for.
+        got: usize,
+        /// The limit.
+        max: usize,
+    },
     /// No route to send them on.
     #[error("traffic needs at least one route")]
     NoRoutes,
