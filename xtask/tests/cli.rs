@@ -187,6 +187,16 @@ fn a_kickstarted_run_logs_its_teachers_cross_entropy_until_its_schedule_ends() {
     let cells: Vec<String> = log.records().map(|r| r.unwrap()[column].to_string()).collect();
     assert_eq!(cells.len(), 6);
     assert!(cells.iter().all(|c| c.parse::<f32>().is_ok_and(|v| v > 0.0)), "{cells:?}");
+    // The shielded rule teaches too, and its name is kept in the run's settings.
+    std::fs::remove_dir_all(&run).unwrap();
+    let shielded = ["--kickstart", "shielded-rule", "--kickstart-episodes", "4"];
+    let (ok, _, err) = train("2", &[&shielded[..], &teacher[4..]].concat());
+    assert!(ok, "{err}");
+    let config = std::fs::read_to_string(run.join("config.json")).unwrap();
+    assert!(config.contains("\"shielded-rule\""), "{config}");
+    let mut log = csv::Reader::from_path(run.join("episodes.csv")).unwrap();
+    let cells: Vec<String> = log.records().map(|r| r.unwrap()[column].to_string()).collect();
+    assert!(cells.iter().all(|c| c.parse::<f32>().is_ok_and(|v| v > 0.0)), "{cells:?}");
     std::fs::remove_dir_all(dir).ok();
 }
 
