@@ -151,3 +151,54 @@ impl Kickstart {
         w
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use agents::{Decisions, EnvConfig};
+
+    /// Flown by the shielded-rule teacher's own advice over a real sector's
+    /// episode, its label at every decision is MVP's advisory exactly where
+    /// an independent rule-under-MVP shield overrides the rule, and the
+    /// rule's everywhere else; and the episode has both kinds to tell apart.
+    #[test]
+    fn the_shielded_rule_teacher_names_mvp_exactly_where_the_shield_overrides_the_rule() {
+        let scenario = Scenario::suite("de-south").unwrap();
+        let nominal = scenario.performance.speed_initial;
+        let mut env = Env::new(scenario.clone(), EnvConfig::default()).unwrap();
+        let mut teaching = Teaching::new(Teacher::ShieldedRule, &scenario);
+        let mut shield = Shield::new(Box::new(RulePolicy::new(nominal)), Box::new(MvpPolicy::new(nominal)));
+        let (mut rule, mut mvp) = (RulePolicy::new(nominal), MvpPolicy::new(nominal));
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let (mut by_rule, mut by_mvp, mut flags) = (Vec::new(), Vec::new(), Vec::new());
+        let mut decisions = Decisions::default();
+        let (mut overrides, mut kept) = (0, 0);
+        env.reset(7);
+        teaching.reset(&env, 7);
+        while !env.is_done() {
+            decisions.resize_for(env.observation());
+            for g in 0..env.observation().groups.len() {
+                let advice = teaching.advise(&env, g).to_vec();
+                let (batch, norm) = (&env.observation().groups[g], env.normalisation());
+                for (p, out) in [(&mut rule as &mut dyn Policy, &mut by_rule), (&mut mvp, &mut by_mvp)] {
+                    out.clear();
+                    out.resize(batch.len(), SpeedAdvisory::Hold);
+                    p.act(batch, norm, &mut rng, out, None);
+                }
+                let mut shielded = vec![SpeedAdvisory::Hold; batch.len()];
+                shield.act(batch, norm, &mut rng, &mut shielded, None);
+                assert!(shield.overridden(&mut flags));
+                for i in 0..batch.len() {
+                    let want = if flags[i] { by_mvp[i] } else { by_rule[i] };
+                    assert_eq!(advice[i], want, "agent {i} of group {g} at t = {} s", env.sim().time());
+                    overrides += usize::from(flags[i]);
+                    kept += usize::from(!flags[i] && by_rule[i] != by_mvp[i]);
+                }
+                decisions.actions[g].copy_from_slice(&advice);
+            }
+            env.step(&decisions).unwrap();
+        }
+        assert!(overrides > 0, "the episode must exercise the shield's substitutions");
+        assert!(kept > 0, "and decisions where the rule's advisory, not MVP's, stands");
+    }
+}

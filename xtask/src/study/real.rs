@@ -214,15 +214,51 @@ pub fn tables(records: &Path) -> Result<String> {
         );
     }
     md.push('\n');
-    md.push_str(&recipe_table(&runs, &base, &base_dir, &warn, &warn_dir, &plan, &plan_dir)?);
+    md.push_str(&recipe_tables(&runs, &base, &base_dir, &warn, &warn_dir, &plan, &plan_dir)?);
     Ok(md)
+}
+
+/// The teachers whose runs get a recipe table, in the document's order.
+const RECIPE_TEACHERS: [&str; 2] = ["rule", "shielded-rule"];
+
+/// The recipe taught by each of [`RECIPE_TEACHERS`], a table each.
+fn recipe_tables(
+    runs: &[Run],
+    base: &BTreeMap<String, Record>,
+    base_dir: &Path,
+    warn: &BTreeMap<String, Record>,
+    warn_dir: &Path,
+    plan: &BTreeMap<String, Record>,
+    plan_dir: &Path,
+) -> Result<String> {
+    let mut md = String::new();
+    for teacher in RECIPE_TEACHERS {
+        let taught: Vec<&Run> = runs.iter().filter(|r| r.recipe.as_deref() == Some(teacher)).collect();
+        if !taught.is_empty() {
+            let _ = writeln!(md, "Taught by `{teacher}`:\n");
+            md.push_str(&recipe_table(&taught, base, base_dir, warn, warn_dir, plan, plan_dir)?);
+            md.push('\n');
+        }
+    }
+    Ok(md)
+}
+
+/// One recipe run's standing, for the summary line.
+#[derive(Debug, Clone, Copy)]
+struct Standing {
+    minus_mvp: f64,
+    minus_rule: f64,
+    of_planner: f64,
+    minus_shielded_rule: f64,
+    /// The run under the MVP shield − the rule under the MVP shield.
+    shielded_minus_shielded_rule: f64,
 }
 
 /// The recipe on every sector it was tested on, against the baselines and
 /// the planner, alone and shielded, with a summary line counted from the
 /// rows (one row per run; the summary takes each sector's median run).
 fn recipe_table(
-    runs: &[Run],
+    runs: &[&Run],
     base: &BTreeMap<String, Record>,
     base_dir: &Path,
     warn: &BTreeMap<String, Record>,
@@ -234,11 +270,9 @@ fn recipe_table(
         "| sector | seed | episodes | MAASA: score, lost, delay s | − MVP | − rule | − rule under the MVP shield | / planner | shielded by MVP: score, lost | shielded by the rule: score, lost | planner lost |\n\
          |---|---|---|---|---|---|---|---|---|---|---|\n",
     );
-    // Per sector, of each run: learned − MVP, learned − rule, learned /
-    // planner, learned − the shielded rule, learned under the MVP shield −
-    // the shielded rule (NaN where a record is missing).
-    let mut by_sector: BTreeMap<&str, Vec<[f64; 5]>> = BTreeMap::new();
-    for run in runs.iter().filter(|r| r.recipe) {
+    // NaN where a record is missing: it then counts for no side.
+    let mut by_sector: BTreeMap<&str, Vec<Standing>> = BTreeMap::new();
+    for run in runs {
         let Some(test) = &run.test else { continue };
         let s = run.sector.as_str();
         let learned = test.num("/mean_score")?;
@@ -259,13 +293,13 @@ fn recipe_table(
             Some(r) => r.num("/mean_score")?,
             None => f64::NAN,
         };
-        by_sector.entry(s).or_default().push([
-            learned - mvp,
-            learned - rule,
-            learned / ceiling,
-            learned - shielded_rule,
-            learned_shielded - shielded_rule,
-        ]);
+        by_sector.entry(s).or_default().push(Standing {
+            minus_mvp: learned - mvp,
+            minus_rule: learned - rule,
+            of_planner: learned / ceiling,
+            minus_shielded_rule: learned - shielded_rule,
+            shielded_minus_shielded_rule: learned_shielded - shielded_rule,
+        });
         let _ = writeln!(
             md,
             "| {s} | {} | {} | {} | {:+.2} | {:+.2} | {:+.2} | {:.0} % | {} | {} | {} |",
@@ -281,35 +315,53 @@ fn recipe_table(
             planner.count("/aircraft_lost")?,
         );
     }
-    let median = |mut v: Vec<f64>| -> f64 {
-        v.sort_by(f64::total_cmp);
-        let n = v.len();
-        if n % 2 == 1 {
-            v[n / 2]
-        } else {
-            (v[n / 2 - 1] + v[n / 2]) / 2.0
-        }
-    };
-    let sectors: Vec<[f64; 5]> = by_sector
-        .values()
-        .map(|rows| std::array::from_fn(|i| median(rows.iter().map(|r| r[i]).collect())))
-        .collect();
-    if !sectors.is_empty() {
-        let count = |i: usize| sectors.iter().filter(|r| r[i] >= 0.0).count();
-        let _ = writeln!(
-            md,
-            "\nOver the {} sectors (each sector's median run): MAASA ≥ MVP on {}, ≥ the rule on {}, \
-             ≥ the rule under the MVP shield on {}; under the MVP shield itself, ≥ the rule under it on {}; \
-             median MAASA / planner {:.0} %.",
-            sectors.len(),
-            count(0),
-            count(1),
-            count(3),
-            count(4),
-            100.0 * median(sectors.iter().map(|r| r[2]).collect())
-        );
+    if let Some(line) = summary(&by_sector) {
+        let _ = writeln!(md, "\n{line}");
     }
     Ok(md)
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        (v[n / 2 - 1] + v[n / 2]) / 2.0
+    }
+}
+
+/// The summary line over sectors, each sector's median run standing for it
+/// (`None` with no sector).
+fn summary(by_sector: &BTreeMap<&str, Vec<Standing>>) -> Option<String> {
+    if by_sector.is_empty() {
+        return None;
+    }
+    let of = |field: fn(&Standing) -> f64| -> Vec<f64> {
+        by_sector.values().map(|runs| median(runs.iter().map(field).collect())).collect()
+    };
+    // "k of n": n the sectors where the measure has its records.
+    let at_least = |field: fn(&Standing) -> f64| {
+        let v = of(field);
+        let measured = v.iter().filter(|x| !x.is_nan()).count();
+        let k = v.iter().filter(|&&x| x >= 0.0).count();
+        if measured == v.len() {
+            k.to_string()
+        } else {
+            format!("{k} of the {measured} measured")
+        }
+    };
+    Some(format!(
+        "Over the {} sectors (each sector's median run): MAASA ≥ MVP on {}, ≥ the rule on {}, \
+         ≥ the rule under the MVP shield on {}; under the MVP shield itself, ≥ the rule under it on {}; \
+         median MAASA / planner {:.0} %.",
+        by_sector.len(),
+        at_least(|r| r.minus_mvp),
+        at_least(|r| r.minus_rule),
+        at_least(|r| r.minus_shielded_rule),
+        at_least(|r| r.shielded_minus_shielded_rule),
+        100.0 * median(of(|r| r.of_planner))
+    ))
 }
 
 fn test_cell(t: &Record) -> Result<String> {
@@ -329,10 +381,10 @@ struct Run {
     episodes: u64,
     intruders: String,
     kickstarted: bool,
-    /// The real profile's recipe (`reproduce::plan::real_recipe`): MAASA
-    /// kickstarted from the rule, weight 10 falling to a floor of 1 at
-    /// episode 1,000.
-    recipe: bool,
+    /// The teacher, for a run of the real profile's recipe
+    /// (`reproduce::plan::real_recipe`: MAASA kickstarted with weight 10
+    /// falling to a floor of 1 at episode 1,000) by any teacher.
+    recipe: Option<String>,
     /// `test-shield-F.json`: the best weights under the shield with fallback F.
     shielded: BTreeMap<String, Record>,
     scores: Vec<f64>,
@@ -354,11 +406,12 @@ impl Run {
         let file = std::fs::File::open(&log).with_context(|| format!("cannot read {}", log.display()))?;
         let test = dir.join("test.json");
         let kick = |pointer: &str| config.value.pointer(&format!("/config/kickstart{pointer}")).cloned();
-        let recipe = text("/config/framework")? == "maasa"
-            && kick("/teacher") == Some("rule".into())
+        let recipe = (text("/config/framework")? == "maasa"
             && kick("/coef").and_then(|v| v.as_f64()) == Some(10.0)
             && kick("/floor").and_then(|v| v.as_f64()) == Some(1.0)
-            && kick("/episodes").and_then(|v| v.as_u64()) == Some(1000);
+            && kick("/episodes").and_then(|v| v.as_u64()) == Some(1000))
+        .then(|| kick("/teacher").and_then(|t| t.as_str().map(str::to_owned)))
+        .flatten();
         let shielded = folder(dir)?
             .into_iter()
             .filter_map(|(stem, r)| stem.strip_prefix("test-shield-").map(|f| (f.to_owned(), r)))
@@ -376,5 +429,40 @@ impl Run {
             best: Record::read(&dir.join("best.json"))?,
             test: if test.exists() { Some(Record::read(&test)?) } else { None },
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn standing(minus_mvp: f64, minus_rule: f64, of_planner: f64, shielded: f64) -> Standing {
+        Standing {
+            minus_mvp,
+            minus_rule,
+            of_planner,
+            minus_shielded_rule: minus_rule - 1.0,
+            shielded_minus_shielded_rule: shielded,
+        }
+    }
+
+    /// By hand: sector a's median of two runs is their mean (−0.5 − MVP:
+    /// below; +1.0 − rule: above; 0.93 of the planner; its shielded
+    /// standing missing on one run, so NaN: not measured); b's one run
+    /// is level with MVP (≥ counts a tie) and below the rule; c is above
+    /// everything. Medians of planner shares 0.93, 0.97, 1.0: 97 %.
+    #[test]
+    fn the_summary_counts_each_sectors_median_run() {
+        let mut by_sector = BTreeMap::new();
+        by_sector.insert("a", vec![standing(-1.5, 0.5, 0.92, f64::NAN), standing(0.5, 1.5, 0.94, 0.2)]);
+        by_sector.insert("b", vec![standing(0.0, -0.25, 0.97, -0.1)]);
+        by_sector.insert("c", vec![standing(2.0, 3.0, 1.0, 0.3)]);
+        assert_eq!(
+            summary(&by_sector).unwrap(),
+            "Over the 3 sectors (each sector's median run): MAASA ≥ MVP on 2, ≥ the rule on 2, \
+             ≥ the rule under the MVP shield on 2; under the MVP shield itself, ≥ the rule under it on 1 of the 2 measured; \
+             median MAASA / planner 97 %."
+        );
+        assert_eq!(summary(&BTreeMap::new()), None);
     }
 }
