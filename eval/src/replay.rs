@@ -64,8 +64,24 @@ struct Point {
     y: f64,
 }
 
-/// One aircraft row of a step: `[id, x, y, heading, speed, model, advisory, end, overridden]`.
-type AircraftRow = (u32, f64, f64, f64, f64, usize, usize, Option<f64>, u8);
+/// One aircraft of a step, written as the array
+/// `[id, x, y, heading, speed, model, advisory, end, overridden]` (the
+/// page's script reads it by position: compact over thousands of steps).
+#[derive(serde_tuple::Serialize_tuple)]
+struct AircraftRow {
+    id: u32,
+    x: f64,
+    y: f64,
+    heading: f64,
+    speed: f64,
+    model: usize,
+    /// [`airspace::SpeedAdvisory::index`].
+    advisory: usize,
+    /// When it ended inside the step (a loss or its goal), if it did.
+    end: Option<f64>,
+    /// 1 where a shield overrode its policy's advisory.
+    overridden: u8,
+}
 
 #[derive(Serialize)]
 struct StepData {
@@ -135,18 +151,16 @@ fn page<'a>(scenario: &Scenario, record: &'a EpisodeRecord) -> Page<'a> {
                 aircraft: s
                     .aircraft
                     .iter()
-                    .map(|a| {
-                        (
-                            a.id.0,
-                            a.x,
-                            a.y,
-                            a.heading,
-                            a.speed,
-                            a.model,
-                            a.advisory.index(),
-                            end_in_step(s, a.id),
-                            a.overridden as u8,
-                        )
+                    .map(|a| AircraftRow {
+                        id: a.id.0,
+                        x: a.x,
+                        y: a.y,
+                        heading: a.heading,
+                        speed: a.speed,
+                        model: a.model,
+                        advisory: a.advisory.index(),
+                        end: end_in_step(s, a.id),
+                        overridden: u8::from(a.overridden),
                     })
                     .collect(),
             }
@@ -236,15 +250,19 @@ pub fn still_svg(scenario: &Scenario, record: &EpisodeRecord, t: f64) -> String 
         #[allow(clippy::cast_possible_truncation)]
         let k = ((t / p.dt).floor().max(0.0) as usize).min(p.steps.len().saturating_sub(1));
         if let Some(step) = p.steps.get(k) {
-            for &(id, x0, y0, hdg, v, model, advisory, ended, overridden) in &step.aircraft {
-                if ended.is_some_and(|e| e < t) {
+            for a in &step.aircraft {
+                if a.end.is_some_and(|e| e < t) {
                     continue;
                 }
-                let dt = (t.min(ended.unwrap_or(t)) - step.t).max(0.0);
-                let (x, y) = px(DVec2::new(x0 + hdg.sin() * v * dt, y0 + hdg.cos() * v * dt));
-                let glyph = ["▼", "●", "▲"][advisory];
-                let c = COLOURS[model % COLOURS.len()];
-                let (ring, mark) = if overridden == 1 {
+                let dt = (t.min(a.end.unwrap_or(t)) - step.t).max(0.0);
+                let (x, y) = px(DVec2::new(
+                    a.x + a.heading.sin() * a.speed * dt,
+                    a.y + a.heading.cos() * a.speed * dt,
+                ));
+                let glyph = ["▼", "●", "▲"][a.advisory];
+                let c = COLOURS[a.model % COLOURS.len()];
+                let id = a.id;
+                let (ring, mark) = if a.overridden == 1 {
                     (format!("<circle class=\"override\" cx=\"{x:.1}\" cy=\"{y:.1}\" r=\"7\" fill=\"none\" stroke=\"{OVERRIDE}\" stroke-width=\"2\"/>"), "!")
                 } else {
                     (String::new(), "")

@@ -22,7 +22,7 @@ pub type CpuGrads = Gradients<f32, Cpu>;
 /// Named parameter values, in a stable order.
 pub type NamedValues = BTreeMap<String, (Vec<usize>, Vec<f32>)>;
 
-enum Op<'a> {
+enum ParamOp<'a> {
     SquaredNorm(&'a mut CpuGrads, &'a mut f64),
     Scale(&'a mut CpuGrads, f32),
     Adam { cfg: &'a AdamConfig, t: i32, grads: &'a mut CpuGrads, m1: &'a mut CpuGrads, m2: &'a mut CpuGrads },
@@ -34,9 +34,9 @@ enum Op<'a> {
     Glorot(&'a mut dyn rand::RngCore),
 }
 
-struct Walker<'a>(Op<'a>);
+struct ParamVisitor<'a>(ParamOp<'a>);
 
-impl TensorVisitor<f32, Cpu> for Walker<'_> {
+impl TensorVisitor<f32, Cpu> for ParamVisitor<'_> {
     type Viewer = (ViewTensorMut, ViewTensorName);
     type Err = <Cpu as HasErr>::Err;
     type E2 = f32;
@@ -48,32 +48,32 @@ impl TensorVisitor<f32, Cpu> for Walker<'_> {
         (t, name): (&mut Tensor<S, f32, Cpu>, String),
     ) -> Result<Option<Tensor<S, f32, Cpu>>, Self::Err> {
         match &mut self.0 {
-            Op::SquaredNorm(grads, sum) => {
+            ParamOp::SquaredNorm(grads, sum) => {
                 **sum += grads.get_or_alloc_mut(t)?.iter().map(|g| (*g as f64).powi(2)).sum::<f64>();
             }
-            Op::Scale(grads, k) => grads.get_or_alloc_mut(t)?.iter_mut().for_each(|g| *g *= *k),
-            Op::Adam { cfg, t: step, grads, m1, m2 } => {
+            ParamOp::Scale(grads, k) => grads.get_or_alloc_mut(t)?.iter_mut().for_each(|g| *g *= *k),
+            ParamOp::Adam { cfg, t: step, grads, m1, m2 } => {
                 let g = grads.get_or_alloc_mut(t)?;
                 cfg.try_update(*step, t, m1.get_or_alloc_mut(t)?, m2.get_or_alloc_mut(t)?, g)?;
             }
-            Op::Export(out) => {
+            ParamOp::Export(out) => {
                 out.insert(name, (t.shape().concrete().into(), t.as_vec()));
             }
-            Op::ExportMoments(m, out) => {
+            ParamOp::ExportMoments(m, out) => {
                 out.insert(name, (t.shape().concrete().into(), m.get_or_alloc_mut(t)?.to_vec()));
             }
-            Op::Import(values, missing) => match values.get(&name) {
+            ParamOp::Import(values, missing) => match values.get(&name) {
                 Some((shape, v)) if shape.as_slice() == t.shape().concrete().as_ref() => t.copy_from(v),
                 _ => missing.push(name),
             },
-            Op::ImportMoments(m, values, missing) => match values.get(&name) {
+            ParamOp::ImportMoments(m, values, missing) => match values.get(&name) {
                 Some((shape, v)) if shape.as_slice() == t.shape().concrete().as_ref() => {
                     m.get_or_alloc_mut(t)?.copy_from_slice(v);
                 }
                 _ => missing.push(name),
             },
-            Op::Orthogonal(rng) => orthogonal(t, &name, &mut **rng),
-            Op::Glorot(rng) => glorot(t, &mut **rng),
+            ParamOp::Orthogonal(rng) => orthogonal(t, &name, &mut **rng),
+            ParamOp::Glorot(rng) => glorot(t, &mut **rng),
         }
         Ok(None)
     }
@@ -87,8 +87,8 @@ impl TensorVisitor<f32, Cpu> for Walker<'_> {
     }
 }
 
-fn walk(net: &mut CpuNet, op: Op<'_>) {
-    let mut w = Walker(op);
+fn walk(net: &mut CpuNet, op: ParamOp<'_>) {
+    let mut w = ParamVisitor(op);
     CpuNet::iter_tensors(&mut RecursiveWalker { m: (net, String::new()), f: &mut w })
         .expect("CPU tensor operations do not fail");
 }
@@ -136,13 +136,13 @@ fn orthogonal<S: Shape>(t: &mut Tensor<S, f32, Cpu>, name: &str, rng: &mut dyn r
 
 /// Re-initialises every parameter orthogonally (CleanRL's gains: √2 in hidden layers, 0.01 for the policy head, 1 for the value and intent heads; zero biases).
 pub fn orthogonal_init(net: &mut CpuNet, rng: &mut impl Rng) {
-    walk(net, Op::Orthogonal(rng));
+    walk(net, ParamOp::Orthogonal(rng));
 }
 
 /// Re-initialises every parameter the way the paper's authors' Keras code
 /// does: Glorot-uniform weights, `U(±√(6 / (fan_in + fan_out)))`, zero biases.
 pub fn glorot_init(net: &mut CpuNet, rng: &mut impl Rng) {
-    walk(net, Op::Glorot(rng));
+    walk(net, ParamOp::Glorot(rng));
 }
 
 fn glorot<S: Shape>(t: &mut Tensor<S, f32, Cpu>, rng: &mut dyn rand::RngCore) {
@@ -162,7 +162,7 @@ fn glorot<S: Shape>(t: &mut Tensor<S, f32, Cpu>, rng: &mut dyn rand::RngCore) {
 /// Every parameter's shape and values, by name.
 pub fn export(net: &mut CpuNet) -> NamedValues {
     let mut out = NamedValues::new();
-    walk(net, Op::Export(&mut out));
+    walk(net, ParamOp::Export(&mut out));
     out
 }
 
@@ -170,7 +170,7 @@ pub fn export(net: &mut CpuNet) -> NamedValues {
 /// or had the wrong shape (nothing is changed for those).
 pub fn import(net: &mut CpuNet, values: &NamedValues) -> Vec<String> {
     let mut missing = Vec::new();
-    walk(net, Op::Import(values, &mut missing));
+    walk(net, ParamOp::Import(values, &mut missing));
     missing
 }
 
@@ -201,25 +201,25 @@ impl Adam {
     /// One update from `grads`; returns the global gradient norm before clipping.
     pub fn step(&mut self, net: &mut CpuNet, grads: &mut CpuGrads) -> f32 {
         let mut sum = 0.0;
-        walk(net, Op::SquaredNorm(grads, &mut sum));
+        walk(net, ParamOp::SquaredNorm(grads, &mut sum));
         // Summed in f64 for accuracy; the norm is compared with an f32 limit.
         #[allow(clippy::cast_possible_truncation)]
         let norm = sum.sqrt() as f32;
         if let Some(max) = self.max_grad_norm {
             if norm > max {
-                walk(net, Op::Scale(grads, max / (norm + 1e-6)));
+                walk(net, ParamOp::Scale(grads, max / (norm + 1e-6)));
             }
         }
         self.t += 1;
-        walk(net, Op::Adam { cfg: &self.cfg, t: self.t, grads, m1: &mut self.m1, m2: &mut self.m2 });
+        walk(net, ParamOp::Adam { cfg: &self.cfg, t: self.t, grads, m1: &mut self.m1, m2: &mut self.m2 });
         norm
     }
 
     /// The moments and step count, for a checkpoint.
     pub fn export(&mut self, net: &mut CpuNet) -> (i32, NamedValues, NamedValues) {
         let (mut a, mut b) = (NamedValues::new(), NamedValues::new());
-        walk(net, Op::ExportMoments(&mut self.m1, &mut a));
-        walk(net, Op::ExportMoments(&mut self.m2, &mut b));
+        walk(net, ParamOp::ExportMoments(&mut self.m1, &mut a));
+        walk(net, ParamOp::ExportMoments(&mut self.m2, &mut b));
         (self.t, a, b)
     }
 
@@ -227,8 +227,8 @@ impl Adam {
     pub fn import(&mut self, net: &mut CpuNet, t: i32, m1: &NamedValues, m2: &NamedValues) -> Vec<String> {
         self.t = t;
         let mut missing = Vec::new();
-        walk(net, Op::ImportMoments(&mut self.m1, m1, &mut missing));
-        walk(net, Op::ImportMoments(&mut self.m2, m2, &mut missing));
+        walk(net, ParamOp::ImportMoments(&mut self.m1, m1, &mut missing));
+        walk(net, ParamOp::ImportMoments(&mut self.m2, m2, &mut missing));
         missing
     }
 }

@@ -187,7 +187,7 @@ impl LaneRows<'_> {
 
 /// What the last call did to an environment.
 #[derive(Clone, Copy, PartialEq)]
-enum Last {
+enum LastCall {
     /// Reset: nobody acted.
     Reset,
     /// Stepped: the transition is the step's.
@@ -202,7 +202,7 @@ struct Lane {
     decisions: Decisions,
     /// Each slot's model, −1 before the aircraft entered.
     model: Vec<i64>,
-    last: Last,
+    last: LastCall,
     /// Episodes started, for the next seed.
     episodes: u64,
     seed: u64,
@@ -219,9 +219,9 @@ struct Lane {
 }
 
 /// The actions Python gave, left as they are: the policy a shield watches.
-struct Given;
+struct PythonActions;
 
-impl Policy for Given {
+impl Policy for PythonActions {
     fn name(&self) -> String {
         "python".into()
     }
@@ -326,7 +326,7 @@ impl Lane {
         self.env.reset(seed);
         self.model.fill(-1);
         self.note_models();
-        self.last = Last::Reset;
+        self.last = LastCall::Reset;
     }
 
     fn note_models(&mut self) {
@@ -387,7 +387,7 @@ impl Lane {
         self.score += events.goals.len() as u64;
         self.los_pairs += events.losses.len() as u64;
         self.note_models();
-        self.last = Last::Stepped;
+        self.last = LastCall::Stepped;
         if let Some(r) = &mut self.recorder {
             let env = &self.env;
             r.after_step(&StepView {
@@ -466,7 +466,9 @@ impl VecEnv {
         let nominal = scenario.performance.speed_initial;
         let spec = shield.map(str::parse::<ShieldSpec>).transpose().map_err(value_error)?;
         let shields = |models: usize| -> Vec<Shield> {
-            spec.map_or(Vec::new(), |s| (0..models).map(|_| s.wrap(Box::new(Given), nominal)).collect())
+            spec.map_or(Vec::new(), |s| {
+                (0..models).map(|_| s.wrap(Box::new(PythonActions), nominal)).collect()
+            })
         };
         let lanes = (0..num_envs)
             .map(|_| {
@@ -474,7 +476,7 @@ impl VecEnv {
                     env: Env::new(scenario.clone(), config.clone()).map_err(value_error)?,
                     decisions: Decisions::default(),
                     model: vec![-1; n],
-                    last: Last::Waited,
+                    last: LastCall::Waited,
                     episodes: 0,
                     seed: 0,
                     score: 0,
@@ -572,7 +574,7 @@ impl VecEnv {
                     let seed = seed_of(base, l.episodes * e + i as u64);
                     l.reset(seed, record);
                 } else if l.env.is_done() {
-                    l.last = Last::Waited;
+                    l.last = LastCall::Waited;
                 } else {
                     l.step(a);
                 }
@@ -608,7 +610,7 @@ impl VecEnv {
             a.lanes()
                 .into_par_iter()
                 .zip(l.par_iter())
-                .for_each(|(rows, lane)| rows.write(lane, lane.last == Last::Stepped))
+                .for_each(|(rows, lane)| rows.write(lane, lane.last == LastCall::Stepped))
         });
         let d = PyDict::new(py);
         d.set_item("own", a.own.into_pyarray(py))?;

@@ -136,7 +136,7 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
     for (stage, finished) in all.iter().zip(run_waves(&stages, &all, jobs)?) {
         let finished = match finished {
             Ok(f) => f,
-            Err(e) if e.is::<stages::Missing>() => {
+            Err(e) if e.is::<stages::UnfinishedStage>() => {
                 missing.push(stage.name());
                 continue;
             }
@@ -144,14 +144,16 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
         };
         timings.push((*stage, finished.cost));
         match (finished.output, *stage) {
-            (stages::Output::Scores(scores), Stage::Train(condition, framework)) => {
+            (stages::StageOutput::Scores(scores), Stage::Train(condition, framework)) => {
                 curves.push(Curve { condition, framework, scores })
             }
-            (stages::Output::Test(result), Stage::Test(condition, tested, detection, guard)) => {
+            (stages::StageOutput::Test(result), Stage::Test(condition, tested, detection, guard)) => {
                 cells.push(Cell { condition, tested, detection, guard, result })
             }
-            (stages::Output::Scores(scores), Stage::TrainReal(sector)) => real_curves.push((sector, scores)),
-            (stages::Output::Real(result), Stage::TestReal(sector, tested)) => {
+            (stages::StageOutput::Scores(scores), Stage::TrainReal(sector)) => {
+                real_curves.push((sector, scores))
+            }
+            (stages::StageOutput::Real(result), Stage::TestReal(sector, tested)) => {
                 real_cells.push(RealCell { sector, tested, result })
             }
             _ => unreachable!("a stage gives the output of its kind"),
@@ -187,11 +189,11 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
 
 /// Runs every stage, wave after wave, `jobs` stages of a wave at a time
 /// (its trainings first: they are the long ones); the outputs in `all`'s
-/// order, each an output or [`stages::Missing`]. A wave with a failed stage
+/// order, each an output or [`stages::UnfinishedStage`]. A wave with a failed stage
 /// ends the run with the first failure (in `all`'s order) once its other
 /// stages are done.
-fn run_waves(stages: &Stages<'_>, all: &[Stage], jobs: usize) -> Result<Vec<Result<stages::Finished>>> {
-    let mut outputs: Vec<Option<Result<stages::Finished>>> = all.iter().map(|_| None).collect();
+fn run_waves(stages: &Stages<'_>, all: &[Stage], jobs: usize) -> Result<Vec<Result<stages::FinishedStage>>> {
+    let mut outputs: Vec<Option<Result<stages::FinishedStage>>> = all.iter().map(|_| None).collect();
     let waves = all.iter().map(Stage::wave).max().map_or(0, |w| w + 1);
     for wave in 0..waves {
         let mut order: Vec<usize> = (0..all.len()).filter(|&i| all[i].wave() == wave).collect();
@@ -212,7 +214,7 @@ fn run_waves(stages: &Stages<'_>, all: &[Stage], jobs: usize) -> Result<Vec<Resu
         done.sort_by_key(|(i, _)| *i);
         for (i, output) in done {
             match output {
-                Err(e) if !e.is::<stages::Missing>() => return Err(e),
+                Err(e) if !e.is::<stages::UnfinishedStage>() => return Err(e),
                 output => outputs[i] = Some(output),
             }
         }

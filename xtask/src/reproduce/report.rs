@@ -4,7 +4,7 @@
 
 use super::paper;
 use super::plan::{Budget, Case, Condition, Guard, Sector, Stage, Tested, FRAMEWORKS, REAL_TESTED};
-use super::stages::{Cost, RealResult, TestResult, TRAIN_SEED};
+use super::stages::{RealResult, StageCost, TestResult, TRAIN_SEED};
 use airspace::LosDetection;
 use eval::curves::{first_convergence, rolling_mean, PERFECT_SCORE, ROLLING_WINDOW};
 use eval::TEST_SEED_BASE;
@@ -47,7 +47,7 @@ pub struct Results<'a> {
     /// Wall time; `None` when collected from stages run apart.
     pub seconds: Option<f64>,
     /// Each stage's cost, in the plan's order (`None`: not kept).
-    pub timings: Vec<(Stage, Option<Cost>)>,
+    pub timings: Vec<(Stage, Option<StageCost>)>,
 }
 
 impl Results<'_> {

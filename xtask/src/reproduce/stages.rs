@@ -109,17 +109,17 @@ pub struct Stages<'a> {
     pub budget: &'a Budget,
     pub workers: Option<usize>,
     pub progress: Progress,
-    /// Only read finished stages (`--collect`): a missing one is [`Missing`].
+    /// Only read finished stages (`--collect`): a missing one is [`UnfinishedStage`].
     pub collect: bool,
 }
 
 /// A stage that `--collect` found unfinished.
 #[derive(Debug, thiserror::Error)]
 #[error("stage {0} is not finished")]
-pub struct Missing(pub String);
+pub struct UnfinishedStage(pub String);
 
 /// What a stage gives the report.
-pub enum Output {
+pub enum StageOutput {
     /// A training run's score per episode.
     Scores(Vec<f64>),
     /// A test cell.
@@ -129,15 +129,15 @@ pub enum Output {
 }
 
 /// A finished stage: its output and what it cost.
-pub struct Finished {
-    pub output: Output,
+pub struct FinishedStage {
+    pub output: StageOutput,
     /// `None` for stage files written before they kept their time.
-    pub cost: Option<Cost>,
+    pub cost: Option<StageCost>,
 }
 
 /// What a finished stage cost, and where.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Cost {
+pub struct StageCost {
     /// Seconds the process that finished the stage spent on it (a training
     /// resumed after a kill counts only its last process).
     pub seconds: f64,
@@ -167,7 +167,7 @@ enum StageFile<T> {
 impl<T> StageFile<T> {
     /// The result and cost of the file at `path`, if it was written under
     /// `now` (or before files kept their settings).
-    fn checked(self, path: &Path, now: &StageSettings) -> Result<(T, Option<Cost>)> {
+    fn checked(self, path: &Path, now: &StageSettings) -> Result<(T, Option<StageCost>)> {
         match self {
             StageFile::Timed { settings: Some(then), .. } if then != *now => {
                 let differ = crate::settings::differences(&serde_json::to_value(then)?, now, &[])?;
@@ -179,7 +179,7 @@ impl<T> StageFile<T> {
                 )
             }
             StageFile::Timed { result, seconds, machine, .. } => {
-                Ok((result, Some(Cost { seconds, machine })))
+                Ok((result, Some(StageCost { seconds, machine })))
             }
             StageFile::Untimed(result) => Ok((result, None)),
         }
@@ -225,26 +225,26 @@ impl Stages<'_> {
     }
 
     /// Runs (or reads, when finished) one stage.
-    pub fn run(&self, stage: &Stage) -> Result<Finished> {
+    pub fn run(&self, stage: &Stage) -> Result<FinishedStage> {
         let (output, cost) = match *stage {
             Stage::Train(c, f) => {
                 let (scores, cost) = self.train(&c, f)?;
-                (Output::Scores(scores), cost)
+                (StageOutput::Scores(scores), cost)
             }
             Stage::Test(c, t, d, g) => {
                 let (result, cost) = self.test(&c, t, d, g)?;
-                (Output::Test(result), cost)
+                (StageOutput::Test(result), cost)
             }
             Stage::TrainReal(s) => {
                 let (scores, cost) = self.train_real(s)?;
-                (Output::Scores(scores), cost)
+                (StageOutput::Scores(scores), cost)
             }
             Stage::TestReal(s, t) => {
                 let (result, cost) = self.test_real(s, t)?;
-                (Output::Real(result), cost)
+                (StageOutput::Real(result), cost)
             }
         };
-        Ok(Finished { output, cost })
+        Ok(FinishedStage { output, cost })
     }
 
     fn read<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<Option<T>> {
@@ -264,14 +264,14 @@ impl Stages<'_> {
         &self,
         stage: &Stage,
         f: impl FnOnce() -> Result<T>,
-    ) -> Result<(T, Option<Cost>)> {
+    ) -> Result<(T, Option<StageCost>)> {
         let name = stage.name();
         self.progress.message(&name);
         let path = self.result_file(stage);
         let settings = self.budget.settings(stage);
         let out = match Self::read::<StageFile<T>>(&path)? {
             Some(v) => v.checked(&path, &settings)?,
-            None if self.collect => return Err(Missing(name).into()),
+            None if self.collect => return Err(UnfinishedStage(name).into()),
             None => {
                 let lock = self.out.join("locks").join(format!("{name}.lock"));
                 let _held = write::lock(&lock, &format!("another process running stage {name}"))?;
@@ -281,7 +281,7 @@ impl Stages<'_> {
                     None => {
                         let started = std::time::Instant::now();
                         let result = f()?;
-                        let cost = Cost {
+                        let cost = StageCost {
                             seconds: started.elapsed().as_secs_f64(),
                             machine: Some(crate::machine::describe()),
                         };
@@ -303,7 +303,7 @@ impl Stages<'_> {
 
     /// Trains a framework under a condition (once); returns its training
     /// scores and cost.
-    pub fn train(&self, c: &Condition, f: Framework) -> Result<(Vec<f64>, Option<Cost>)> {
+    pub fn train(&self, c: &Condition, f: Framework) -> Result<(Vec<f64>, Option<StageCost>)> {
         let dir = self.run_dir(c, f);
         let (_, cost) = self.cached(&Stage::Train(*c, f), || {
             let mut config = TrainConfig::preset(self.budget.preset, f, self.budget.episodes(c), TRAIN_SEED);
@@ -316,7 +316,7 @@ impl Stages<'_> {
     /// Trains MAASA on a real sector with the recipe (once); returns its
     /// training scores and cost. Not stopped at the paper's convergence,
     /// as the study's runs were not.
-    pub fn train_real(&self, s: Sector) -> Result<(Vec<f64>, Option<Cost>)> {
+    pub fn train_real(&self, s: Sector) -> Result<(Vec<f64>, Option<StageCost>)> {
         let dir = self.real_run_dir(s);
         let (_, cost) = self.cached(&Stage::TrainReal(s), || {
             let config = real_recipe(self.budget.real_episodes, TRAIN_SEED);
@@ -362,7 +362,7 @@ impl Stages<'_> {
     }
 
     /// Tests a policy of the real-airspace table on a real sector (once).
-    pub fn test_real(&self, s: Sector, tested: Tested) -> Result<(RealResult, Option<Cost>)> {
+    pub fn test_real(&self, s: Sector, tested: Tested) -> Result<(RealResult, Option<StageCost>)> {
         let stage = Stage::TestReal(s, tested);
         self.check_needs(&stage)?;
         self.cached(&stage, || {
@@ -405,7 +405,7 @@ impl Stages<'_> {
         tested: Tested,
         detection: LosDetection,
         guard: Guard,
-    ) -> Result<(TestResult, Option<Cost>)> {
+    ) -> Result<(TestResult, Option<StageCost>)> {
         let stage = Stage::Test(*c, tested, detection, guard);
         self.check_needs(&stage)?;
         self.cached(&stage, || {
@@ -440,7 +440,7 @@ fn policy_of(tested: Tested, run: impl FnOnce(Framework) -> PathBuf) -> (String,
 
 #[cfg(test)]
 mod tests {
-    use super::{Cost, StageFile, StageSettings};
+    use super::{StageCost, StageFile, StageSettings};
     use learning::Preset;
     use std::path::Path;
 
@@ -459,7 +459,10 @@ mod tests {
         let now = settings(1_500);
         let path = Path::new("s.json");
         let timed: StageFile<bool> = serde_json::from_str(r#"{"result": true, "seconds": 2.5}"#).unwrap();
-        assert_eq!(timed.checked(path, &now).unwrap(), (true, Some(Cost { seconds: 2.5, machine: None })));
+        assert_eq!(
+            timed.checked(path, &now).unwrap(),
+            (true, Some(StageCost { seconds: 2.5, machine: None }))
+        );
         let old: StageFile<Vec<u32>> = serde_json::from_str("[1, 2]").unwrap();
         assert_eq!(old.checked(path, &now).unwrap(), (vec![1, 2], None));
         let machine = Some("Some CPU, 2 threads, AVX2+FMA".to_owned());
@@ -471,7 +474,7 @@ mod tests {
         };
         let text = serde_json::to_string(&same).unwrap();
         let read: StageFile<i32> = serde_json::from_str(&text).unwrap();
-        assert_eq!(read.checked(path, &now).unwrap(), (3, Some(Cost { seconds: 1.0, machine })));
+        assert_eq!(read.checked(path, &now).unwrap(), (3, Some(StageCost { seconds: 1.0, machine })));
     }
 
     #[test]
