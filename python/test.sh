@@ -7,7 +7,7 @@ here="$(cd "$(dirname "$0")" && pwd)"
 venv="${VENV:-$here/../target/python-venv}"
 [ -x "$venv/bin/python" ] || python3 -m venv "$venv"
 "$venv/bin/python" -m pip install --quiet --disable-pip-version-check \
-  "maturin[patchelf]>=1.16,<2" pytest pettingzoo gymnasium numpy
+  "maturin[patchelf]>=1.16,<2" pytest pettingzoo gymnasium numpy safetensors
 # shellcheck disable=SC1091
 source "$venv/bin/activate"
 (cd "$here" && maturin develop --release --quiet)

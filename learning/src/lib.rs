@@ -35,6 +35,7 @@ pub mod ops;
 pub mod params;
 mod policy;
 pub mod ppo;
+pub mod program;
 pub mod rollout;
 pub mod run_folder;
 mod train;

@@ -78,6 +78,20 @@ macro_rules! layers {
         impl Layer {
             /// Every layer, in order (`ALL[l as usize] == l`).
             pub(crate) const ALL: &'static [Layer] = &[$(Layer::$layer,)*];
+
+            /// Its parameters' name (`NAME.weight`, `NAME.bias` in a checkpoint).
+            pub(crate) fn name(self) -> &'static str {
+                match self {
+                    $(Layer::$layer => stringify!($field),)*
+                }
+            }
+
+            /// Its (inputs, outputs) and whether it has a bias.
+            pub(crate) fn shape(self) -> (usize, usize, bool) {
+                match self {
+                    $(Layer::$layer => ($i, $o, <$module<$i, $o, f32, Cpu> as Biased>::BIAS),)*
+                }
+            }
         }
 
         impl Network<f32, Cpu> {
@@ -89,6 +103,19 @@ macro_rules! layers {
             }
         }
     };
+}
+
+/// Whether a layer module adds a bias.
+trait Biased {
+    const BIAS: bool;
+}
+
+impl<const I: usize, const O: usize> Biased for Linear<I, O, f32, Cpu> {
+    const BIAS: bool = true;
+}
+
+impl<const I: usize, const O: usize> Biased for UnbiasedLinear<I, O, f32, Cpu> {
+    const BIAS: bool = false;
 }
 
 /// `(a, (b, (c,)))` from `a, b, c`: dfdx visits tuples of at most six fields.

@@ -18,7 +18,10 @@ Two interfaces, and the framework's evaluation:
   their distributions and MAASA's intent predictions);
 * :func:`evaluate` — test episodes of a baseline, a trained policy or your
   own Python policy, with the same episodes, figures and JSON as
-  ``cargo xtask eval --json``.
+  ``cargo xtask eval --json``;
+* :mod:`maasa_env.network` — the network itself in NumPy or PyTorch, built
+  from the description the Rust crate records of its own forward pass, on
+  the weights of our checkpoints.
 
 >>> import maasa_env
 >>> env = maasa_env.parallel_env(scenario="a", max_intruders=10)
@@ -122,6 +125,17 @@ class Policy:
             np.ascontiguousarray(intruders, np.float32),
             np.ascontiguousarray(mask, bool),
             greedy,
+        )
+
+    def forward(self, model: int, own, intruders, mask):
+        """``(probs, value, intent)``: the network's outputs on the same
+        arrays as :meth:`act`, with the state values ``(B,)``, to check
+        another runtime against (:mod:`maasa_env.network`)."""
+        return self._core.forward(
+            int(model),
+            np.ascontiguousarray(own, np.float32),
+            np.ascontiguousarray(intruders, np.float32),
+            np.ascontiguousarray(mask, bool),
         )
 
     def __call__(self, model: int, own, intruders, mask):

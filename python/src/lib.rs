@@ -764,12 +764,29 @@ fn episode_seed(base: u64, i: u64) -> u64 {
 }
 
 /// The Rust side of `maasa_env`.
+/// The network of `framework` (`"maasa"` or `"d2mav-a"`) with `attention`
+/// (`"scaled"` or `"authors"`) as data, JSON ([`learning::program`]): its
+/// layers and its forward pass recorded from the Rust pass, for
+/// `maasa_env.network` to run.
+#[pyfunction]
+#[pyo3(signature = (framework="maasa", attention="scaled"))]
+fn network_program(framework: &str, attention: &str) -> PyResult<String> {
+    let f = framework
+        .parse::<learning::Framework>()
+        .map_err(|_| value_error(format!("unknown framework `{framework}`: expected maasa or d2mav-a")))?;
+    let a = attention
+        .parse::<learning::Attention>()
+        .map_err(|_| value_error(format!("unknown attention `{attention}`: expected scaled or authors")))?;
+    Ok(serde_json::to_string(&learning::program::program(f, a)).expect("a program serialises"))
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<VecEnv>()?;
     m.add_class::<policy::TrainedPolicy>()?;
     m.add_function(wrap_pyfunction!(episode_seed, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate, m)?)?;
+    m.add_function(wrap_pyfunction!(network_program, m)?)?;
     m.add("TEST_SEED_BASE", eval::TEST_SEED_BASE)?;
     m.add("OWNSHIP_FEATURES", OWNSHIP_FEATURES)?;
     m.add("INTRUDER_FEATURES", INTRUDER_FEATURES)?;

@@ -154,6 +154,65 @@ impl TrainedPolicy {
         mask: PyReadonlyArray2<'py, bool>,
         greedy: bool,
     ) -> PyResult<Acted<'py>> {
+        let out = self.run(py, model, &own, &intruders, &mask)?;
+        let rng = &mut self.rng;
+        let actions: Array1<i64> = out
+            .probs
+            .rows()
+            .into_iter()
+            .map(|p| {
+                let p = [p[0], p[1], p[2]];
+                let a = if greedy {
+                    (0..3).max_by(|&x, &y| p[x].total_cmp(&p[y])).expect("three actions")
+                } else {
+                    learning::rollout::sample(&p, rng)
+                };
+                a as i64
+            })
+            .collect();
+        Ok((actions.into_pyarray(py), out.probs.into_pyarray(py), out.intent.map(|a| a.into_pyarray(py))))
+    }
+
+    /// The network's outputs on the same arrays as `act`: `(probs, value,
+    /// intent)`, the distributions `(B, 3)`, the state values `(B,)` and
+    /// MAASA's intent distributions `(B, K, 3)` (`None` for D2MAV-A), to
+    /// check another runtime against (`maasa_env.network`).
+    fn forward<'py>(
+        &mut self,
+        py: Python<'py>,
+        model: usize,
+        own: PyReadonlyArray2<'py, f32>,
+        intruders: PyReadonlyArray3<'py, f32>,
+        mask: PyReadonlyArray2<'py, bool>,
+    ) -> PyResult<Forwarded<'py>> {
+        let out = self.run(py, model, &own, &intruders, &mask)?;
+        Ok((out.probs.into_pyarray(py), out.values.into_pyarray(py), out.intent.map(|a| a.into_pyarray(py))))
+    }
+}
+
+/// What `forward` returns: distributions `(B, 3)`, values `(B,)` and,
+/// for MAASA, intent `(B, K, 3)`.
+type Forwarded<'py> =
+    (Bound<'py, PyArray2<f32>>, Bound<'py, PyArray1<f32>>, Option<Bound<'py, PyArray3<f32>>>);
+
+/// The network's outputs on one batch, in `VecEnv`'s layout.
+struct Outputs {
+    probs: Array2<f32>,
+    values: Array1<f32>,
+    intent: Option<Array3<f32>>,
+}
+
+impl TrainedPolicy {
+    /// Checks the arrays, packs the rows `mask` marks as `eval` packs them
+    /// and runs model `model`'s network on them without the GIL.
+    fn run(
+        &mut self,
+        py: Python<'_>,
+        model: usize,
+        own: &PyReadonlyArray2<'_, f32>,
+        intruders: &PyReadonlyArray3<'_, f32>,
+        mask: &PyReadonlyArray2<'_, bool>,
+    ) -> PyResult<Outputs> {
         let (own, intruders, mask) = (own.as_array(), intruders.as_array(), mask.as_array());
         let (b, k) = (own.nrows(), intruders.shape()[1]);
         if model >= self.nets.len() {
@@ -177,11 +236,13 @@ impl TrainedPolicy {
         if own.iter().chain(intruders.iter()).any(|x| !x.is_finite()) {
             return Err(value_error("own and intruders must be finite"));
         }
-        let mut actions = Array1::<i64>::ones(b);
-        let mut probs = Array2::<f32>::zeros((b, 3));
         let net = &self.nets[model];
-        let mut intent = net.framework().has_intent().then(|| Array3::<f32>::zeros((b, k, 3)));
-        let (rows, ws, rng) = (&mut self.rows, &mut self.ws, &mut self.rng);
+        let mut out = Outputs {
+            probs: Array2::zeros((b, 3)),
+            values: Array1::zeros(b),
+            intent: net.framework().has_intent().then(|| Array3::zeros((b, k, 3))),
+        };
+        let (rows, ws) = (&mut self.rows, &mut self.ws);
         py.detach(|| {
             rows.clear();
             let mut real = Vec::with_capacity(k * INTRUDER_FEATURES);
@@ -197,17 +258,12 @@ impl TrainedPolicy {
             if b == 0 {
                 return;
             }
-            let out = net.infer(rows, ws);
-            for (i, p) in out.probs.iter().enumerate() {
-                probs.row_mut(i).iter_mut().zip(p).for_each(|(o, &x)| *o = x);
-                let a = if greedy {
-                    (0..3).max_by(|&x, &y| p[x].total_cmp(&p[y])).expect("three actions")
-                } else {
-                    learning::rollout::sample(p, rng)
-                };
-                actions[i] = a as i64;
+            let inferred = net.infer(rows, ws);
+            for (i, p) in inferred.probs.iter().enumerate() {
+                out.probs.row_mut(i).iter_mut().zip(p).for_each(|(o, &x)| *o = x);
             }
-            if let (Some(dst), Some(src)) = (intent.as_mut(), out.intent) {
+            out.values.iter_mut().zip(inferred.values).for_each(|(o, &x)| *o = x);
+            if let (Some(dst), Some(src)) = (out.intent.as_mut(), inferred.intent) {
                 let mut src = src.iter();
                 for i in 0..b {
                     for j in (0..k).filter(|&j| mask[(i, j)]) {
@@ -217,6 +273,6 @@ impl TrainedPolicy {
                 }
             }
         });
-        Ok((actions.into_pyarray(py), probs.into_pyarray(py), intent.map(|a| a.into_pyarray(py))))
+        Ok(out)
     }
 }
