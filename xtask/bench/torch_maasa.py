@@ -5,6 +5,12 @@ user would (the paper's): intruders padded to K slots with a mask, the
 key/value projections applied to every slot. Prints one JSON object of
 median timings. Run by `cargo xtask bench` when `import torch` works;
 usable alone: python3 torch_maasa.py --threads 2
+
+Where the Python binding is installed beside torch, the module is first
+checked against the network the Rust crate describes
+(`maasa_env.network.torch_module`, recorded from the Rust forward pass):
+the same weights, the same outputs within 1e-5 on a random batch with
+padding and an ownship with no intruder ("checked" in the JSON).
 """
 
 import argparse
@@ -51,6 +57,44 @@ class Maasa(nn.Module):
         pooled = (w.unsqueeze(-1) * values).sum(1)
         t = act(self.fc2(act(self.fc1(torch.cat([o, pooled], -1)))))
         return self.policy(t), self.value_head(t).squeeze(-1), intent
+
+
+def check_against_the_rust_description(net, k):
+    """The largest difference between this module's outputs and those of
+    the module built from the Rust crate's program, on this module's
+    weights; None when maasa_env is not installed."""
+    try:
+        import maasa_env.network as network
+    except ImportError:
+        return None
+    reference = network.torch_module(network.program("maasa", "scaled"))
+    layers = reference.layers
+    with torch.no_grad():
+        pairs = [("own1", net.own1), ("own2", net.own2), ("int1", net.int1), ("int2", net.int2),
+                 ("intent_out", net.intent_out), ("query", net.query), ("key", net.key),
+                 ("value", net.value), ("fc2", net.fc2), ("policy", net.policy), ("value_head", net.value_head)]
+        pairs += [(f"intent{i + 1}", layer) for i, layer in enumerate(net.intent)]
+        for name, layer in pairs:
+            layers[name].weight.copy_(layer.weight)
+            layers[name].bias.copy_(layer.bias)
+        # A layer on a concatenation is the program's two layers side by side.
+        for whole, first, second, width in (("merge", "merge_h", "merge_p", H), ("fc1", "fc1_own", "fc1_ctx", H)):
+            w = getattr(net, whole)
+            layers[first].weight.copy_(w.weight[:, :width])
+            layers[first].bias.copy_(w.bias)
+            layers[second].weight.copy_(w.weight[:, width:])
+        b = 16
+        own, intr = torch.rand(b, OWN) * 2 - 1, torch.rand(b, k, INTR) * 2 - 1
+        mask = torch.rand(b, k) < 0.6
+        mask[0] = False
+        logits, value, intent = net(own, intr, mask.float())
+        probs, ref_value, ref_intent = reference(own.numpy(), intr.numpy(), mask.numpy())
+        m = mask.unsqueeze(-1)
+        return max(
+            (logits.softmax(-1) - probs).abs().max().item(),
+            (value - ref_value).abs().max().item(),
+            ((intent.softmax(-1) - ref_intent) * m).abs().max().item(),
+        )
 
 
 def median_time(f, warmup, reps):
@@ -119,7 +163,10 @@ def main():
     torch.manual_seed(0)
     k = args.slots
     net = Maasa()
-    out = {"torch": torch.__version__, "threads": torch.get_num_threads(), "runs": {}}
+    diff = check_against_the_rust_description(net, k)
+    if diff is not None and diff > 1e-5:
+        raise SystemExit(f"the benchmark's module differs from the Rust network's description by {diff}")
+    out = {"torch": torch.__version__, "threads": torch.get_num_threads(), "checked": diff is not None, "runs": {}}
     for precision in args.precisions.split(","):
         out["runs"][precision] = measure(net, k, args, precision)
     out["ppo_samples"] = args.samples

@@ -267,8 +267,8 @@ fn recipe_table(
     plan_dir: &Path,
 ) -> Result<String> {
     let mut md = String::from(
-        "| sector | seed | episodes | MAASA: score, lost, delay s | − MVP | − rule | − rule under the MVP shield | / planner | shielded by MVP: score, lost | shielded by the rule: score, lost | planner lost |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| sector | seed | episodes | MAASA: score, lost, delay s | − MVP | − rule | − rule under the MVP shield | / planner | greedy: score, lost | shielded by MVP: score, lost | shielded by the rule: score, lost | planner lost |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     // NaN where a record is missing: it then counts for no side.
     let mut by_sector: BTreeMap<&str, Vec<Standing>> = BTreeMap::new();
@@ -280,11 +280,12 @@ fn recipe_table(
         let rule = get(base, base_dir, &format!("{s}-rule"))?.num("/mean_score")?;
         let planner = get(plan, plan_dir, &format!("{s}-planner"))?;
         let ceiling = planner.num("/mean_score")?;
-        let shielded = |fallback: &str| -> Result<String> {
-            run.shielded.get(fallback).map_or(Ok("—".into()), |r| {
+        let score_lost = |r: Option<&Record>| -> Result<String> {
+            r.map_or(Ok("—".into()), |r| {
                 Ok(format!("{:.2}, {}", r.num("/mean_score")?, r.count("/aircraft_lost")?))
             })
         };
+        let shielded = |fallback: &str| score_lost(run.shielded.get(fallback));
         let shielded_rule = match base.get(&format!("{s}-rule-shield-mvp")) {
             Some(r) => r.num("/mean_score")?,
             None => f64::NAN,
@@ -302,7 +303,7 @@ fn recipe_table(
         });
         let _ = writeln!(
             md,
-            "| {s} | {} | {} | {} | {:+.2} | {:+.2} | {:+.2} | {:.0} % | {} | {} | {} |",
+            "| {s} | {} | {} | {} | {:+.2} | {:+.2} | {:+.2} | {:.0} % | {} | {} | {} | {} |",
             run.seed,
             run.episodes,
             test_cell(test)?,
@@ -310,6 +311,7 @@ fn recipe_table(
             learned - rule,
             learned - shielded_rule,
             100.0 * learned / ceiling,
+            score_lost(run.greedy.as_ref())?,
             shielded("mvp")?,
             shielded("rule")?,
             planner.count("/aircraft_lost")?,
@@ -387,6 +389,8 @@ struct Run {
     recipe: Option<String>,
     /// `test-shield-F.json`: the best weights under the shield with fallback F.
     shielded: BTreeMap<String, Record>,
+    /// `test-greedy.json`: the best weights flown greedily (`eval --greedy`).
+    greedy: Option<Record>,
     scores: Vec<f64>,
     best: Record,
     test: Option<Record>,
@@ -412,7 +416,9 @@ impl Run {
             && kick("/episodes").and_then(|v| v.as_u64()) == Some(1000))
         .then(|| kick("/teacher").and_then(|t| t.as_str().map(str::to_owned)))
         .flatten();
-        let shielded = folder(dir)?
+        let mut records = folder(dir)?;
+        let greedy = records.remove("test-greedy");
+        let shielded = records
             .into_iter()
             .filter_map(|(stem, r)| stem.strip_prefix("test-shield-").map(|f| (f.to_owned(), r)))
             .collect();
@@ -425,6 +431,7 @@ impl Run {
             kickstarted: config.value.pointer("/config/kickstart").is_some_and(|k| !k.is_null()),
             recipe,
             shielded,
+            greedy,
             scores: crate::train::scores_in(GzDecoder::new(file), &log)?,
             best: Record::read(&dir.join("best.json"))?,
             test: if test.exists() { Some(Record::read(&test)?) } else { None },
