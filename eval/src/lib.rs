@@ -18,6 +18,7 @@
 pub mod curves;
 mod episode;
 pub mod intent;
+pub mod latency;
 pub mod plots;
 pub mod replay;
 pub mod safety;

@@ -4,9 +4,11 @@
 //!
 //! - [`plan`]: profiles, budgets, conditions, what each stage trains or tests;
 //! - [`stages`]: running a stage once and caching its result;
-//! - [`report`] and [`figures`]: the markdown report and its figures;
+//! - [`report`] and [`figures`]: the markdown report and its figures,
+//!   [`data`] its data files;
 //! - [`paper`]: the paper's numbers, as data.
 
+mod data;
 mod figures;
 mod paper;
 mod plan;
@@ -15,17 +17,17 @@ mod stages;
 
 use crate::progress::Progress;
 use crate::write;
-use agents::{EnvConfig, Policy, RewardParams, RulePolicy};
+use agents::Policy;
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use eval::{Stats, TEST_SEED_BASE};
+use eval::TEST_SEED_BASE;
 use learning::{Framework, LearnedPolicy};
-use plan::{Budget, Case, Condition, Guard, Profile, Stage};
+use plan::{Budget, Case, Condition, Profile, Stage};
 use report::{Cell, Curve, RealCell, Results};
 use serde::Serialize;
-use stages::Stages;
+use stages::{StageOutput, Stages};
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 #[derive(Args)]
@@ -79,41 +81,16 @@ struct StageInfo {
     episodes: Option<u64>,
 }
 
-#[derive(Serialize)]
-struct Summary<'a> {
-    budget: &'a Budget,
-    /// Wall time of a single-process run; null when collected from stages run apart.
-    seconds: Option<f64>,
-    /// (stage, seconds of the process that finished it; null if not kept).
-    stage_seconds: Vec<(String, Option<f64>)>,
-    /// (stage, the machine it computed on; null if not kept).
-    stage_machines: Vec<(String, Option<String>)>,
-    /// (condition, framework, first convergence episode, training episodes played).
-    convergence: Vec<(String, &'static str, Option<usize>, usize)>,
-    /// (condition, policy, detection, shielded, result).
-    tests: Vec<(String, &'static str, &'static str, bool, &'a stages::TestResult)>,
-    /// (real sector, policy, result): exact detection, the recipe's intruder rule.
-    real_tests: Vec<(&'static str, &'static str, &'a stages::RealResult)>,
-    realtime_ms_per_step: Option<(usize, f64, f64)>,
-}
-
+/// The run, in named steps: plan the stages, run them (or one, or list
+/// them), collect their outputs, measure the latency, write the report.
 pub fn run(args: ReproduceArgs) -> Result<()> {
     let started = Instant::now();
     let budget = Budget { precision: args.precision.value, ..Budget::of(args.profile) };
-    let conditions = plan::conditions(&budget);
     let all = plan::stages(&budget);
     if args.list_stages {
         return list(&all, &budget, args.json);
     }
-    let chosen = match (&args.stage, args.stage_index) {
-        (Some(name), _) => Some(*all.iter().find(|s| s.name() == *name).with_context(|| {
-            format!("no stage `{name}` in profile {:?} (see --list-stages)", args.profile)
-        })?),
-        (None, Some(i)) => Some(*all.get(i).with_context(|| {
-            format!("--stage-index {i}: profile {:?} has stages 0 to {}", args.profile, all.len() - 1)
-        })?),
-        (None, None) => None,
-    };
+    let chosen = chosen_stage(&args, &all)?;
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let jobs = args.jobs.unwrap_or(cores);
     anyhow::ensure!((1..=1024).contains(&jobs), "--jobs must be 1 to 1024, got {jobs}");
@@ -130,10 +107,52 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
         println!("stage {} done: {}", stage.name(), stages.result_file(&stage).display());
         return Ok(());
     }
+    let finished = run_waves(&stages, &all, jobs)?;
+    let collected = collect(&all, finished, &args.out)?;
+    stages.progress.finish();
+    let realtime = realtime(&stages, &plan::conditions(&budget))?;
+    let results = Results {
+        budget: &budget,
+        curves: collected.curves,
+        cells: collected.cells,
+        real_curves: collected.real_curves,
+        real_cells: collected.real_cells,
+        realtime,
+        seconds: (!args.collect).then(|| started.elapsed().as_secs_f64()),
+        timings: collected.timings,
+    };
+    write_report(&args.out, &results)
+}
 
-    let (mut curves, mut cells, mut missing, mut timings) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let (mut real_curves, mut real_cells) = (Vec::new(), Vec::new());
-    for (stage, finished) in all.iter().zip(run_waves(&stages, &all, jobs)?) {
+/// The stage `--stage` or `--stage-index` names, if either does.
+fn chosen_stage(args: &ReproduceArgs, all: &[Stage]) -> Result<Option<Stage>> {
+    Ok(match (&args.stage, args.stage_index) {
+        (Some(name), _) => Some(*all.iter().find(|s| s.name() == *name).with_context(|| {
+            format!("no stage `{name}` in profile {:?} (see --list-stages)", args.profile)
+        })?),
+        (None, Some(i)) => Some(*all.get(i).with_context(|| {
+            format!("--stage-index {i}: profile {:?} has stages 0 to {}", args.profile, all.len() - 1)
+        })?),
+        (None, None) => None,
+    })
+}
+
+/// The stages' outputs, sorted by kind for the report.
+#[derive(Default)]
+struct Collected {
+    curves: Vec<Curve>,
+    cells: Vec<Cell>,
+    real_curves: Vec<(plan::Sector, Vec<f64>)>,
+    real_cells: Vec<RealCell>,
+    timings: Vec<(Stage, Option<stages::StageCost>)>,
+}
+
+/// Sorts the finished stages' outputs by kind; fails naming every stage
+/// that is not finished (with `--collect`).
+fn collect(all: &[Stage], finished: Vec<Result<stages::FinishedStage>>, out: &Path) -> Result<Collected> {
+    let mut c = Collected::default();
+    let mut missing = Vec::new();
+    for (stage, finished) in all.iter().zip(finished) {
         let finished = match finished {
             Ok(f) => f,
             Err(e) if e.is::<stages::UnfinishedStage>() => {
@@ -142,19 +161,17 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
             }
             Err(e) => return Err(e),
         };
-        timings.push((*stage, finished.cost));
+        c.timings.push((*stage, finished.cost));
         match (finished.output, *stage) {
-            (stages::StageOutput::Scores(scores), Stage::Train(condition, framework)) => {
-                curves.push(Curve { condition, framework, scores })
+            (StageOutput::Scores(scores), Stage::Train(condition, framework)) => {
+                c.curves.push(Curve { condition, framework, scores })
             }
-            (stages::StageOutput::Test(result), Stage::Test(condition, tested, detection, guard)) => {
-                cells.push(Cell { condition, tested, detection, guard, result })
+            (StageOutput::Test(result), Stage::Test(condition, tested, detection, guard)) => {
+                c.cells.push(Cell { condition, tested, detection, guard, result })
             }
-            (stages::StageOutput::Scores(scores), Stage::TrainReal(sector)) => {
-                real_curves.push((sector, scores))
-            }
-            (stages::StageOutput::Real(result), Stage::TestReal(sector, tested)) => {
-                real_cells.push(RealCell { sector, tested, result })
+            (StageOutput::Scores(scores), Stage::TrainReal(sector)) => c.real_curves.push((sector, scores)),
+            (StageOutput::Real(result), Stage::TestReal(sector, tested)) => {
+                c.real_cells.push(RealCell { sector, tested, result })
             }
             _ => unreachable!("a stage gives the output of its kind"),
         }
@@ -164,26 +181,25 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
             "{} of {} stages are not finished in {}: {} (run each with --stage NAME)",
             missing.len(),
             all.len(),
-            args.out.display(),
+            out.display(),
             missing.join(", ")
         );
     }
-    stages.progress.finish();
-    let realtime = realtime(&stages, &conditions)?;
-    let seconds = (!args.collect).then(|| started.elapsed().as_secs_f64());
-    let results =
-        Results { budget: &budget, curves, cells, real_curves, real_cells, realtime, seconds, timings };
+    Ok(c)
+}
 
-    let mut md = report::markdown(&results);
-    let stems = figures::draw(&args.out.join("figures"), &results)?;
+/// `report.md` with its figures, then the data files ([`data`]).
+fn write_report(out: &Path, results: &Results<'_>) -> Result<()> {
+    let mut md = report::markdown(results);
+    let stems = figures::draw(&out.join("figures"), results)?;
     let _ = writeln!(md, "\n## Figures\n");
     for stem in &stems {
         let _ = writeln!(md, "![{stem}](figures/{stem}.png)");
     }
     let _ = writeln!(md, "\nTraining logs (one CSV row per episode): `runs/*/episodes.csv`; best weights and which episode they are from: `runs/*/best.safetensors`, `runs/*/best.json`; per-stage results: `stages/*.json`; everything: `summary.json`.");
-    write::atomic(&args.out.join("report.md"), md.as_bytes())?;
-    write_data(&args.out, &results)?;
-    println!("report: {}", args.out.join("report.md").display());
+    write::atomic(&out.join("report.md"), md.as_bytes())?;
+    data::write(out, results)?;
+    println!("report: {}", out.join("report.md").display());
     Ok(())
 }
 
@@ -251,117 +267,13 @@ fn list(all: &[Stage], budget: &Budget, json: bool) -> Result<()> {
     Ok(())
 }
 
-fn write_data(out: &std::path::Path, r: &Results<'_>) -> Result<()> {
-    use eval::curves::{first_convergence, PERFECT_SCORE, ROLLING_WINDOW};
-    let summary = Summary {
-        budget: r.budget,
-        seconds: r.seconds,
-        stage_seconds: r.timings.iter().map(|(s, c)| (s.name(), c.as_ref().map(|c| c.seconds))).collect(),
-        stage_machines: r
-            .timings
-            .iter()
-            .map(|(s, c)| (s.name(), c.as_ref().and_then(|c| c.machine.clone())))
-            .collect(),
-        convergence: r
-            .curves
-            .iter()
-            .map(|c| {
-                let conv = first_convergence(&c.scores, ROLLING_WINDOW, PERFECT_SCORE);
-                (c.condition.key(), c.framework.name(), conv.map(|e| e + 1), c.scores.len())
-            })
-            .collect(),
-        tests: r
-            .cells
-            .iter()
-            .map(|c| {
-                (c.condition.key(), c.tested.key(), c.detection.name(), c.guard == Guard::Shielded, &c.result)
-            })
-            .collect(),
-        real_tests: r.real_cells.iter().map(|c| (c.sector.0, c.tested.key(), &c.result)).collect(),
-        realtime_ms_per_step: r.realtime,
-    };
-    write::atomic(&out.join("summary.json"), serde_json::to_string_pretty(&summary)?.as_bytes())?;
-    let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record([
-        "condition",
-        "policy",
-        "los_detection",
-        "shield",
-        "mean",
-        "std",
-        "median",
-        "aircraft_lost",
-        "los_pairs",
-        "episodes",
-        "intent_accuracy",
-        "delay_s",
-        "override_rate",
-        "weights",
-    ])?;
-    for c in &r.cells {
-        let t = &c.result;
-        w.write_record([
-            c.condition.key(),
-            c.tested.key().to_owned(),
-            c.detection.name().to_owned(),
-            c.guard.shield().unwrap_or_default(),
-            t.mean.to_string(),
-            t.std.to_string(),
-            t.median.to_string(),
-            t.aircraft_lost.to_string(),
-            t.los_pairs.to_string(),
-            t.episodes.to_string(),
-            t.intent_accuracy.map_or(String::new(), |a| a.to_string()),
-            t.delay_s.map_or(String::new(), |a| a.to_string()),
-            t.override_rate.map_or(String::new(), |a| a.to_string()),
-            t.weights.clone().unwrap_or_default(),
-        ])?;
-    }
-    write::atomic(&out.join("tests.csv"), &w.into_inner()?)
-}
-
-/// Decision latency for every aircraft of case D at its peak, with trained
-/// MAASA models (of case D when trained, else of the first condition):
-/// (aircraft, ms per step, ms per aircraft).
-fn realtime(stages: &Stages<'_>, conditions: &[Condition]) -> Result<Option<(usize, f64, f64)>> {
+/// The decision latency at case D's peak ([`eval::latency`]) of the trained
+/// MAASA models (of case D when trained, else of the first condition).
+fn realtime(stages: &Stages<'_>, conditions: &[Condition]) -> Result<Option<eval::latency::Latency>> {
     let c = conditions.iter().find(|c| c.case == Case::D).or(conditions.first()).copied();
     let Some(c) = c else { return Ok(None) };
     let file = crate::policies::weights_file(&stages.run_dir(&c, Framework::Maasa));
     let mut policies: Vec<Box<dyn Policy>> =
         LearnedPolicy::load_all(&file)?.into_iter().map(|p| Box::new(p) as Box<dyn Policy>).collect();
-    let models = policies.len();
-    let config = EnvConfig { reward_functions: RewardParams::first(models), ..EnvConfig::default() };
-    let mut env = agents::Env::new(scenarios::Scenario::builtin("d")?, config)?;
-    // Fly case D with the rule controller to its peak, then time the learned models there.
-    let nominal = env.scenario().performance.speed_initial;
-    let mut rule: Vec<Box<dyn Policy>> =
-        (0..models).map(|_| Box::new(RulePolicy::new(nominal)) as Box<dyn Policy>).collect();
-    let record = agents::record_episode(&mut env, &mut rule, TEST_SEED_BASE);
-    let peak_step =
-        record.steps.iter().enumerate().max_by_key(|(_, s)| s.aircraft.len()).map_or(0, |(i, _)| i);
-    env.reset(TEST_SEED_BASE);
-    let mut d = agents::Decisions::default();
-    let mut rng = rand::rngs::mock::StepRng::new(0, 1);
-    for _ in 0..peak_step {
-        d.resize_for(env.observation());
-        let norm = *env.normalisation();
-        for (g, b) in env.observation().groups.iter().enumerate() {
-            rule[g].act(b, &norm, &mut rng, &mut d.actions[g], None);
-        }
-        env.step(&d)?;
-    }
-    let obs = env.observation().clone();
-    let norm = *env.normalisation();
-    let mut times = Vec::new();
-    for _ in 0..21 {
-        d.resize_for(&obs);
-        let t = Instant::now();
-        for (g, b) in obs.groups.iter().enumerate() {
-            policies[g].act(b, &norm, &mut rng, &mut d.actions[g], None);
-        }
-        times.push(t.elapsed().as_secs_f64() * 1e3);
-    }
-    let ms = Stats::of(times).median;
-    let n = obs.agents();
-    Ok(Some((n, ms, ms / n.max(1) as f64)))
+    Ok(Some(eval::latency::at_peak(&scenarios::Scenario::builtin("d")?, &mut policies, TEST_SEED_BASE)?))
 }

@@ -42,8 +42,8 @@ pub struct Results<'a> {
     /// Each real sector's training scores.
     pub real_curves: Vec<(Sector, Vec<f64>)>,
     pub real_cells: Vec<RealCell>,
-    /// Case D at its peak: (aircraft, ms per step, ms per aircraft).
-    pub realtime: Option<(usize, f64, f64)>,
+    /// The decision latency at case D's peak.
+    pub realtime: Option<eval::latency::Latency>,
     /// Wall time; `None` when collected from stages run apart.
     pub seconds: Option<f64>,
     /// Each stage's cost, in the plan's order (`None`: not kept).
@@ -138,8 +138,15 @@ pub fn markdown(r: &Results<'_>) -> String {
     }
     let _ = writeln!(md, "\n## Real time\n");
     match r.realtime {
-        Some((n, ms, per)) => {
-            let _ = writeln!(md, "Case D at its peak, {n} aircraft: {ms:.2} ms per decision step for the whole sector ({per:.3} ms per aircraft), against a 12 s decision step (median of 21).");
+        Some(l) => {
+            let _ = writeln!(
+                md,
+                "Case D at its peak, {} aircraft: {:.2} ms per decision step for the whole sector ({:.3} ms per aircraft), against a 12 s decision step (median of {}).",
+                l.aircraft,
+                l.ms_per_step,
+                l.ms_per_aircraft(),
+                eval::latency::REPEATS
+            );
         }
         None => {
             let _ = writeln!(md, "Not measured.");
