@@ -417,6 +417,69 @@ pub fn stages(budget: &Budget) -> Vec<Stage> {
     out
 }
 
+#[derive(Serialize)]
+struct StageInfo {
+    index: usize,
+    name: String,
+    wave: usize,
+    needs: Vec<String>,
+    /// A training stage's episode budget (absent for a test stage).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    episodes: Option<u64>,
+}
+
+/// The run, in named steps: plan the stages, run them (or one, or list
+/// them), collect their outputs, measure the latency, write the report.
+/// Prints the stages (index, name, wave, what each needs), or as JSON.
+pub fn list(all: &[Stage], budget: &Budget, json: bool) -> anyhow::Result<()> {
+    let infos: Vec<StageInfo> = all
+        .iter()
+        .enumerate()
+        .map(|(index, s)| StageInfo {
+            index,
+            name: s.name(),
+            wave: s.wave(),
+            needs: s.needs().iter().map(Stage::name).collect(),
+            episodes: match s {
+                Stage::Train(c, _) => Some(budget.episodes(c)),
+                Stage::TrainReal(_) => Some(budget.real_episodes),
+                Stage::Test(..) | Stage::TestReal(..) => None,
+            },
+        })
+        .collect();
+    if json {
+        println!("{}", serde_json::to_string_pretty(&infos)?);
+    } else {
+        for i in &infos {
+            let needs =
+                if i.needs.is_empty() { String::new() } else { format!("  needs {}", i.needs.join(", ")) };
+            let budget = i.episodes.map_or(String::new(), |e| format!("  ({e} episodes)"));
+            println!("{:>4}  wave {}  {}{budget}{needs}", i.index, i.wave, i.name);
+        }
+    }
+    Ok(())
+}
+
+/// The stage `--stage` or `--stage-index` names, if either does.
+pub fn chosen_stage(
+    (stage, index): (Option<&str>, Option<usize>),
+    profile: Profile,
+    all: &[Stage],
+) -> anyhow::Result<Option<Stage>> {
+    use anyhow::Context as _;
+    Ok(match (stage, index) {
+        (Some(name), _) => Some(
+            *all.iter()
+                .find(|s| s.name() == name)
+                .with_context(|| format!("no stage `{name}` in profile {:?} (see --list-stages)", profile))?,
+        ),
+        (None, Some(i)) => Some(*all.get(i).with_context(|| {
+            format!("--stage-index {i}: profile {:?} has stages 0 to {}", profile, all.len() - 1)
+        })?),
+        (None, None) => None,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

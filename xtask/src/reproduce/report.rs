@@ -4,7 +4,9 @@
 
 use super::paper;
 use super::plan::{Budget, Case, Condition, Guard, Sector, Stage, Tested, FRAMEWORKS, REAL_TESTED};
-use super::stages::{RealResult, StageCost, TestResult, TRAIN_SEED};
+use super::stages::{
+    FinishedStage, RealResult, StageCost, StageOutput, TestResult, UnfinishedStage, TRAIN_SEED,
+};
 use airspace::LosDetection;
 use eval::curves::{first_convergence, rolling_mean, PERFECT_SCORE, ROLLING_WINDOW};
 use eval::TEST_SEED_BASE;
@@ -90,6 +92,61 @@ impl Results<'_> {
             }
         }
     }
+}
+
+/// The stages' outputs, sorted by kind for the report.
+#[derive(Default)]
+pub struct Collected {
+    pub curves: Vec<Curve>,
+    pub cells: Vec<Cell>,
+    pub real_curves: Vec<(Sector, Vec<f64>)>,
+    pub real_cells: Vec<RealCell>,
+    pub timings: Vec<(Stage, Option<StageCost>)>,
+}
+
+/// Sorts the finished stages' outputs by kind; fails naming every stage
+/// that is not finished (with `--collect`).
+pub fn collect(
+    all: &[Stage],
+    finished: Vec<anyhow::Result<FinishedStage>>,
+    out: &std::path::Path,
+) -> anyhow::Result<Collected> {
+    let mut c = Collected::default();
+    let mut missing = Vec::new();
+    for (stage, finished) in all.iter().zip(finished) {
+        let finished = match finished {
+            Ok(f) => f,
+            Err(e) if e.is::<UnfinishedStage>() => {
+                missing.push(stage.name());
+                continue;
+            }
+            Err(e) => return Err(e),
+        };
+        c.timings.push((*stage, finished.cost));
+        match (finished.output, *stage) {
+            (StageOutput::Scores(scores), Stage::Train(condition, framework)) => {
+                c.curves.push(Curve { condition, framework, scores })
+            }
+            (StageOutput::Test(result), Stage::Test(condition, tested, detection, guard)) => {
+                c.cells.push(Cell { condition, tested, detection, guard, result })
+            }
+            (StageOutput::Scores(scores), Stage::TrainReal(sector)) => c.real_curves.push((sector, scores)),
+            (StageOutput::Real(result), Stage::TestReal(sector, tested)) => {
+                c.real_cells.push(RealCell { sector, tested, result })
+            }
+            _ => unreachable!("a stage gives the output of its kind"),
+        }
+    }
+    if !missing.is_empty() {
+        anyhow::bail!(
+            "{} of {} stages are not finished in {}: {} (run each with --stage NAME)",
+            missing.len(),
+            all.len(),
+            out.display(),
+            missing.join(", ")
+        );
+    }
+    Ok(c)
 }
 
 /// A learned cell's budget note when its run is far below the paper's.

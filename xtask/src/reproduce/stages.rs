@@ -3,15 +3,15 @@
 //! what is missing. Training runs call `learning` through the training
 //! command's run loop; test cells call `eval` directly.
 
-use super::plan::{real_recipe, Budget, Condition, Guard, Sector, Stage, StageSettings, Tested};
+use super::plan::{real_recipe, Budget, Case, Condition, Guard, Sector, Stage, StageSettings, Tested};
 use crate::progress::Progress;
 use crate::train::{self, RunOptions, LOG};
 use crate::write;
-use agents::{EnvConfig, RewardParams};
+use agents::{EnvConfig, Policy, RewardParams};
 use airspace::LosDetection;
 use anyhow::{bail, Context, Result};
 use eval::{evaluate, Evaluation, Stats, TEST_SEED_BASE};
-use learning::{Framework, TrainConfig};
+use learning::{Framework, LearnedPolicy, TrainConfig};
 use scenarios::Scenario;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -436,6 +436,52 @@ fn policy_of(tested: Tested, run: impl FnOnce(Framework) -> PathBuf) -> (String,
         }
         other => (other.key().to_owned(), None),
     }
+}
+
+/// Runs every stage, wave after wave, `jobs` stages of a wave at a time
+/// (its trainings first: they are the long ones); the outputs in `all`'s
+/// order, each an output or [`UnfinishedStage`]. A wave with a failed stage
+/// ends the run with the first failure (in `all`'s order) once its other
+/// stages are done.
+pub fn run_waves(stages: &Stages<'_>, all: &[Stage], jobs: usize) -> Result<Vec<Result<FinishedStage>>> {
+    let mut outputs: Vec<Option<Result<FinishedStage>>> = all.iter().map(|_| None).collect();
+    let waves = all.iter().map(Stage::wave).max().map_or(0, |w| w + 1);
+    for wave in 0..waves {
+        let mut order: Vec<usize> = (0..all.len()).filter(|&i| all[i].wave() == wave).collect();
+        order.sort_by_key(|&i| !matches!(all[i], Stage::Train(..) | Stage::TrainReal(_)));
+        let next = std::sync::atomic::AtomicUsize::new(0);
+        let done = std::sync::Mutex::new(Vec::new());
+        std::thread::scope(|scope| {
+            for _ in 0..jobs.min(order.len()) {
+                scope.spawn(|| loop {
+                    let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    let Some(&i) = order.get(k) else { break };
+                    let output = stages.run(&all[i]);
+                    done.lock().unwrap_or_else(|e| e.into_inner()).push((i, output));
+                });
+            }
+        });
+        let mut done = done.into_inner().unwrap_or_else(|e| e.into_inner());
+        done.sort_by_key(|(i, _)| *i);
+        for (i, output) in done {
+            match output {
+                Err(e) if !e.is::<UnfinishedStage>() => return Err(e),
+                output => outputs[i] = Some(output),
+            }
+        }
+    }
+    Ok(outputs.into_iter().map(|o| o.expect("every stage is in one wave")).collect())
+}
+
+/// The decision latency at case D's peak ([`eval::latency`]) of the trained
+/// MAASA models (of case D when trained, else of the first condition).
+pub fn realtime(stages: &Stages<'_>, conditions: &[Condition]) -> Result<Option<eval::latency::Latency>> {
+    let c = conditions.iter().find(|c| c.case == Case::D).or(conditions.first()).copied();
+    let Some(c) = c else { return Ok(None) };
+    let file = crate::policies::weights_file(&stages.run_dir(&c, Framework::Maasa));
+    let mut policies: Vec<Box<dyn Policy>> =
+        LearnedPolicy::load_all(&file)?.into_iter().map(|p| Box::new(p) as Box<dyn Policy>).collect();
+    Ok(Some(eval::latency::at_peak(&scenarios::Scenario::builtin("d")?, &mut policies, TEST_SEED_BASE)?))
 }
 
 #[cfg(test)]

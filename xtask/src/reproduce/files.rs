@@ -1,14 +1,31 @@
-//! The report's data files beside `report.md`: `summary.json` (the
-//! budget, every stage's cost and machine, convergence, every test cell)
-//! and `tests.csv` (one row a test cell).
+//! The report's files: `report.md` with its figures, and its data files
+//! `summary.json` (the budget, every stage's cost and machine, convergence,
+//! every test cell) and `tests.csv` (one row a test cell).
 
+use super::figures;
 use super::plan::{Budget, Guard};
-use super::report::Results;
+use super::report::{self, Results};
 use super::stages;
 use crate::write;
 use anyhow::Result;
 use serde::Serialize;
+use std::fmt::Write as _;
 use std::path::Path;
+
+/// `report.md` with its figures, then the data files.
+pub fn write_report(out: &Path, results: &Results<'_>) -> Result<()> {
+    let mut md = report::markdown(results);
+    let stems = figures::draw(&out.join("figures"), results)?;
+    let _ = writeln!(md, "\n## Figures\n");
+    for stem in &stems {
+        let _ = writeln!(md, "![{stem}](figures/{stem}.png)");
+    }
+    let _ = writeln!(md, "\nTraining logs (one CSV row per episode): `runs/*/episodes.csv`; best weights and which episode they are from: `runs/*/best.safetensors`, `runs/*/best.json`; per-stage results: `stages/*.json`; everything: `summary.json`.");
+    write::atomic(&out.join("report.md"), md.as_bytes())?;
+    write_data(out, results)?;
+    println!("report: {}", out.join("report.md").display());
+    Ok(())
+}
 
 #[derive(Serialize)]
 struct Summary<'a> {
@@ -29,7 +46,7 @@ struct Summary<'a> {
 }
 
 /// Writes `summary.json` and `tests.csv` into `out`.
-pub fn write(out: &Path, r: &Results<'_>) -> Result<()> {
+fn write_data(out: &Path, r: &Results<'_>) -> Result<()> {
     use eval::curves::{first_convergence, PERFECT_SCORE, ROLLING_WINDOW};
     let summary = Summary {
         budget: r.budget,
