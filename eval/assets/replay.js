@@ -1,4 +1,4 @@
-// Replay of one episode: draws the sector and the aircraft at time t.
+// Replay of one episode: draws the aircraft at time t on the sector map.
 // Data comes from the JSON in <script id="data">; see eval::replay for its fields.
 "use strict";
 const D = JSON.parse(document.getElementById("data").textContent);
@@ -7,11 +7,11 @@ const COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf
 const GLYPH = ["\u25BC", "\u25CF", "\u25B2"]; // decelerate, hold, accelerate
 const LOS_SHOW = 60; // seconds a loss of separation stays drawn
 const OVERRIDE = "#f0a000"; // ring of an aircraft whose advisory a shield substituted
-const map = document.getElementById("map");
-const f = D.frame;
-const pad = 0.04 * Math.max(f.maxx - f.minx, f.maxy - f.miny);
-map.setAttribute("viewBox", `${f.minx - pad} ${-(f.maxy + pad)} ${f.maxx - f.minx + 2 * pad} ${f.maxy - f.miny + 2 * pad}`);
-const unit = (f.maxx - f.minx + 2 * pad) / 900; // metres per screen pixel at 900 px
+// The sector is drawn by Rust (scenarios::draw) into the page; this script
+// draws the traffic into its empty "traffic" layer, placed through the same
+// frame (D.map: margin, west, north, scale) so that both agree to the pixel.
+const M = D.map;
+const px = (x, y) => [M.margin + (x - M.west) * M.scale, M.margin + (M.north - y) * M.scale];
 
 function el(name, attrs, parent) {
   const e = document.createElementNS(NS, name);
@@ -20,20 +20,7 @@ function el(name, attrs, parent) {
   return e;
 }
 
-const base = el("g", { id: "sector" }, map);
-D.routes.forEach((r, i) => {
-  el("polyline", {
-    class: "route", points: r.points.map(p => `${p[0]},${-p[1]}`).join(" "),
-    fill: "none", stroke: "#999", "stroke-width": 2.5 * unit,
-  }, base);
-  const [x, y] = r.points[0];
-  const label = el("text", { x: x + 6 * unit, y: -y - 6 * unit, "font-size": 13 * unit, fill: "#555" }, base);
-  label.textContent = "route " + r.id;
-});
-for (const x of D.intersections) {
-  el("circle", { class: "intersection", cx: x.x, cy: -x.y, r: 5 * unit, fill: "none", stroke: "#333", "stroke-width": 1.5 * unit }, base);
-}
-const layer = el("g", { id: "traffic" }, map);
+const layer = document.getElementById("traffic");
 
 const end = D.steps.length ? D.steps[D.steps.length - 1].t + D.dt : 0;
 const scrub = document.getElementById("scrub");
@@ -52,23 +39,23 @@ function render() {
       const [id, x0, y0, hdg, v, model, advisory, ended, overridden] = a;
       if (ended !== null && ended < t) continue;
       const dt = Math.max(0, Math.min(t, ended === null ? t : ended) - step.t);
-      const x = x0 + Math.sin(hdg) * v * dt, y = y0 + Math.cos(hdg) * v * dt;
+      const [x, y] = px(x0 + Math.sin(hdg) * v * dt, y0 + Math.cos(hdg) * v * dt);
       const g = el("g", { class: "aircraft", "data-id": id }, layer);
-      el("circle", { class: "protection", cx: x, cy: -y, r: D.separation / 2, fill: "none", stroke: "#bbb", "stroke-width": unit, "stroke-dasharray": `${4 * unit} ${4 * unit}` }, g);
+      el("circle", { class: "protection", cx: x, cy: y, r: D.separation / 2 * M.scale, fill: "none", stroke: "#bbb", "stroke-width": 1, "stroke-dasharray": "4 4" }, g);
       if (overridden) {
         // The shield flew the fallback's advisory for this aircraft at this step.
-        el("circle", { class: "override", cx: x, cy: -y, r: 8 * unit, fill: "none", stroke: OVERRIDE, "stroke-width": 2 * unit }, g);
+        el("circle", { class: "override", cx: x, cy: y, r: 8, fill: "none", stroke: OVERRIDE, "stroke-width": 2 }, g);
       }
-      el("circle", { cx: x, cy: -y, r: 4.5 * unit, fill: COLOURS[model % COLOURS.length] }, g);
-      const label = el("text", { x: x + 7 * unit, y: -y + 4 * unit, "font-size": 11 * unit, fill: COLOURS[model % COLOURS.length] }, g);
+      el("circle", { cx: x, cy: y, r: 4.5, fill: COLOURS[model % COLOURS.length] }, g);
+      const label = el("text", { x: x + 7, y: y + 4, "font-size": 11, fill: COLOURS[model % COLOURS.length] }, g);
       label.textContent = `${id} ${GLYPH[advisory]}${overridden ? "!" : ""}`;
       airborne++;
     }
   }
   for (const l of D.losses) {
     if (l.t <= t && t < l.t + LOS_SHOW) {
-      for (const [x, y] of [[l.xa, l.ya], [l.xb, l.yb]]) {
-        el("circle", { class: "protection los", cx: x, cy: -y, r: D.separation / 2, fill: "rgba(255,0,0,0.12)", stroke: "red", "stroke-width": 2 * unit }, layer);
+      for (const [x, y] of [px(l.xa, l.ya), px(l.xb, l.yb)]) {
+        el("circle", { class: "protection los", cx: x, cy: y, r: D.separation / 2 * M.scale, fill: "rgba(255,0,0,0.12)", stroke: "red", "stroke-width": 2 }, layer);
       }
     }
   }

@@ -2,9 +2,10 @@
 //! external script) that animates the episode on the sector map, and a still
 //! SVG at one moment.
 //!
-//! The page embeds one JSON object: `scenario`, `dt` (s), `separation` (m),
-//! `frame` (`minx, miny, maxx, maxy`, m), `routes` (`id`, `points` [[x, y]]),
-//! `intersections` (`kind, x, y`), `steps` (`t` and `aircraft` rows
+//! The page embeds the sector map of [`scenarios::draw_svg_with`] (one
+//! drawing of a sector for the map, the still and the page) and one JSON
+//! object: `scenario`, `dt` (s), `separation` (m), `map` (the map's
+//! [`MapFrame`], through which the script places the traffic), `steps` (`t` and `aircraft` rows
 //! `[id, x, y, heading, speed, model, advisory, end, overridden]`, `end` the
 //! time the aircraft ended inside that step or null, `overridden` 1 where a
 //! shield flew its fallback's advisory, drawn as an orange ring and a `!`
@@ -16,7 +17,7 @@
 
 use agents::EpisodeRecord;
 use glam::DVec2;
-use scenarios::{draw_svg_with, Scenario};
+use scenarios::{draw_svg_with, MapFrame, Scenario};
 use serde::Serialize;
 
 const SCRIPT: &str = include_str!("../assets/replay.js");
@@ -35,33 +36,10 @@ struct Page<'a> {
     seed: u64,
     dt: f64,
     separation: f64,
-    frame: Frame,
-    routes: Vec<RouteData>,
-    intersections: Vec<Point>,
+    map: MapFrame,
     steps: Vec<StepData>,
     losses: Vec<LossData>,
     goals: Vec<GoalData>,
-}
-
-#[derive(Serialize)]
-struct Frame {
-    minx: f64,
-    miny: f64,
-    maxx: f64,
-    maxy: f64,
-}
-
-#[derive(Serialize)]
-struct RouteData {
-    id: String,
-    points: Vec<[f64; 2]>,
-}
-
-#[derive(Serialize)]
-struct Point {
-    kind: airspace::IntersectionKind,
-    x: f64,
-    y: f64,
 }
 
 /// One aircraft of a step, written as the array
@@ -120,12 +98,6 @@ fn position(step: &agents::StepRecord, a: &agents::AircraftState, t: f64) -> DVe
 }
 
 fn page<'a>(scenario: &Scenario, record: &'a EpisodeRecord) -> Page<'a> {
-    let sector = &scenario.sector;
-    let (mut lo, mut hi) = (DVec2::INFINITY, DVec2::NEG_INFINITY);
-    for p in sector.routes().iter().flat_map(|r| r.waypoints()) {
-        lo = lo.min(*p);
-        hi = hi.max(*p);
-    }
     let mut losses = Vec::new();
     let steps = record
         .steps
@@ -172,20 +144,7 @@ fn page<'a>(scenario: &Scenario, record: &'a EpisodeRecord) -> Page<'a> {
         seed: record.seed,
         dt: record.decision_step,
         separation: scenario.sim.separation,
-        frame: Frame { minx: lo.x, miny: lo.y, maxx: hi.x, maxy: hi.y },
-        routes: sector
-            .routes()
-            .iter()
-            .map(|r| RouteData {
-                id: r.id().to_owned(),
-                points: r.waypoints().iter().map(|p| [p.x, p.y]).collect(),
-            })
-            .collect(),
-        intersections: sector
-            .intersections()
-            .iter()
-            .map(|x| Point { kind: x.kind, x: x.point.x, y: x.point.y })
-            .collect(),
+        map: MapFrame::of(scenario),
         steps,
         losses,
         goals: record
@@ -213,18 +172,20 @@ pub fn replay_html(scenario: &Scenario, record: &EpisodeRecord) -> String {
     let data = serde_json::to_string(&page(scenario, record)).expect("serialisable").replace("</", "<\\/");
     let title = format!("{} — seed {} — {}", record.scenario, record.seed, record.policies.join(", "));
     let title = title.replace('&', "&amp;").replace('<', "&lt;");
+    // The sector as `scenarios::draw` draws it; the script draws the traffic into its empty layer.
+    let map = draw_svg_with(scenario, |_| "<g id=\"traffic\"></g>".to_owned());
     format!(
         r#"<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>{title}</title>
 <style>
 body {{ font-family: sans-serif; margin: 0; display: flex; height: 100vh; }}
-#map {{ flex: 1; background: #fff; }}
+#map {{ flex: 1; background: #fff; }} #map > svg {{ width: 100%; height: 100%; }}
 #panel {{ width: 260px; padding: 12px; background: #f4f4f4; border-left: 1px solid #ccc; }}
 #panel dt {{ color: #666; font-size: 12px; }} #panel dd {{ margin: 0 0 8px 0; font-size: 20px; }}
 button {{ margin: 2px; }} #scrub {{ width: 100%; }}
 </style></head>
 <body>
-<svg id="map" xmlns="http://www.w3.org/2000/svg" preserveAspectRatio="xMidYMid meet"></svg>
+<div id="map">{map}</div>
 <div id="panel">
 <h3>{title}</h3>
 <div><button id="back">&#9664;&#9664; step</button><button id="play">play / pause</button><button id="forward">step &#9654;&#9654;</button></div>

@@ -18,16 +18,57 @@ const MARGIN: f64 = 60.0;
 const PALETTE: [&str; 8] =
     ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf", "#8c564b", "#e377c2"];
 
-/// Maps the planar frame (m, y north) to the drawing (px, y down).
-struct Frame {
-    min: DVec2,
-    max_y: f64,
-    scale: f64,
+/// Maps the planar frame (m, y north) to the drawing (px, y down):
+/// `(margin + (x − west)·scale, margin + (north − y)·scale)`. The map, the
+/// still replay and the replay page's script all place things through it.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct MapFrame {
+    /// The blank border, px.
+    pub margin: f64,
+    /// The planar x drawn at the left margin, m.
+    pub west: f64,
+    /// The planar y drawn at the top margin, m.
+    pub north: f64,
+    /// Pixels per metre.
+    pub scale: f64,
+    /// The drawing's height, px (its width is 900).
+    pub height: f64,
 }
 
-impl Frame {
-    fn px(&self, p: DVec2) -> (f64, f64) {
-        (MARGIN + (p.x - self.min.x) * self.scale, MARGIN + (self.max_y - p.y) * self.scale)
+impl MapFrame {
+    /// The frame of `scenario`'s map: its routes fill the width less the
+    /// margins, north up.
+    ///
+    /// ```
+    /// let a = scenarios::Scenario::builtin("a")?;
+    /// let f = scenarios::MapFrame::of(&a);
+    /// // Every waypoint lands inside the drawing.
+    /// for p in a.sector.routes().iter().flat_map(|r| r.waypoints()) {
+    ///     let (x, y) = f.px(*p);
+    ///     assert!((59.9..=840.1).contains(&x) && (59.9..f.height).contains(&y));
+    /// }
+    /// # Ok::<(), scenarios::ScenarioError>(())
+    /// ```
+    pub fn of(scenario: &Scenario) -> Self {
+        let (mut min, mut max) = (DVec2::INFINITY, DVec2::NEG_INFINITY);
+        for p in scenario.sector.routes().iter().flat_map(|r| r.waypoints()) {
+            min = min.min(*p);
+            max = max.max(*p);
+        }
+        let extent = (max - min).max(DVec2::splat(1.0));
+        let scale = (WIDTH - 2.0 * MARGIN) / extent.x.max(extent.y);
+        Self {
+            margin: MARGIN,
+            west: min.x,
+            north: max.y,
+            scale,
+            height: extent.y * scale + 2.0 * MARGIN + 40.0,
+        }
+    }
+
+    /// Where planar point `p` (m) is drawn, px.
+    pub fn px(&self, p: DVec2) -> (f64, f64) {
+        (self.margin + (p.x - self.west) * self.scale, self.margin + (self.north - p.y) * self.scale)
     }
 }
 
@@ -43,15 +84,8 @@ pub fn draw_svg_with(
     overlay: impl FnOnce(&dyn Fn(DVec2) -> (f64, f64)) -> String,
 ) -> String {
     let sector = &scenario.sector;
-    let (mut min, mut max) = (DVec2::INFINITY, DVec2::NEG_INFINITY);
-    for p in sector.routes().iter().flat_map(|r| r.waypoints()) {
-        min = min.min(*p);
-        max = max.max(*p);
-    }
-    let extent = (max - min).max(DVec2::splat(1.0));
-    let scale = (WIDTH - 2.0 * MARGIN) / extent.x.max(extent.y);
-    let frame = Frame { min, max_y: max.y, scale };
-    let height = extent.y * scale + 2.0 * MARGIN + 40.0;
+    let frame = MapFrame::of(scenario);
+    let (scale, height) = (frame.scale, frame.height);
 
     let arrowhead = Marker::new()
         .set("id", "arrowhead")

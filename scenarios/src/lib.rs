@@ -29,7 +29,7 @@ pub mod generate;
 pub mod oracle;
 
 pub use bluesky::{bluesky_scenario, EntryTimes};
-pub use draw::{draw_svg, draw_svg_with};
+pub use draw::{draw_svg, draw_svg_with, MapFrame};
 pub use error::{Problem, ScenarioError};
 
 use airspace::units::to_nmi;
