@@ -158,6 +158,31 @@ pub struct ProgramOutputs {
     pub intent: Option<usize>,
 }
 
+impl NetworkProgram {
+    /// The matrix products of one pass: one a layer applied, two for a
+    /// layer on a concatenation, and for the attention the keys' and the
+    /// values' (plus the query's in the scaled form).
+    ///
+    /// ```
+    /// use learning::{program::program, Attention, Framework};
+    /// // Own 2, intruders 2, intent 4, merge 2, attention 3, fc1 2, fc2 1, heads 2.
+    /// assert_eq!(program(Framework::Maasa, Attention::Scaled).products(), 18);
+    /// assert_eq!(program(Framework::D2mavA, Attention::Authors).products(), 11);
+    /// ```
+    pub fn products(&self) -> usize {
+        let attention = if self.attention == Attention::Scaled { 3 } else { 2 };
+        self.steps
+            .iter()
+            .map(|s| match s {
+                Step::Input { layers, .. } | Step::Stack { layers, .. } => layers.len(),
+                Step::Pair { .. } => 2,
+                Step::Softmax { .. } => 0,
+                Step::Attention { .. } => attention,
+            })
+            .sum()
+    }
+}
+
 /// The program of `framework` with `attention`.
 pub fn program(framework: Framework, attention: Attention) -> NetworkProgram {
     let mut rec = Recorder { steps: Vec::new() };

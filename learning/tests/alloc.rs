@@ -43,9 +43,8 @@ fn inference_allocates_nothing_of_its_own_once_warm() {
         for rows in batches.iter().chain(&batches) {
             frozen.infer(rows, &mut ws);
         }
-        // Matrix products per forward pass: 19 with the intent head, 13 without;
-        // the large batch runs two passes.
-        let products = if framework.has_intent() { 19 } else { 13 };
+        // The large batch runs two passes.
+        let products = learning::program::program(framework, net.attention()).products();
         for (rows, passes) in batches.iter().zip([1, 2]) {
             let before = ALLOCATIONS.load(Ordering::Relaxed);
             for _ in 0..5 {
