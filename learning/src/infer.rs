@@ -25,13 +25,13 @@
 
 use crate::arch::Framework;
 use crate::forward::{forward, Input, Layer, Outputs, Pass};
-use crate::kernels::{
-    self, AttentionState, DenseInput, FrozenWeight, Precision, PrecisionUnavailable, Segments, WeightView,
-};
 use crate::net::Network;
 use crate::ops::{Activation, Attention, Weights};
 use agents::ObsRows;
 use dfdx::prelude::*;
+use kernels::{
+    self, AttentionState, DenseInput, FrozenWeight, Precision, PrecisionUnavailable, Segments, WeightView,
+};
 
 /// One layer's weights: `w` (outputs × inputs, row-major), its prepared
 /// forms ([`FrozenWeight`]) and the bias (empty: none).

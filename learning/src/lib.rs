@@ -28,7 +28,6 @@ pub mod batch;
 pub mod checkpoint;
 mod forward;
 pub mod infer;
-mod kernels;
 pub mod kickstart;
 pub mod net;
 pub mod ops;

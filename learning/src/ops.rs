@@ -26,12 +26,12 @@
 //! Inputs are read with one copy (dfdx 0.13 lends no view of a tensor's
 //! data); the copy is what the backward pass keeps.
 
-use crate::kernels::{
+use dfdx::nn::modules::{Linear, UnbiasedLinear};
+use dfdx::prelude::*;
+use kernels::{
     self, add_column_sums, attend_backward, leaky_backward, matmul, AttentionState, AttentionWeights,
     DenseInput, Mat, Segments, WeightView,
 };
-use dfdx::nn::modules::{Linear, UnbiasedLinear};
-use dfdx::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 

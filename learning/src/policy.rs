@@ -3,13 +3,13 @@
 use crate::arch::Framework;
 use crate::checkpoint::{load, CheckpointError};
 use crate::infer::{InferenceNet, Workspace};
-use crate::kernels::{Precision, PrecisionUnavailable};
 use crate::net::Network;
 use crate::params::CpuNet;
 use crate::rollout::sample;
 use agents::{ModelBatch, Normalisation, Policy};
 use airspace::SpeedAdvisory;
 use dfdx::prelude::*;
+use kernels::{Precision, PrecisionUnavailable};
 use rand::RngCore;
 use std::path::Path;
 use std::sync::Arc;

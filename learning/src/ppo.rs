@@ -5,10 +5,10 @@
 
 use crate::arch::Framework;
 use crate::batch::gather;
-use crate::kernels::{with_precision, Precision};
 use crate::params::{Adam, CpuGrads, CpuNet};
 use crate::rollout::Samples;
 use dfdx::prelude::*;
+use kernels::{with_precision, Precision};
 use rand::seq::SliceRandom;
 use rand::Rng;
 use serde::{Deserialize, Serialize};

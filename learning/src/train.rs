@@ -8,7 +8,6 @@
 use crate::arch::Framework;
 use crate::checkpoint::{self, CheckpointError, Meta};
 use crate::infer::InferenceNet;
-use crate::kernels::PrecisionUnavailable;
 use crate::kickstart::{Kickstart, Teaching};
 use crate::net::Network;
 use crate::ops::Attention;
@@ -18,6 +17,7 @@ use crate::rollout::{play_lockstep, EpisodeRollout, Gae, Samples};
 use agents::{episode_seed, Env, EnvConfig, EnvError};
 use dfdx::optim::AdamConfig;
 use dfdx::prelude::*;
+use kernels::PrecisionUnavailable;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;

@@ -42,7 +42,7 @@ const DEPTH: usize = 32;
 const PANEL: usize = 16;
 
 /// Whether this CPU has AMX-BF16 tiles and the OS lets this process use them.
-pub(crate) fn available() -> bool {
+pub fn available() -> bool {
     static OK: OnceLock<bool> = OnceLock::new();
     *OK.get_or_init(|| cpu_has_amx_bf16() && os_grants_tile_data())
 }
@@ -65,7 +65,7 @@ fn os_grants_tile_data() -> bool {
 #[inline(always)]
 // The casts keep bits 16–31 of a u32: they fit in a u16.
 #[allow(clippy::cast_possible_truncation)]
-pub(crate) fn round(x: f32) -> u16 {
+pub fn round(x: f32) -> u16 {
     let b = x.to_bits();
     if x.is_nan() {
         // Keep the sign and set the quiet bit: truncation alone could clear every payload bit.
@@ -180,10 +180,10 @@ unsafe fn block(
 
 /// A strided operand: element (i, j) is `data[i·rs + j·cs]`.
 #[derive(Clone, Copy)]
-pub(crate) struct Strided<'a> {
-    pub(crate) data: &'a [f32],
-    pub(crate) rs: usize,
-    pub(crate) cs: usize,
+pub struct Strided<'a> {
+    pub data: &'a [f32],
+    pub rs: usize,
+    pub cs: usize,
 }
 
 /// `a` (m × k) packed row-major into `out` (`mp` rows at stride `lda`, zero padded).
@@ -305,7 +305,7 @@ const PARALLEL_MACS: usize = 1 << 22;
 
 /// A `b` operand packed once (a weight that many products share).
 #[derive(Debug, Clone)]
-pub(crate) struct Panels {
+pub struct Panels {
     data: Vec<u16>,
     k: usize,
     n: usize,
@@ -313,7 +313,7 @@ pub(crate) struct Panels {
 
 impl Panels {
     /// `b` (k × n) in VNNI panels.
-    pub(crate) fn of(b: Strided<'_>, (k, n): (usize, usize)) -> Self {
+    pub fn of(b: Strided<'_>, (k, n): (usize, usize)) -> Self {
         let mut data = Vec::new();
         pack_panels(b, (k, n), (depth(k), n.next_multiple_of(BLOCK)), &mut data);
         Self { data, k, n }
@@ -328,7 +328,7 @@ fn depth(k: usize) -> usize {
 ///
 /// The caller has checked that `a` and `b` fit `m × k` and `k × n`, that
 /// `dst` holds `m · n` values, and that [`available`] is true.
-pub(crate) fn matmul(
+pub fn matmul(
     dst: &mut [f32],
     (m, n, k): (usize, usize, usize),
     a: Strided<'_>,
@@ -340,7 +340,7 @@ pub(crate) fn matmul(
 
 /// `dst = a·b` into memory not yet written (a fresh output): every one of
 /// its `m · n` values is written, none read. Checked as [`matmul`].
-pub(crate) fn matmul_uninit(
+pub fn matmul_uninit(
     dst: &mut [MaybeUninit<f32>],
     (m, n, k): (usize, usize, usize),
     a: Strided<'_>,
@@ -375,7 +375,7 @@ fn matmul_any(
 }
 
 /// `dst (m×n) [+]= a·b` with `b` packed beforehand.
-pub(crate) fn matmul_panels(dst: &mut [f32], m: usize, a: Strided<'_>, b: &Panels, accumulate: bool) {
+pub fn matmul_panels(dst: &mut [f32], m: usize, a: Strided<'_>, b: &Panels, accumulate: bool) {
     let (ap, bp) = PACKED.take();
     let ap = matmul_packed(as_uninit(dst), m, a, (&b.data, b.k, b.n), accumulate, ap);
     PACKED.set((ap, bp));

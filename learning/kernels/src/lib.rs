@@ -1,4 +1,5 @@
-//! CPU kernels behind the fused operations of [`crate::ops`]: matrix
+//! CPU kernels behind the fused operations of the `learning` crate's
+//! network (its `ops` and `infer` modules): matrix
 //! products on the `gemm` crate (runtime-dispatched AVX2 / AVX-512
 //! micro-kernels, split over rayon's threads when the product is large) and
 //! single-pass element-wise work, split over *fixed* row chunks so that
@@ -6,12 +7,26 @@
 //!
 //! Products run in the [`Precision`] of the calling thread's scope
 //! ([`with_precision`]): f32 on gemm, or bf16 inputs with f32 accumulation
-//! on AMX tiles ([`amx`]). Everything else is f32 whatever the precision.
+//! on AMX tiles (`amx.rs`). Everything else is f32 whatever the precision.
+//! This crate holds the workspace's only `unsafe` (the products' and the
+//! tiles'), every block with its SAFETY comment.
+//!
+//! A dense layer `y = leaky(x·Wᵀ + b)`, checked by hand (slope 0.2):
+//!
+//! ```
+//! use kernels::{dense, DenseInput, WeightView};
+//! // Two rows of 2 inputs; 2 outputs: W = [[1, 0], [1, -1]], b = [0, -1].
+//! let (x, w, b) = ([1.0f32, 2.0, 3.0, 1.0], [1.0f32, 0.0, 1.0, -1.0], [0.0f32, -1.0]);
+//! let mut y = Vec::new();
+//! dense(&mut y, 2, &[DenseInput { x: &x, w: WeightView::plain(&w), cols: 2 }], &b, Some(0.2), None);
+//! // Row 1: [1, 1 − 2 − 1 = −2 → −0.4]; row 2: [3, 3 − 1 − 1 = 1].
+//! assert_eq!(&y[..4], &[1.0, -0.4, 3.0, 1.0]);
+//! ```
 
 mod amx;
 mod products;
 
-pub(crate) use products::{matmul, matmul_into, Mat};
+pub use products::{matmul, matmul_into, Mat};
 
 use multiversion::multiversion;
 use rayon::prelude::*;
@@ -22,7 +37,7 @@ use std::cell::Cell;
 /// activations, softmax, losses, the optimiser and the weights stay f32.
 ///
 /// ```
-/// use learning::Precision;
+/// use kernels::Precision;
 /// assert_eq!("bf16".parse::<Precision>().ok(), Some(Precision::Bf16));
 /// assert_eq!(Precision::default(), Precision::F32);
 /// // `auto` is bf16 only where this machine runs it.
@@ -87,7 +102,7 @@ impl Precision {
 /// can sum in another order and the run is another run.
 ///
 /// ```
-/// let isa = learning::vector_isa();
+/// let isa = kernels::vector_isa();
 /// assert!(["AVX-512", "AVX2+FMA", "scalar"].contains(&isa) || !cfg!(target_arch = "x86_64"));
 /// ```
 pub fn vector_isa() -> &'static str {
@@ -127,7 +142,7 @@ pub fn with_precision<R>(p: Precision, f: impl FnOnce() -> R) -> R {
 }
 
 /// The precision of this thread's products.
-pub(crate) fn precision() -> Precision {
+pub fn precision() -> Precision {
     PRECISION.get()
 }
 
@@ -175,7 +190,7 @@ fn scale_negative(g: &mut [f32], positive: &[u8], slope: f32) {
 /// Adds `bias` to every row of `y`, then applies the leaky ReLU of slope
 /// `slope` when given. With `positive`, records which outputs are above 0
 /// (where the activation's derivative is 1, for the backward pass).
-pub(crate) fn bias_activation(y: &mut [f32], bias: &[f32], slope: Option<f32>, positive: Option<&mut [u8]>) {
+pub fn bias_activation(y: &mut [f32], bias: &[f32], slope: Option<f32>, positive: Option<&mut [u8]>) {
     let cols = bias.len();
     match positive {
         Some(p) => zip_row_chunks(y, &mut p[..], cols, |y, p| {
@@ -187,7 +202,7 @@ pub(crate) fn bias_activation(y: &mut [f32], bias: &[f32], slope: Option<f32>, p
 }
 
 /// Turns the gradient of a leaky ReLU's output into that of its input, in place.
-pub(crate) fn leaky_backward(g: &mut [f32], slope: f32, positive: &[u8]) {
+pub fn leaky_backward(g: &mut [f32], slope: f32, positive: &[u8]) {
     if g.len() >= PARALLEL_ELEMENTS {
         g.par_chunks_mut(ELEMENT_CHUNK)
             .zip(positive.par_chunks(ELEMENT_CHUNK))
@@ -208,7 +223,7 @@ fn add_rows(acc: &mut [f32], rows: &[f32], keep: Option<&[bool]>) {
 
 /// `dst[j] += Σ_rows src[r·cols + j]` over the rows with `keep[r]` (all when
 /// `None`), summed chunk by chunk in a fixed order.
-pub(crate) fn add_column_sums(dst: &mut [f32], src: &[f32], keep: Option<&[bool]>) {
+pub fn add_column_sums(dst: &mut [f32], src: &[f32], keep: Option<&[bool]>) {
     let cols = dst.len();
     let chunk = CHUNK_ROWS * cols;
     let partial = |(c, rows): (usize, &[f32])| {
@@ -276,15 +291,18 @@ fn for_segments(
 /// Shapes of one attention pooling: ownship `i` attends over rows
 /// `offsets[i]..offsets[i + 1]` of `h`, rows `d` wide.
 #[derive(Clone, Copy)]
-pub(crate) struct Segments<'a> {
-    pub(crate) offsets: &'a [u32],
-    pub(crate) d: usize,
-    pub(crate) scale: f32,
+pub struct Segments<'a> {
+    /// Row offsets, one per ownship plus one (the last is the row count).
+    pub offsets: &'a [u32],
+    /// Row width.
+    pub d: usize,
+    /// The factor on the scores (`1/√d` in the scaled form).
+    pub scale: f32,
 }
 
 /// Softmax attention with one query row per ownship: `w` (one weight per
 /// row of `h`) and `pooled_i = Σ_j w_j h_j` (0 for an ownship with no row).
-pub(crate) fn attend(s: Segments<'_>, query: &[f32], h: &[f32], w: &mut [f32], pooled: &mut [f32]) {
+pub fn attend(s: Segments<'_>, query: &[f32], h: &[f32], w: &mut [f32], pooled: &mut [f32]) {
     let one = |i: usize, w: &mut [f32], out: &mut [f32]| {
         let (a, d) = (s.offsets[i] as usize, s.d);
         let q = &query[i * d..(i + 1) * d];
@@ -314,7 +332,7 @@ pub(crate) fn attend(s: Segments<'_>, query: &[f32], h: &[f32], w: &mut [f32], p
 
 /// The backward pass of [`attend`]: given the gradient of `pooled`, writes
 /// that of `query` and adds that of `h` to `dh`.
-pub(crate) fn attend_backward(
+pub fn attend_backward(
     s: Segments<'_>,
     (query, h, w): (&[f32], &[f32], &[f32]),
     g_pooled: &[f32],
@@ -348,7 +366,7 @@ pub(crate) fn attend_backward(
 
 /// `buf[..n]` as scratch space, growing `buf` if needed (reused buffers
 /// allocate only to grow); what was there is left for the caller to overwrite.
-pub(crate) fn scratch<T: Copy + Default>(buf: &mut Vec<T>, n: usize) -> &mut [T] {
+pub fn scratch<T: Copy + Default>(buf: &mut Vec<T>, n: usize) -> &mut [T] {
     if buf.len() < n {
         buf.resize(n, T::default());
     }
@@ -358,23 +376,28 @@ pub(crate) fn scratch<T: Copy + Default>(buf: &mut Vec<T>, n: usize) -> &mut [T]
 /// One input of a dense layer: `x` (rows × `cols`, row-major) and the
 /// weight that maps it.
 #[derive(Clone, Copy)]
-pub(crate) struct DenseInput<'a> {
-    pub(crate) x: &'a [f32],
-    pub(crate) w: WeightView<'a>,
-    pub(crate) cols: usize,
+pub struct DenseInput<'a> {
+    /// The input rows.
+    pub x: &'a [f32],
+    /// The weight that maps them.
+    pub w: WeightView<'a>,
+    /// The input width.
+    pub cols: usize,
 }
 
 /// A weight `w` (outputs × inputs, row-major) as products read it, with its
 /// [`FrozenWeight`] forms when the caller keeps them.
 #[derive(Clone, Copy)]
-pub(crate) struct WeightView<'a> {
-    pub(crate) w: &'a [f32],
-    pub(crate) frozen: Option<&'a FrozenWeight>,
+pub struct WeightView<'a> {
+    /// The weight, outputs × inputs.
+    pub w: &'a [f32],
+    /// Its transpose and bf16 panels, for a weight that does not change.
+    pub frozen: Option<&'a FrozenWeight>,
 }
 
 impl<'a> WeightView<'a> {
     /// A weight without prepared forms (one that changes between products).
-    pub(crate) fn plain(w: &'a [f32]) -> Self {
+    pub fn plain(w: &'a [f32]) -> Self {
         Self { w, frozen: None }
     }
 
@@ -387,7 +410,7 @@ impl<'a> WeightView<'a> {
     /// whose order of summation depends on the layout, so those keep `w`
     /// and results are bit-identical with or without the frozen form
     /// (tested below).
-    pub(crate) fn right(&self, rows: usize, cols: usize) -> Mat<'a> {
+    pub fn right(&self, rows: usize, cols: usize) -> Mat<'a> {
         let outputs = self.w.len() / cols.max(1);
         match self.frozen {
             Some(f) if rows >= 2 && rows * outputs > 16 * 16 => Mat::rows(&f.wt, outputs),
@@ -405,14 +428,14 @@ impl<'a> WeightView<'a> {
 /// prepared once: `wᵀ` row-major, and packed for the bf16 tiles when run in
 /// bf16 (packing is most of a small product).
 #[derive(Debug, Clone)]
-pub(crate) struct FrozenWeight {
+pub struct FrozenWeight {
     wt: Vec<f32>,
     packed: Option<PackedWeight>,
 }
 
 impl FrozenWeight {
     /// The f32 forms of `w` (outputs × `cols`, row-major).
-    pub(crate) fn of(w: &[f32], cols: usize) -> Self {
+    pub fn of(w: &[f32], cols: usize) -> Self {
         let outputs = w.len() / cols.max(1);
         let wt = (0..cols * outputs).map(|i| w[(i % outputs) * cols + i / outputs]).collect();
         Self { wt, packed: None }
@@ -420,7 +443,7 @@ impl FrozenWeight {
 
     /// Packs the bf16 panels of `w` (the weight this was made of) for
     /// products in `precision`, or drops them; the transpose stays.
-    pub(crate) fn set_precision(&mut self, w: &[f32], cols: usize, precision: Precision) {
+    pub fn set_precision(&mut self, w: &[f32], cols: usize, precision: Precision) {
         let outputs = w.len() / cols.max(1);
         self.packed = (precision == Precision::Bf16)
             .then(|| amx::Panels::of(amx::Strided { data: w, rs: 1, cs: cols }, (cols, outputs)));
@@ -428,12 +451,12 @@ impl FrozenWeight {
 }
 
 /// A weight's transpose packed for the bf16 tiles.
-pub(crate) type PackedWeight = amx::Panels;
+pub type PackedWeight = amx::Panels;
 
 /// `y = act(Σ x·wᵀ + bias)` over `rows` rows, `bias.len()` outputs each
 /// (leaky ReLU of slope `slope`, or none), recording the activation's
 /// derivative in `positive` when given.
-pub(crate) fn dense(
+pub fn dense(
     y: &mut Vec<f32>,
     rows: usize,
     inputs: &[DenseInput<'_>],
@@ -465,32 +488,34 @@ pub(crate) fn dense(
 
 /// The weights of an attention pooling (row-major, `d × d` and `d`).
 #[derive(Clone, Copy)]
-pub(crate) struct AttentionWeights<'a> {
+pub struct AttentionWeights<'a> {
     /// The query projection `(W_q, b_q)`; `None`: the ownship row is the query.
-    pub(crate) query: Option<(WeightView<'a>, &'a [f32])>,
-    pub(crate) wk: &'a [f32],
-    pub(crate) wv: WeightView<'a>,
+    pub query: Option<(WeightView<'a>, &'a [f32])>,
+    /// The key projection `W_k` (its bias cancels in the softmax).
+    pub wk: &'a [f32],
+    /// The value projection `W_v`.
+    pub wv: WeightView<'a>,
     /// The value bias; `None`: no bias, and a tanh on the pooled output.
-    pub(crate) bv: Option<&'a [f32]>,
+    pub bv: Option<&'a [f32]>,
 }
 
 /// The intermediate values of an attention pooling, kept for its backward pass.
 #[derive(Debug, Clone, Default)]
-pub(crate) struct AttentionState {
+pub struct AttentionState {
     /// The queries, `own·W_qᵀ + b_q` (b × d); empty when the ownship row is the query.
-    pub(crate) q: Vec<f32>,
+    pub q: Vec<f32>,
     /// The queries in intruder space, `q·W_k` (b × d).
-    pub(crate) qk: Vec<f32>,
+    pub qk: Vec<f32>,
     /// The attention weight of each intruder row (n).
-    pub(crate) w: Vec<f32>,
+    pub w: Vec<f32>,
     /// The weighted mean of each ownship's rows of `h` (b × d).
-    pub(crate) mean_h: Vec<f32>,
+    pub mean_h: Vec<f32>,
 }
 
-/// Attention pooling (see [`crate::ops::attention_pool`]): `pooled_i =
+/// Attention pooling (the `learning` crate's `ops::attention_pool`): `pooled_i =
 /// W_v (Σ_j w_ij h_j) + b_v` over ownship `i`'s rows of `h`, or `tanh(W_v
 /// Σ_j w_ij h_j)` without a value bias; 0 with no rows.
-pub(crate) fn attention(
+pub fn attention(
     own: &[f32],
     h: &[f32],
     seg: Segments<'_>,
@@ -526,7 +551,7 @@ pub(crate) fn attention(
 }
 
 /// Row-wise softmax of 3 logits.
-pub(crate) fn softmax3(logits: &[f32], out: &mut Vec<[f32; 3]>) {
+pub fn softmax3(logits: &[f32], out: &mut Vec<[f32; 3]>) {
     out.clear();
     out.extend(logits.chunks_exact(3).map(|l| {
         let m = l[0].max(l[1]).max(l[2]);

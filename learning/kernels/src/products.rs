@@ -12,7 +12,7 @@ const PARALLEL_MACS: usize = 1 << 23;
 
 /// A strided view of a matrix: element (i, j) is `data[i·rs + j·cs]`.
 #[derive(Clone, Copy)]
-pub(crate) struct Mat<'a> {
+pub struct Mat<'a> {
     data: &'a [f32],
     rs: usize,
     cs: usize,
@@ -20,12 +20,12 @@ pub(crate) struct Mat<'a> {
 
 impl<'a> Mat<'a> {
     /// A row-major matrix with `cols` columns.
-    pub(crate) fn rows(data: &'a [f32], cols: usize) -> Self {
+    pub fn rows(data: &'a [f32], cols: usize) -> Self {
         Self { data, rs: cols, cs: 1 }
     }
 
     /// The transpose of a row-major matrix with `cols` columns.
-    pub(crate) fn transposed(data: &'a [f32], cols: usize) -> Self {
+    pub fn transposed(data: &'a [f32], cols: usize) -> Self {
         Self { data, rs: 1, cs: cols }
     }
 
@@ -53,13 +53,7 @@ const K_SLICE: usize = 2048;
 /// thousands of rows) is split into fixed slices of depth `K_SLICE`, run in
 /// parallel and added in order: gemm alone parallelises only over the
 /// output, which is small here.
-pub(crate) fn matmul(
-    dst: &mut [f32],
-    (m, n, k): (usize, usize, usize),
-    a: Mat<'_>,
-    b: Mat<'_>,
-    accumulate: bool,
-) {
+pub fn matmul(dst: &mut [f32], (m, n, k): (usize, usize, usize), a: Mat<'_>, b: Mat<'_>, accumulate: bool) {
     assert!(dst.len() >= m * n && a.fits(m, k) && b.fits(k, n), "matmul: operand too small");
     if precision() == Precision::Bf16 {
         return amx::matmul(dst, (m, n, k), a.strided(), b.strided(), accumulate);
@@ -89,7 +83,7 @@ pub(crate) fn matmul(
 /// `dst[..m·n] = a·b`. A `dst` already long enough is overwritten in place;
 /// a shorter one is regrown without first being zeroed (gemm and the tiles
 /// write every element), which saves a pass over memory per fresh output.
-pub(crate) fn matmul_into(dst: &mut Vec<f32>, (m, n, k): (usize, usize, usize), a: Mat<'_>, b: Mat<'_>) {
+pub fn matmul_into(dst: &mut Vec<f32>, (m, n, k): (usize, usize, usize), a: Mat<'_>, b: Mat<'_>) {
     let len = m * n;
     let sliced = k >= 2 * K_SLICE && k >= 8 * m.max(n);
     if precision() == Precision::Bf16 && dst.len() < len {
