@@ -23,6 +23,7 @@ pub mod plots;
 pub mod replay;
 pub mod safety;
 mod stats;
+pub mod stress;
 pub mod warning;
 
 pub use episode::{in_conflict, measure, EpisodeMetrics, CONFLICT_LOOK_AHEAD_S};
