@@ -87,6 +87,10 @@ pub struct Summary {
     pub policy: String,
     /// The weights file tested, for a learned policy.
     pub weights: Option<String>,
+    /// The shield it flew under, as given (`FALLBACK[:RULE]`); left out
+    /// when it flew alone.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub shield: Option<String>,
     /// Test episodes.
     pub episodes: usize,
     /// Score: mean, std and median over the episodes.
@@ -119,11 +123,12 @@ pub struct Summary {
 }
 
 impl Summary {
-    /// The summary of `e`, a test of `policy` on `scenario` under `config`.
+    /// The summary of `e`, a test of `policy` (under `shield`, as given) on
+    /// `scenario` under `config`.
     pub fn of(
         e: &Evaluation,
         scenario: &Scenario,
-        policy: &str,
+        (policy, shield): (&str, Option<&str>),
         weights: Option<String>,
         config: &EnvConfig,
     ) -> Self {
@@ -131,6 +136,7 @@ impl Summary {
             scenario: scenario.name.clone(),
             policy: policy.to_owned(),
             weights,
+            shield: shield.map(str::to_owned),
             episodes: e.episodes.len(),
             mean_score: e.score.mean,
             std_score: e.score.std,

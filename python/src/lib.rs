@@ -716,7 +716,8 @@ fn evaluate(
         return Err(value_error(why));
     }
     let weights = (!baseline).then(|| learning::run_folder::weights_file(path).display().to_string());
-    serde_json::to_string(&eval::Summary::of(&e, &scenario, policy, weights, &config)).map_err(value_error)
+    serde_json::to_string(&eval::Summary::of(&e, &scenario, (policy, shield), weights, &config))
+        .map_err(value_error)
 }
 
 /// A built-in scenario or sector file, under `los_detection` when given.

@@ -102,7 +102,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
     let weights = (!crate::policies::BASELINES.contains(&args.policy.as_str())
         && std::path::Path::new(&args.policy).exists())
     .then(|| crate::policies::weights_file(std::path::Path::new(&args.policy)).display().to_string());
-    let out = eval::Summary::of(&e, &scenario, &args.policy, weights, &config);
+    let out = eval::Summary::of(&e, &scenario, (&args.policy, args.shield.as_deref()), weights, &config);
     if args.json {
         println!("{}", serde_json::to_string_pretty(&out)?);
     } else {
