@@ -163,15 +163,20 @@ impl Budget {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub struct Sector(pub &'static str);
 
+/// The teacher of the real-airspace recipe: the rule under the MVP shield,
+/// the better teacher on every sector both were tried on
+/// (`docs/real-airspace.md`, "The recipe on every sector").
+pub const REAL_TEACHER: learning::kickstart::Teacher = learning::kickstart::Teacher::ShieldedRule;
+
 /// The recipe of the real-airspace runs (`docs/real-airspace.md`, `c10f1`):
-/// MAASA, preset `ours`, the `reachable` intruder rule, kickstarted from the
-/// rule policy with a weight of 10 falling linearly to a floor of 1 at
+/// MAASA, preset `ours`, the `reachable` intruder rule, kickstarted from
+/// [`REAL_TEACHER`] with a weight of 10 falling linearly to a floor of 1 at
 /// episode 1,000. Seed-for-seed the runs of the study's records.
 pub fn real_recipe(episodes: u64, seed: u64) -> learning::TrainConfig {
-    use learning::kickstart::{Kickstart, Teacher};
+    use learning::kickstart::Kickstart;
     let mut c = learning::TrainConfig::preset(Preset::Ours, Framework::Maasa, episodes, seed);
     c.env.intruders = agents::IntruderRule::Reachable;
-    c.kickstart = Some(Kickstart { teacher: Teacher::Rule, coef: 10.0, episodes: 1_000, floor: 1.0 });
+    c.kickstart = Some(Kickstart { teacher: REAL_TEACHER, coef: 10.0, episodes: 1_000, floor: 1.0 });
     c
 }
 
@@ -378,6 +383,11 @@ pub struct StageSettings {
     /// `None` for a baseline's test, which no PPO setting touches.
     pub preset: Option<Preset>,
     pub precision: Option<Precision>,
+    /// A real-airspace run's teacher (its training, and its learned
+    /// policy's test); left out elsewhere, so the paper's stage files of
+    /// before it stay valid, and a real stage of another teacher is refused.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub teacher: Option<learning::kickstart::Teacher>,
 }
 
 impl Budget {
@@ -389,12 +399,14 @@ impl Budget {
             Stage::TrainReal(_) => (self.real_episodes, true, false),
             Stage::TestReal(_, t) => (self.real_episodes, matches!(t, Tested::Learned(_)), true),
         };
+        let real = matches!(stage, Stage::TrainReal(_) | Stage::TestReal(..));
         StageSettings {
             train_episodes: learned.then_some(episodes),
             test_episodes: test.then_some(self.test_episodes),
             aircraft: self.aircraft,
             preset: learned.then_some(self.preset),
             precision: learned.then_some(self.precision),
+            teacher: (real && learned).then_some(REAL_TEACHER),
         }
     }
 }

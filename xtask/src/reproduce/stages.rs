@@ -497,6 +497,7 @@ mod tests {
             aircraft: None,
             preset: Some(Preset::Ours),
             precision: None,
+            teacher: None,
         }
     }
 
@@ -531,5 +532,25 @@ mod tests {
         assert!(e.starts_with("out/stages/train-b.json was written under other settings"), "{e}");
         assert!(e.contains("train_episodes = 1000, now 1500"), "{e}");
         assert!(!e.contains("preset"), "only what differs is named: {e}");
+    }
+
+    /// A real-airspace training cached before the recipe named its teacher
+    /// (the rule's, then) is refused now that the teacher is the shielded
+    /// rule, and a file with the same teacher is read.
+    #[test]
+    fn a_real_stage_of_another_teacher_is_refused() {
+        use learning::kickstart::Teacher;
+        let now = StageSettings { teacher: Some(super::super::plan::REAL_TEACHER), ..settings(1_000) };
+        assert_eq!(now.teacher, Some(Teacher::ShieldedRule));
+        for before in [settings(1_000), StageSettings { teacher: Some(Teacher::Rule), ..settings(1_000) }] {
+            let file = StageFile::Timed { result: true, seconds: 1.0, settings: Some(before), machine: None };
+            let e = file.checked(Path::new("train-real-jp-central.json"), &now).unwrap_err().to_string();
+            assert!(e.contains("teacher"), "{e}");
+        }
+        let same =
+            StageFile::Timed { result: true, seconds: 1.0, settings: Some(now.clone()), machine: None };
+        assert!(same.checked(Path::new("s.json"), &now).unwrap().0);
+        // The paper's stages leave it out: their files of before still match.
+        assert!(!serde_json::to_string(&settings(1_000)).unwrap().contains("teacher"));
     }
 }
