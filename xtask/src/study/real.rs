@@ -214,29 +214,30 @@ pub fn tables(records: &Path) -> Result<String> {
         );
     }
     md.push('\n');
-    md.push_str(&recipe_tables(&runs, &base, &base_dir, &warn, &warn_dir, &plan, &plan_dir)?);
+    let baselines =
+        Baselines { base: (&base, &base_dir), warn: (&warn, &warn_dir), plan: (&plan, &plan_dir) };
+    md.push_str(&recipe_tables(&runs, &baselines)?);
     Ok(md)
 }
 
 /// The teachers whose runs get a recipe table, in the document's order.
 const RECIPE_TEACHERS: [&str; 2] = ["rule", "shielded-rule"];
 
+/// The baselines' record folders (each with its path, for the messages).
+struct Baselines<'a> {
+    base: (&'a BTreeMap<String, Record>, &'a Path),
+    warn: (&'a BTreeMap<String, Record>, &'a Path),
+    plan: (&'a BTreeMap<String, Record>, &'a Path),
+}
+
 /// The recipe taught by each of [`RECIPE_TEACHERS`], a table each.
-fn recipe_tables(
-    runs: &[Run],
-    base: &BTreeMap<String, Record>,
-    base_dir: &Path,
-    warn: &BTreeMap<String, Record>,
-    warn_dir: &Path,
-    plan: &BTreeMap<String, Record>,
-    plan_dir: &Path,
-) -> Result<String> {
+fn recipe_tables(runs: &[Run], b: &Baselines<'_>) -> Result<String> {
     let mut md = String::new();
     for teacher in RECIPE_TEACHERS {
         let taught: Vec<&Run> = runs.iter().filter(|r| r.recipe.as_deref() == Some(teacher)).collect();
         if !taught.is_empty() {
             let _ = writeln!(md, "Taught by `{teacher}`:\n");
-            md.push_str(&recipe_table(&taught, base, base_dir, warn, warn_dir, plan, plan_dir)?);
+            md.push_str(&recipe_table(&taught, b)?);
             md.push('\n');
         }
     }
@@ -257,15 +258,8 @@ struct Standing {
 /// The recipe on every sector it was tested on, against the baselines and
 /// the planner, alone and shielded, with a summary line counted from the
 /// rows (one row per run; the summary takes each sector's median run).
-fn recipe_table(
-    runs: &[&Run],
-    base: &BTreeMap<String, Record>,
-    base_dir: &Path,
-    warn: &BTreeMap<String, Record>,
-    warn_dir: &Path,
-    plan: &BTreeMap<String, Record>,
-    plan_dir: &Path,
-) -> Result<String> {
+fn recipe_table(runs: &[&Run], b: &Baselines<'_>) -> Result<String> {
+    let ((base, base_dir), (warn, warn_dir), (plan, plan_dir)) = (b.base, b.warn, b.plan);
     let mut md = String::from(
         "| sector | seed | episodes | MAASA: score, lost, delay s | − MVP | − rule | − rule under the MVP shield | / planner | greedy: score, lost | shielded by MVP: score, lost | shielded by the rule: score, lost | planner lost |\n\
          |---|---|---|---|---|---|---|---|---|---|---|---|\n",
