@@ -229,6 +229,8 @@ def xtask(*args):
 def test_evaluate_gives_the_command_lines_numbers_for_a_baseline(policy, kwargs, flags):
     rust = json.loads(xtask("eval", "--scenario", "a", "--policy", policy, "--json", *flags))
     assert maasa_env.evaluate("a", policy, **kwargs) == rust
+    # The record says the shield it flew under, and leaves it out when alone.
+    assert rust.get("shield") == kwargs.get("shield")
 
 
 def test_evaluate_gives_the_command_lines_numbers_for_a_trained_run(tmp_path):
