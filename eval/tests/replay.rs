@@ -27,6 +27,20 @@ fn first_loss(rec: &EpisodeRecord) -> f64 {
     rec.steps.iter().flat_map(|s| &s.losses).map(|l| l.time).fold(f64::INFINITY, f64::min)
 }
 
+/// The centres (px) of the loss circles of an SVG or a page's DOM.
+fn los_centres(text: &str) -> Vec<(f64, f64)> {
+    let attr = |rest: &str, name: &str| -> f64 {
+        let start = rest.find(&format!("{name}=\"")).expect("the attribute") + name.len() + 2;
+        rest[start..start + rest[start..].find('"').expect("a closing quote")].parse().expect("a number")
+    };
+    text.match_indices("class=\"protection los\"")
+        .map(|(i, _)| {
+            let rest = &text[i..i + text[i..].find('>').expect("the tag ends")];
+            (attr(rest, "cx"), attr(rest, "cy"))
+        })
+        .collect()
+}
+
 #[test]
 fn still_svg_draws_the_aircraft_and_the_loss() {
     let (scenario, rec) = episode();
@@ -73,6 +87,13 @@ fn the_page_in_a_headless_browser_shows_the_record() {
     assert!(drawn > 0);
     assert_eq!(dom.matches("class=\"protection los\"").count(), 2, "the loss shows as two red circles");
     assert!(dom.contains("stroke=\"red\""));
+    // One frame for both drawings: the page's script puts the loss where the
+    // still (Rust) does, to the still's 0.1 px rounding.
+    let (page, still) = (los_centres(&dom), los_centres(&still_svg(&scenario, &rec, t)));
+    assert_eq!(page.len(), 2);
+    for (p, s) in page.iter().zip(&still) {
+        assert!((p.0 - s.0).abs() <= 0.051 && (p.1 - s.1).abs() <= 0.051, "page {p:?}, still {s:?}");
+    }
     let shot = dir.join("shot.png");
     browser(&[&format!("--screenshot={}", shot.display()), "--window-size=1200,800"]);
     let png = std::fs::read(&shot).expect("a screenshot");
