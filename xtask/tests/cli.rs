@@ -555,7 +555,7 @@ fn stress_tables_every_policy_at_every_density() {
         assert!(dir.join(f).exists(), "{f}");
     }
     let (ok, _, err) = xtask(&["stress", "--levels", "2-1x50", "--out", dir.to_str().unwrap()]);
-    assert!(!ok && err.contains("needs 0 < MIN <= MAX"), "{err}");
+    assert!(!ok && err.contains("--levels: `2-1x50` is not MIN-MAXxAIRCRAFT with 0 < MIN <= MAX"), "{err}");
     std::fs::remove_dir_all(dir).ok();
 }
 
