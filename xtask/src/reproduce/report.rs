@@ -414,10 +414,10 @@ fn intent_tables(md: &mut String, r: &Results<'_>) {
 fn real_table(md: &mut String, r: &Results<'_>) {
     let b = r.budget;
     let _ = writeln!(md, "\n## Real airspace — learned against the classical resolver and the planner's ceiling (exact detection)\n");
-    let _ = writeln!(md, "Sectors of the real-airspace suite (`scenarios/data/real/`). MAASA trained {} episodes on each, seed {TRAIN_SEED}, with the `c10f1` recipe (preset `{}`, intruder rule `reachable`, kickstarted from the rule policy: weight 10 falling linearly to 1 at episode 1,000, then kept), its best weights tested; every policy flies the same {} test episodes with the `reachable` rule. \
+    let _ = writeln!(md, "Sectors of the real-airspace suite (`scenarios/data/real/`). MAASA trained {} episodes on each, seed {TRAIN_SEED}, with the `c10f1` recipe (preset `{}`, intruder rule `reachable`, kickstarted from the teacher `{}`: weight 10 falling linearly to 1 at episode 1,000, then kept), its best weights tested; every policy flies the same {} test episodes with the `reachable` rule. \
                      Cells: score mean ± std, aircraft lost, mean delay of the aircraft at their goal. \
                      The planner knows the whole episode's traffic in advance: a reference ceiling for speed-only control, not a policy an aircraft could fly.\n",
-        b.real_episodes, b.preset.name(), b.test_episodes);
+        b.real_episodes, b.preset.name(), super::plan::REAL_TEACHER.name(), b.test_episodes);
     let _ = writeln!(md, "| sector | Hold | rule | MVP | planner (arrivals unresolved) | MAASA | MAASA's best rolling mean (episode) | MAASA − MVP | MAASA / planner |\n|---|---|---|---|---|---|---|---|---|");
     for &sector in &b.real {
         let find =
