@@ -13,7 +13,7 @@
 //! let mut hold: Vec<Box<dyn Policy>> = (0..3).map(|_| Box::new(HoldPolicy) as Box<dyn Policy>).collect();
 //! let l = eval::latency::at_peak(&Scenario::builtin("b")?, &mut hold, eval::TEST_SEED_BASE)?;
 //! assert!(l.aircraft > 0 && l.ms_per_step >= 0.0);
-//! # Ok::<(), agents::EnvError>(())
+//! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
 use crate::Stats;
