@@ -164,7 +164,7 @@ impl Budget {
 pub struct Sector(pub &'static str);
 
 /// The teacher of the real-airspace recipe: the rule under the MVP shield,
-/// the better teacher on five of the six sectors both were tried on
+/// the better teacher on six of the seven sectors both were tried on
 /// (`docs/real-airspace.md`, "The recipe on every sector").
 pub const REAL_TEACHER: learning::kickstart::Teacher = learning::kickstart::Teacher::ShieldedRule;
 
