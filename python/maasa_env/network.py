@@ -105,6 +105,8 @@ def _run(prog, weight, bias, xp, own, intruders, mask):
     distributions ``(B, 3)``, the values ``(B,)`` and, for MAASA, the intent
     distributions ``(B, K, 3)`` (zero at padding)."""
     mask = np.asarray(mask, dtype=bool)
+    if not (np.isfinite(np.asarray(own)).all() and np.isfinite(np.asarray(intruders)).all()):
+        raise ValueError("own and intruders must be finite")  # as Policy.act refuses them
     own = xp.asarray(own)
     rows = xp.asarray(np.asarray(intruders)[mask])
     b, k = mask.shape

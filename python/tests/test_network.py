@@ -99,3 +99,18 @@ def test_torch_gives_the_rust_networks_outputs(run):
             np.testing.assert_allclose(v.numpy(), value, atol=1e-5, rtol=1e-5)
             if framework == "maasa":
                 np.testing.assert_allclose(i.numpy(), intent, atol=1e-5, rtol=0)
+
+
+def test_bad_names_models_and_inputs_are_refused(run):
+    _, _, out = run
+    with pytest.raises(ValueError, match="unknown framework `bogus`"):
+        network.program("bogus")
+    with pytest.raises(ValueError, match="unknown attention `nope`"):
+        network.program("maasa", "nope")
+    weights = maasa_env.Policy.load(out).weights
+    with pytest.raises(ValueError, match="model 9: it holds models 0 to 2"):
+        network.Network.from_checkpoint(weights, model=9)
+    own, intruders, mask = next(batches(np.random.default_rng(3), 2))
+    own[0, 0] = np.nan
+    with pytest.raises(ValueError, match="must be finite"):
+        network.Network.from_checkpoint(weights)(own, intruders, mask)
