@@ -187,13 +187,7 @@ impl Env {
         if config.reward_functions.is_empty() {
             return Err(EnvError::NoModels);
         }
-        let norm = Normalisation::new(
-            &scenario.sector,
-            scenario.performance,
-            scenario.sim.separation,
-            config.intruder_radius,
-            config.reward_functions.len(),
-        );
+        let norm = Normalisation::new(&scenario, config.intruder_radius, config.reward_functions.len());
         let sim = scenario.simulator();
         let visibility = Visibility::new(
             config.intruders,
@@ -366,7 +360,7 @@ impl Env {
                     let outcome = if truncated { Outcome::Truncated } else { Outcome::Flying };
                     (outcome, obs.closest[now])
                 };
-                rewards.push(to_f32(params.reward(closest, self.sim.config().separation, action)));
+                rewards.push(to_f32(params.reward(closest, self.norm.separation, action)));
                 outcomes.push(outcome);
             }
             let (ia, ip) = (&mut t.intruder_actions[model], &mut t.intruder_probs[model]);

@@ -57,6 +57,7 @@ use crate::rows::{index, ObsRows};
 use airspace::zones::ConflictZones;
 use airspace::{Aircraft, AircraftId, Performance, Relation, Sector, Simulator};
 use glam::DVec2;
+use scenarios::Scenario;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
 
@@ -169,14 +170,12 @@ pub struct Normalisation {
 }
 
 impl Normalisation {
-    /// The constants for a sector.
-    pub fn new(
-        sector: &Sector,
-        performance: Performance,
-        separation: f64,
-        intruder_radius: f64,
-        models: usize,
-    ) -> Self {
+    /// The constants for `scenario`'s sector, envelope and separation (its
+    /// [`airspace::SimConfig`], the separation's one home: this is a copy for
+    /// the policies, which see only observations), with `intruder_radius` (m)
+    /// and `models` reward functions.
+    pub fn new(scenario: &Scenario, intruder_radius: f64, models: usize) -> Self {
+        let sector = &scenario.sector;
         let (mut lo, mut hi) = (DVec2::INFINITY, DVec2::NEG_INFINITY);
         for p in sector.routes().iter().flat_map(|r| r.waypoints()) {
             lo = lo.min(*p);
@@ -187,9 +186,9 @@ impl Normalisation {
             centre: (lo + hi) / 2.0,
             half_size: ((hi - lo).max_element() / 2.0).max(1.0),
             max_route_length,
-            performance,
+            performance: scenario.performance,
             intruder_radius,
-            separation,
+            separation: scenario.sim.separation,
             models,
         }
     }

@@ -1,6 +1,5 @@
 //! `cargo xtask eval`: test episodes of a policy on a scenario.
 
-use agents::EnvConfig;
 use airspace::LosDetection;
 use anyhow::{Context, Result};
 use clap::Args;
@@ -72,21 +71,14 @@ pub fn run(args: EvalArgs) -> Result<()> {
     if args.policy == "planner" {
         return planner(&args, &scenario);
     }
-    let make =
-        crate::policies::factory(&args.policy, &scenario, args.models, (args.greedy, args.precision.value))?;
-    let make = match &args.shield {
-        None => make,
-        Some(name) => crate::policies::shielded(make, name, &scenario)?,
+    let choice = crate::policies::Choice {
+        policy: &args.policy,
+        shield: args.shield.as_deref(),
+        models: args.models,
+        greedy: args.greedy,
+        precision: args.precision.value,
     };
-    let mut config = EnvConfig {
-        reward_functions: crate::policies::reward_functions(args.models)?,
-        ..EnvConfig::default()
-    };
-    if crate::policies::BASELINES.contains(&args.policy.as_str()) {
-        args.sight.apply(&mut config)?;
-    } else {
-        args.sight.apply_for(&mut config, std::path::Path::new(&args.policy))?;
-    }
+    let crate::policies::Flight { make, env: config } = choice.flight(&scenario, &args.sight)?;
     let e = eval::evaluate(&scenario, &config, &*make, args.episodes, args.seed);
     if let Some(dir) = &args.save_records {
         // Episodes are deterministic in their seed: replaying them gives the evaluated episodes.

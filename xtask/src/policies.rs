@@ -1,9 +1,13 @@
-//! Policies by name: the baselines, or a training run folder.
+//! Policies by name: the baselines, or a training run folder; and what a
+//! command that flies one (`eval`, `replay`, `safety`, `stress`) means by
+//! its `--policy`, `--shield`, `--models` and sight flags together.
 
-use agents::ShieldSpec;
+use crate::sight::SightFlags;
+use agents::{EnvConfig, ShieldSpec};
 use anyhow::{bail, Result};
 use learning::Precision;
 use scenarios::Scenario;
+use std::path::Path;
 
 /// The first `models` reward functions of Table III: the one check of `--models`.
 pub fn reward_functions(models: usize) -> Result<Vec<agents::RewardParams>> {
@@ -38,4 +42,48 @@ pub fn shielded(make: Factory, spec: &str, scenario: &Scenario) -> Result<Factor
     let nominal = scenario.performance.speed_initial;
     let spec: ShieldSpec = spec.parse().map_err(|e| anyhow::anyhow!("--shield: {e}"))?;
     Ok(Box::new(move |m| Box::new(spec.wrap(make(m), nominal))))
+}
+
+/// A command's choice of policy: `--policy`, `--shield`, `--models`,
+/// `--greedy` and `--precision`.
+pub struct Choice<'a> {
+    /// A baseline's name, a run folder or a checkpoint file.
+    pub policy: &'a str,
+    /// The shield it flies under, `FALLBACK[:RULE]`, if any.
+    pub shield: Option<&'a str>,
+    /// How many reward functions (models) of Table III.
+    pub models: usize,
+    /// The most likely advisory in place of a draw.
+    pub greedy: bool,
+    /// The learned network's precision.
+    pub precision: Precision,
+}
+
+/// One policy per model, and the environment they fly in.
+pub struct Flight {
+    /// Makes model `m`'s policy.
+    pub make: Factory,
+    /// The environment: the models' reward functions and the sight.
+    pub env: EnvConfig,
+}
+
+impl Choice<'_> {
+    /// The policies this names on `scenario`, under its shield, in an
+    /// environment whose sight is `sight`'s flags; a run folder flies with
+    /// its own sight, and a flag that differs from it is refused (a policy
+    /// tested under another sight than it learned is another policy).
+    pub fn flight(&self, scenario: &Scenario, sight: &SightFlags) -> Result<Flight> {
+        let make = factory(self.policy, scenario, self.models, (self.greedy, self.precision))?;
+        let make = match self.shield {
+            None => make,
+            Some(spec) => shielded(make, spec, scenario)?,
+        };
+        let mut env = EnvConfig { reward_functions: reward_functions(self.models)?, ..EnvConfig::default() };
+        if BASELINES.contains(&self.policy) {
+            sight.apply(&mut env)?;
+        } else {
+            sight.apply_for(&mut env, Path::new(self.policy))?;
+        }
+        Ok(Flight { make, env })
+    }
 }

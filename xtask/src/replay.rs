@@ -1,7 +1,7 @@
 //! `cargo xtask replay`: an episode as a self-contained HTML page (and a still SVG).
 
 use crate::write;
-use agents::{record_episode, Env, EnvConfig, EpisodeRecord};
+use agents::{record_episode, Env, EpisodeRecord};
 use anyhow::{Context, Result};
 use clap::Args;
 use scenarios::Scenario;
@@ -51,25 +51,15 @@ pub fn run(args: ReplayArgs) -> Result<()> {
                 .with_context(|| format!("{} is not an episode record", path.display()))?
         }
         None => {
-            let make = crate::policies::factory(
-                &args.policy,
-                &scenario,
-                args.models,
-                (false, args.precision.value),
-            )?;
-            let make = match &args.shield {
-                None => make,
-                Some(name) => crate::policies::shielded(make, name, &scenario)?,
+            let choice = crate::policies::Choice {
+                policy: &args.policy,
+                shield: args.shield.as_deref(),
+                models: args.models,
+                greedy: false,
+                precision: args.precision.value,
             };
-            let mut config = EnvConfig {
-                reward_functions: crate::policies::reward_functions(args.models)?,
-                ..EnvConfig::default()
-            };
-            // A run folder is flown with the sight it was trained with.
-            if !crate::policies::BASELINES.contains(&args.policy.as_str()) {
-                crate::sight::SightFlags::default()
-                    .apply_for(&mut config, std::path::Path::new(&args.policy))?;
-            }
+            let crate::policies::Flight { make, env: config } =
+                choice.flight(&scenario, &crate::sight::SightFlags::default())?;
             let mut env = Env::new(scenario.clone(), config)?;
             let mut policies: Vec<_> = (0..args.models).map(&make).collect();
             record_episode(&mut env, &mut policies, args.seed)

@@ -13,7 +13,7 @@ use eval::{evaluate_range, EpisodeMetrics};
 use scenarios::Scenario;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 #[derive(Args)]
 pub struct SafetyArgs {
@@ -93,21 +93,15 @@ pub fn run(args: SafetyArgs) -> Result<()> {
         bail!("--part must be 1 to 1000000 episodes, got {}", args.part);
     }
     let scenario = Scenario::load(&args.scenario)?;
-    let make = crate::policies::factory(&args.policy, &scenario, args.models, (false, args.precision.value))?;
-    let make = match &args.shield {
-        None => make,
-        Some(spec) => crate::policies::shielded(make, spec, &scenario)?,
+    let choice = crate::policies::Choice {
+        policy: &args.policy,
+        shield: args.shield.as_deref(),
+        models: args.models,
+        greedy: false,
+        precision: args.precision.value,
     };
+    let crate::policies::Flight { make, env: config } = choice.flight(&scenario, &args.sight)?;
     let hold = crate::policies::factory("hold", &scenario, args.models, (false, args.precision.value))?;
-    let mut config = agents::EnvConfig {
-        reward_functions: crate::policies::reward_functions(args.models)?,
-        ..Default::default()
-    };
-    if crate::policies::BASELINES.contains(&args.policy.as_str()) {
-        args.sight.apply(&mut config)?;
-    } else {
-        args.sight.apply_for(&mut config, Path::new(&args.policy))?;
-    }
     let settings = Settings {
         scenario: scenario.name.clone(),
         policy: args.policy.clone(),

@@ -48,10 +48,6 @@ pub fn run(args: StressArgs) -> Result<()> {
     if !(1..=eval::MAX_TEST_EPISODES).contains(&args.episodes) {
         bail!("--episodes must be 1 to {}, got {}", eval::MAX_TEST_EPISODES, args.episodes);
     }
-    let config = agents::EnvConfig {
-        reward_functions: crate::policies::reward_functions(args.models)?,
-        ..Default::default()
-    };
     let mut names: Vec<(String, Option<&str>)> = args.policy.iter().map(|p| (p.clone(), None)).collect();
     if let Some(s) = &args.shield {
         names.extend(args.policy.iter().map(|p| (p.clone(), Some(s.as_str()))));
@@ -60,12 +56,16 @@ pub fn run(args: StressArgs) -> Result<()> {
     for level in &levels {
         let scenario = level.apply(&base).with_context(|| format!("--levels {}", level.label()))?;
         for (name, shield) in &names {
-            let make = crate::policies::factory(name, &scenario, args.models, (false, args.precision.value))?;
-            let make = match shield {
-                Some(s) => crate::policies::shielded(make, s, &scenario)?,
-                None => make,
+            let choice = crate::policies::Choice {
+                policy: name,
+                shield: *shield,
+                models: args.models,
+                greedy: false,
+                precision: args.precision.value,
             };
-            let e = eval::evaluate(&scenario, &config, &*make, args.episodes, args.seed);
+            // A run folder is stressed with the sight it was trained with.
+            let flight = choice.flight(&scenario, &crate::sight::SightFlags::default())?;
+            let e = eval::evaluate(&scenario, &flight.env, &*flight.make, args.episodes, args.seed);
             let policy = match shield {
                 Some(s) => format!("{name} + shield({s})"),
                 None => name.clone(),
