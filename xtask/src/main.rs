@@ -11,6 +11,7 @@ mod precision;
 mod progress;
 mod replay;
 mod reproduce;
+mod run_dir;
 mod safety;
 mod scenario;
 mod settings;

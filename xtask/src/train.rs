@@ -10,24 +10,10 @@ use eval::curves::{RollingBest, ROLLING_WINDOW};
 use learning::kickstart::{Kickstart, Teacher};
 use learning::{Attention, Framework, Preset, TrainConfig, Trainer, UpdateReport};
 use scenarios::Scenario;
-use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-pub use learning::run_folder::{BEST, BEST_INFO, CHECKPOINT, CONFIG, LOG};
-/// Held while a run writes its folder.
-const LOCK: &str = ".lock";
-
-/// Where the best weights came from.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct BestInfo {
-    /// 0-based index of the last episode of the best window.
-    pub episode: usize,
-    /// That window's mean training score.
-    pub rolling_mean: f64,
-    /// The window, episodes.
-    pub window: usize,
-}
-
+use crate::run_dir::{BestInfo, RunDir, RunFile};
+use crate::run_dir::{BEST, CHECKPOINT};
 #[derive(Args, Clone)]
 pub struct TrainArgs {
     #[command(flatten)]
@@ -232,38 +218,6 @@ pub fn config(args: &TrainArgs) -> Result<TrainConfig> {
     Ok(c)
 }
 
-/// What a run folder's `config.json` holds: enough to refuse a resume with other settings.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-struct RunFile {
-    scenario: String,
-    until_converged: bool,
-    config: TrainConfig,
-}
-
-/// Refuses to resume a run with other settings, naming every one that
-/// differs. `--episodes` (and the learning-rate schedule it sets), the
-/// workers and `--until-converged` may change on a resume.
-fn check_same_run(path: &Path, now: &RunFile) -> Result<()> {
-    let Ok(text) = std::fs::read_to_string(path) else { return Ok(()) };
-    let mut saved: serde_json::Value =
-        serde_json::from_str(&text).with_context(|| format!("{} is not valid JSON", path.display()))?;
-    // Through text, as the saved file was, so floats compare as written.
-    let mut now: serde_json::Value = serde_json::from_str(&serde_json::to_string(now)?)?;
-    // Files leave the default attention form out.
-    for v in [&mut saved, &mut now] {
-        if v["config"]["attention"].is_null() {
-            v["config"]["attention"] = Attention::default().name().into();
-        }
-    }
-    const MAY_CHANGE: [&str; 4] =
-        ["until_converged", "config.episodes", "config.workers", "config.ppo.learning_rate"];
-    let differ = crate::settings::differences(&saved, &now, &MAY_CHANGE)?;
-    if !differ.is_empty() {
-        bail!("--resume: {} was trained with other settings: {}", path.display(), differ.join("; "));
-    }
-    Ok(())
-}
-
 /// How a run uses its folder.
 #[derive(Debug, Clone)]
 pub struct RunOptions {
@@ -299,73 +253,25 @@ pub fn train(
     mut progress: impl FnMut(&UpdateReport, u64, Option<f64>),
 ) -> Result<()> {
     let episodes = config.episodes;
-    let ckpt = run.out.join(CHECKPOINT);
-    let log = run.out.join(LOG);
-    std::fs::create_dir_all(&run.out).with_context(|| format!("cannot create {}", run.out.display()))?;
-    let _lock = crate::write::lock(&run.out.join(LOCK), "another training run")?;
-    remove_stale_temporaries(&run.out)?;
     let run_file = RunFile {
         scenario: scenario.name.clone(),
         until_converged: run.until_converged,
         config: config.clone(),
     };
-    let resuming = run.resume && ckpt.exists();
-    let mut best = RollingBest::new(ROLLING_WINDOW);
-    let mut trainer = if resuming {
-        check_same_run(&run.out.join(CONFIG), &run_file)?;
-        let t = Trainer::resume(scenario, config.clone(), &ckpt)?;
-        for score in keep_log_rows_before(&log, t.episode())? {
-            best.push(score);
-        }
-        t
+    let (dir, resuming) = RunDir::open(&run.out, &run_file, run.resume)?;
+    let (mut trainer, mut best) = if resuming {
+        let t = Trainer::resume(scenario, config.clone(), &dir.checkpoint())?;
+        let best = dir.keep_log_before(t.episode())?;
+        (t, best)
     } else {
-        // A fresh run (or one killed before its first checkpoint) starts its log anew.
-        for stale in [&log, &run.out.join(BEST), &run.out.join(BEST_INFO)] {
-            remove_if_exists(stale)?;
-        }
-        Trainer::new(scenario, config.clone())?
+        (Trainer::new(scenario, config.clone())?, RollingBest::new(ROLLING_WINDOW))
     };
-    crate::write::atomic(&run.out.join(CONFIG), serde_json::to_string_pretty(&run_file)?.as_bytes())?;
-    let models = config.env.reward_functions.len();
-    let taught = config.kickstart.is_some();
-    let new_log = !log.exists();
-    let file = std::fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(&log)
-        .with_context(|| format!("cannot open {}", log.display()))?;
-    let mut csv = csv::Writer::from_writer(file);
-    if new_log {
-        let mut header = vec![
-            "episode".to_string(),
-            "seed".into(),
-            "score".into(),
-            "los_events".into(),
-            "agent_steps".into(),
-        ];
-        for m in 0..models {
-            for col in [
-                "mean_reward",
-                "policy_loss",
-                "value_loss",
-                "intent_ce",
-                "entropy",
-                "approx_kl",
-                "clip_frac",
-                "explained_variance",
-            ] {
-                header.push(format!("{col}_m{m}"));
-            }
-            if taught {
-                header.push(format!("teacher_ce_m{m}"));
-            }
-        }
-        csv.write_record(&header)?;
-        csv.flush()?;
-    }
+    dir.write_run_file(&run_file)?;
+    let mut log = dir.episode_log(config.env.reward_functions.len(), config.kickstart.is_some())?;
     let mut last_saved = trainer.episode();
     while trainer.episode() < episodes && !(run.until_converged && best.converged()) {
-        let stopped = || format!("training stopped; the last good checkpoint is {}", ckpt.display());
+        let stopped =
+            || format!("training stopped; the last good checkpoint is {}", dir.checkpoint().display());
         let played = trainer.play().with_context(stopped)?;
         let mut new_best = None;
         for (episode, e) in played.episodes() {
@@ -381,53 +287,24 @@ pub fn train(
         // it, before the update changes them (the paper tests "the best model
         // weights from training").
         if let Some(info) = new_best {
-            crate::write::atomic(&run.out.join(BEST), &trainer.checkpoint()?)?;
-            crate::write::atomic(&run.out.join(BEST_INFO), serde_json::to_string_pretty(&info)?.as_bytes())?;
+            dir.save_best(&trainer.checkpoint()?, &info)?;
         }
         let report = match trainer.learn(played) {
             Ok(r) => r,
             Err(e) => {
-                csv.flush()?;
+                log.flush()?;
                 return Err(e).with_context(stopped);
             }
         };
-        for (episode, e) in &report.episodes {
-            let mut row = vec![
-                episode.to_string(),
-                e.seed.to_string(),
-                e.score.to_string(),
-                e.los_events.to_string(),
-                e.agent_steps.to_string(),
-            ];
-            for (m, s) in report.stats.iter().enumerate() {
-                row.push(e.mean_reward[m].map_or(String::new(), |r| format!("{r:.6}")));
-                for v in [
-                    s.policy_loss,
-                    s.value_loss,
-                    s.intent_ce,
-                    s.entropy,
-                    s.approx_kl,
-                    s.clip_frac,
-                    s.explained_variance,
-                ] {
-                    row.push(format!("{v:.6}"));
-                }
-                if taught {
-                    row.push(s.teacher_ce.map_or(String::new(), |v| format!("{v:.6}")));
-                }
-            }
-            csv.write_record(&row)?;
-        }
-        csv.flush()?;
+        log.write(&report)?;
         progress(&report, trainer.episode(), best.current());
         let done = trainer.episode() >= episodes || (run.until_converged && best.converged());
         if trainer.episode() - last_saved >= run.checkpoint_every || done {
-            crate::write::atomic(&ckpt, &trainer.checkpoint()?)?;
+            dir.save_checkpoint(&trainer.checkpoint()?)?;
             last_saved = trainer.episode();
         }
     }
-    csv.flush()?;
-    Ok(())
+    log.flush()
 }
 
 /// The training scores of a run's episode log, in episode order.
@@ -454,58 +331,6 @@ pub fn scores_in(reader: impl std::io::Read, name: &Path) -> Result<Vec<f64>> {
             s.with_context(|| format!("{}: bad score in row {}", name.display(), i + 2))
         })
         .collect()
-}
-
-/// With the folder's lock held no other run writes here: a temporary file
-/// left is a write that a kill interrupted.
-fn remove_stale_temporaries(dir: &Path) -> Result<()> {
-    let entries = std::fs::read_dir(dir).with_context(|| format!("cannot read {}", dir.display()))?;
-    for e in entries.flatten() {
-        let name = e.file_name();
-        let name = name.to_string_lossy();
-        if name.starts_with('.') && name.contains(".tmp") {
-            remove_if_exists(&e.path())?;
-        }
-    }
-    Ok(())
-}
-
-fn remove_if_exists(path: &Path) -> Result<()> {
-    match std::fs::remove_file(path) {
-        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-            Err(e).with_context(|| format!("cannot remove {}", path.display()))
-        }
-        _ => Ok(()),
-    }
-}
-
-/// On resume, drops log rows of episodes after the checkpoint (they will be
-/// played again) and returns the scores kept, in order.
-fn keep_log_rows_before(log: &Path, episode: u64) -> Result<Vec<f64>> {
-    if !log.exists() {
-        bail!("{} is missing although its run has a checkpoint: start the run afresh", log.display());
-    }
-    let mut reader = csv::Reader::from_path(log).with_context(|| format!("cannot read {}", log.display()))?;
-    let header = reader.headers()?.clone();
-    let score = header.iter().position(|h| h == "score");
-    let score = score.with_context(|| format!("{} has no score column", log.display()))?;
-    let mut out = csv::Writer::from_writer(Vec::new());
-    out.write_record(&header)?;
-    let mut scores = Vec::new();
-    for (i, row) in reader.records().enumerate() {
-        let row = row.with_context(|| format!("{}: malformed row {}", log.display(), i + 2))?;
-        let e: u64 = row
-            .get(0)
-            .and_then(|s| s.parse().ok())
-            .with_context(|| format!("{}: bad episode number in row {}", log.display(), i + 2))?;
-        if e < episode {
-            let s = row.get(score).and_then(|s| s.parse().ok());
-            scores.push(s.with_context(|| format!("{}: bad score in row {}", log.display(), i + 2))?);
-            out.write_record(&row)?;
-        }
-    }
-    crate::write::atomic(log, &out.into_inner()?)?;
-    Ok(scores)
 }
 
 pub fn run(args: TrainArgs) -> Result<()> {

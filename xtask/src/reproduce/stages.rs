@@ -5,12 +5,13 @@
 
 use super::plan::{real_recipe, Budget, Case, Condition, Guard, Sector, Stage, StageSettings, Tested};
 use crate::progress::Progress;
-use crate::train::{self, RunOptions, LOG};
+use crate::train::{self, RunOptions};
 use crate::write;
 use agents::{EnvConfig, Policy, RewardParams};
 use airspace::LosDetection;
 use anyhow::{bail, Context, Result};
 use eval::{evaluate, Evaluation, Stats, TEST_SEED_BASE};
+use learning::run_folder::LOG;
 use learning::{Framework, LearnedPolicy, TrainConfig};
 use scenarios::Scenario;
 use serde::{Deserialize, Serialize};

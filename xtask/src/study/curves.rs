@@ -33,7 +33,7 @@ pub fn run(args: CurvesArgs) -> Result<()> {
     );
     let mut curves = Vec::new();
     for dir in &args.runs {
-        let scores = crate::train::read_scores(&dir.join(crate::train::LOG))?;
+        let scores = crate::train::read_scores(&dir.join(learning::run_folder::LOG))?;
         let mean = rolling_mean(&scores, ROLLING_WINDOW);
         // Full windows only, as the paper's criterion.
         let full = || mean.iter().enumerate().skip(ROLLING_WINDOW - 1);
