@@ -5,8 +5,10 @@
 //! aircraft an episode (the paper's: 3–6 min, 50). At each level a policy's
 //! figures ([`StressRow`]) are the share of the aircraft flown that reach
 //! their exit without a loss of separation (the paper's score over the
-//! aircraft flown), the aircraft lost per 100 flown, and for a shielded
-//! policy the share of its decisions overridden.
+//! aircraft flown), the aircraft lost per 100 flown, the losses of
+//! separation per flight hour with their exact 95 % upper bound
+//! ([`crate::safety`]: the density frontier, in the field's terms), and for
+//! a shielded policy the share of its decisions overridden.
 //!
 //! ```
 //! use eval::stress::Level;
@@ -97,6 +99,12 @@ pub struct StressRow {
     pub reached_pct: f64,
     /// Aircraft lost to LOS per 100 flown.
     pub lost_per_100: f64,
+    /// Flight hours flown (every aircraft's).
+    pub flight_hours: f64,
+    /// Losses of separation (pairs) per flight hour.
+    pub los_per_flight_hour: f64,
+    /// Its exact upper bound at 95 % ([`crate::safety::Rate`]).
+    pub los_bound_per_flight_hour: f64,
     /// Percent of decisions overridden, for a shielded policy.
     pub override_pct: Option<f64>,
 }
@@ -106,6 +114,7 @@ impl StressRow {
     pub fn of(policy: String, level: &Level, e: &Evaluation) -> Self {
         let episodes = e.episodes.len();
         let flown = (episodes * level.aircraft) as f64;
+        let safety = crate::safety::Safety::of(&e.episodes);
         StressRow {
             policy,
             interarrival_min: level.interarrival_min,
@@ -114,6 +123,9 @@ impl StressRow {
             episodes,
             reached_pct: 100.0 * e.score.mean * episodes as f64 / flown,
             lost_per_100: 100.0 * e.aircraft_lost as f64 / flown,
+            flight_hours: safety.flight_hours,
+            los_per_flight_hour: safety.los.per_flight_hour,
+            los_bound_per_flight_hour: safety.los.upper_bound,
             override_pct: e.shield.map(|(d, o)| 100.0 * o as f64 / d.max(1) as f64),
         }
     }
@@ -135,7 +147,8 @@ mod tests {
 
     /// By hand: 4 episodes of 50 aircraft, a mean score of 45 and 24
     /// aircraft lost: 90 % reached, 12 lost per 100; 30 overrides in 600
-    /// decisions: 5 %.
+    /// decisions: 5 %; 2 LOS in 4 × 25 flight hours: 0.02 per flight hour,
+    /// bounded at 95 % by χ²₀.₉₅(6) / (2 · 100) = 12.5916 / 200 = 0.062958.
     #[test]
     fn a_rows_figures_are_shares_of_the_aircraft_flown() {
         let hold = |_m: usize| Box::new(agents::HoldPolicy) as Box<dyn agents::Policy>;
@@ -143,8 +156,14 @@ mod tests {
         e.score.mean = 45.0;
         e.aircraft_lost = 24;
         e.shield = Some((600, 30));
+        for (episode, los) in e.episodes.iter_mut().zip([0, 1, 0, 1]) {
+            episode.flight_hours = 25.0;
+            episode.los_events = los;
+        }
         let level = Level { interarrival_min: 3.0, interarrival_max: 6.0, aircraft: 50 };
         let r = StressRow::of("p".into(), &level, &e);
         assert_eq!((r.episodes, r.reached_pct, r.lost_per_100, r.override_pct), (4, 90.0, 12.0, Some(5.0)));
+        assert_eq!((r.flight_hours, r.los_per_flight_hour), (100.0, 0.02));
+        approx::assert_relative_eq!(r.los_bound_per_flight_hour, 0.062958, max_relative = 1e-4);
     }
 }

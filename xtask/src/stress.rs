@@ -1,8 +1,9 @@
 //! `cargo xtask stress`: where each policy breaks down as traffic densifies
 //! ([`eval::stress`]: the levels and each row's figures). Every policy is
 //! tested on the same episode seeds at every level (and, with `--shield`,
-//! also under the shield); written as `stress-<sector>.csv`, `.md` and two
-//! figures.
+//! also under the shield); written as `stress-<sector>.csv`, `.md` and three
+//! figures: aircraft reached, aircraft lost, and the density frontier (the
+//! LOS rate's 95 % upper bound per flight hour, log scale).
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
@@ -90,7 +91,8 @@ fn write(args: &StressArgs, base: &Scenario, levels: &[Level], rows: &[StressRow
 
     let mut md = format!(
         "# Stress on {}\n\n{} test episodes per policy and level (seed base {:#x}), exact LOS detection; \
-         reached = aircraft at their exit without a LOS, % of those flown.\n\n| policy |",
+         reached = aircraft at their exit without a LOS, % of those flown; LOS per flight hour (pairs) ≤ its exact \
+         95 % upper bound.\n\n| policy |",
         base.name, args.episodes, args.seed
     );
     levels.iter().for_each(|l| _ = write!(md, " {} |", l.label()));
@@ -105,7 +107,11 @@ fn write(args: &StressArgs, base: &Scenario, levels: &[Level], rows: &[StressRow
     for p in &policies {
         _ = write!(md, "\n| {p} |");
         for r in rows.iter().filter(|r| r.policy == *p) {
-            _ = write!(md, " {:.1}% reached, {:.2} lost/100", r.reached_pct, r.lost_per_100);
+            _ = write!(
+                md,
+                " {:.1}% reached, {:.2} lost/100, {:.2e} ≤ {:.2e} LOS/FH",
+                r.reached_pct, r.lost_per_100, r.los_per_flight_hour, r.los_bound_per_flight_hour
+            );
             if let Some(o) = r.override_pct {
                 _ = write!(md, ", {o:.1}% overridden");
             }
@@ -138,6 +144,10 @@ fn write(args: &StressArgs, base: &Scenario, levels: &[Level], rows: &[StressRow
             &(|r: &StressRow| r.reached_pct) as &dyn Fn(&StressRow) -> f64,
         ),
         ("lost", "aircraft lost to LOS per 100 flown", &|r: &StressRow| r.lost_per_100),
+        // Bounds span decades from the paper's density to four times it.
+        ("los-bound", "log10 of LOS per flight hour, 95 % upper bound", &|r: &StressRow| {
+            r.los_bound_per_flight_hour.log10()
+        }),
     ] {
         let data = series(f);
         let s: Vec<Series<'_>> = data.iter().map(|(n, p)| Series { name: n, points: p.clone() }).collect();

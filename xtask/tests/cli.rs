@@ -551,7 +551,7 @@ fn stress_tables_every_policy_at_every_density() {
     // A header, then 4 policies (2 and 2 shielded) × 2 levels.
     assert_eq!(csv.lines().count(), 1 + 8, "{csv}");
     assert!(csv.lines().any(|l| l.starts_with("hold + shield(mvp),1.0,2.0,12,1,")), "{csv}");
-    for f in ["stress-a.md", "stress-a-reached.png", "stress-a-lost.svg"] {
+    for f in ["stress-a.md", "stress-a-reached.png", "stress-a-lost.svg", "stress-a-los-bound.svg"] {
         assert!(dir.join(f).exists(), "{f}");
     }
     let (ok, _, err) = xtask(&["stress", "--levels", "2-1x50", "--out", dir.to_str().unwrap()]);
