@@ -247,6 +247,8 @@ fn recipe_tables(runs: &[Run], b: &Baselines<'_>) -> Result<String> {
 /// One recipe run's standing, for the summary line.
 #[derive(Debug, Clone, Copy)]
 struct Standing {
+    /// The run's training budget, episodes.
+    episodes: u64,
     minus_mvp: f64,
     minus_rule: f64,
     of_planner: f64,
@@ -257,7 +259,8 @@ struct Standing {
 
 /// The recipe on every sector it was tested on, against the baselines and
 /// the planner, alone and shielded, with a summary line counted from the
-/// rows (one row per run; the summary takes each sector's median run).
+/// rows (one row per run; the summary takes each sector's median seed and
+/// its worst, at the shortest budget the sector was trained on).
 fn recipe_table(runs: &[&Run], b: &Baselines<'_>) -> Result<String> {
     let ((base, base_dir), (warn, warn_dir), (plan, plan_dir)) = (b.base, b.warn, b.plan);
     let mut md = String::from(
@@ -289,6 +292,7 @@ fn recipe_table(runs: &[&Run], b: &Baselines<'_>) -> Result<String> {
             None => f64::NAN,
         };
         by_sector.entry(s).or_default().push(Standing {
+            episodes: run.episodes,
             minus_mvp: learned - mvp,
             minus_rule: learned - rule,
             of_planner: learned / ceiling,
@@ -327,18 +331,41 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
-/// The summary line over sectors, each sector's median run standing for it
-/// (`None` with no sector).
+/// The summary line over sectors (`None` with no sector). A sector stands
+/// by its runs at the shortest budget it was trained on (the recipe's one
+/// budget where every sector has it): their median seed, and, where some
+/// sector has more than one seed, their worst beside it.
 fn summary(by_sector: &BTreeMap<&str, Vec<Standing>>) -> Option<String> {
     if by_sector.is_empty() {
         return None;
     }
-    let of = |field: fn(&Standing) -> f64| -> Vec<f64> {
-        by_sector.values().map(|runs| median(runs.iter().map(field).collect())).collect()
+    let seeds: Vec<Vec<Standing>> = by_sector
+        .values()
+        .map(|runs| {
+            let shortest = runs.iter().map(|r| r.episodes).min();
+            runs.iter().filter(|r| Some(r.episodes) == shortest).copied().collect()
+        })
+        .collect();
+    let most = seeds.iter().map(Vec::len).max().unwrap_or(0);
+    // Per sector, its median seed's or its worst seed's value of `field`
+    // (NaN where a record is missing: it then counts for no side).
+    let of = |field: fn(&Standing) -> f64, worst: bool| -> Vec<f64> {
+        seeds
+            .iter()
+            .map(|runs| {
+                let v: Vec<f64> = runs.iter().map(field).collect();
+                if !worst {
+                    median(v)
+                } else if v.iter().any(|x| x.is_nan()) {
+                    f64::NAN
+                } else {
+                    v.into_iter().fold(f64::INFINITY, f64::min)
+                }
+            })
+            .collect()
     };
     // "k of n": n the sectors where the measure has its records.
-    let at_least = |field: fn(&Standing) -> f64| {
-        let v = of(field);
+    let count = |v: Vec<f64>| {
         let measured = v.iter().filter(|x| !x.is_nan()).count();
         let k = v.iter().filter(|&&x| x >= 0.0).count();
         if measured == v.len() {
@@ -347,8 +374,21 @@ fn summary(by_sector: &BTreeMap<&str, Vec<Standing>>) -> Option<String> {
             format!("{k} of the {measured} measured")
         }
     };
+    let at_least = |field: fn(&Standing) -> f64| {
+        let median_seed = count(of(field, false));
+        if most > 1 {
+            format!("{median_seed} (worst seed: {})", count(of(field, true)))
+        } else {
+            median_seed
+        }
+    };
+    let which = if most > 1 {
+        format!("each sector's median seed, up to {most} a sector, at its shortest budget")
+    } else {
+        "one seed a sector, at its shortest budget".to_owned()
+    };
     Some(format!(
-        "Over the {} sectors (each sector's median run): MAASA ≥ MVP on {}, ≥ the rule on {}, \
+        "Over the {} sectors ({which}): MAASA ≥ MVP on {}, ≥ the rule on {}, \
          ≥ the rule under the MVP shield on {}; under the MVP shield itself, ≥ the rule under it on {}; \
          median MAASA / planner {:.0} %.",
         by_sector.len(),
@@ -356,7 +396,7 @@ fn summary(by_sector: &BTreeMap<&str, Vec<Standing>>) -> Option<String> {
         at_least(|r| r.minus_rule),
         at_least(|r| r.minus_shielded_rule),
         at_least(|r| r.shielded_minus_shielded_rule),
-        100.0 * median(of(|r| r.of_planner))
+        100.0 * median(of(|r| r.of_planner, false))
     ))
 }
 
@@ -439,6 +479,7 @@ mod tests {
 
     fn standing(minus_mvp: f64, minus_rule: f64, of_planner: f64, shielded: f64) -> Standing {
         Standing {
+            episodes: 1000,
             minus_mvp,
             minus_rule,
             of_planner,
@@ -447,22 +488,35 @@ mod tests {
         }
     }
 
-    /// By hand: sector a's median of two runs is their mean (−0.5 − MVP:
+    /// By hand: sector a's median of two seeds is their mean (−0.5 − MVP:
     /// below; +1.0 − rule: above; 0.93 of the planner; its shielded
-    /// standing missing on one run, so NaN: not measured); b's one run
-    /// is level with MVP (≥ counts a tie) and below the rule; c is above
-    /// everything. Medians of planner shares 0.93, 0.97, 1.0: 97 %.
+    /// standing missing on one seed, so NaN: not measured), its worst seed
+    /// the lower (−1.5, +0.5); a third run of a, on a longer budget, is
+    /// left out; b's one run is level with MVP (≥ counts a tie) and below
+    /// the rule; c is above everything. Medians of planner shares 0.93,
+    /// 0.97, 1.0: 97 %.
     #[test]
-    fn the_summary_counts_each_sectors_median_run() {
+    fn the_summary_counts_each_sectors_median_and_worst_seed() {
         let mut by_sector = BTreeMap::new();
-        by_sector.insert("a", vec![standing(-1.5, 0.5, 0.92, f64::NAN), standing(0.5, 1.5, 0.94, 0.2)]);
+        let longer = Standing { episodes: 2000, ..standing(9.0, 9.0, 9.0, 9.0) };
+        by_sector
+            .insert("a", vec![standing(-1.5, 0.5, 0.92, f64::NAN), standing(0.5, 1.5, 0.94, 0.2), longer]);
         by_sector.insert("b", vec![standing(0.0, -0.25, 0.97, -0.1)]);
         by_sector.insert("c", vec![standing(2.0, 3.0, 1.0, 0.3)]);
         assert_eq!(
             summary(&by_sector).unwrap(),
-            "Over the 3 sectors (each sector's median run): MAASA ≥ MVP on 2, ≥ the rule on 2, \
-             ≥ the rule under the MVP shield on 2; under the MVP shield itself, ≥ the rule under it on 1 of the 2 measured; \
+            "Over the 3 sectors (each sector's median seed, up to 2 a sector, at its shortest budget): \
+             MAASA ≥ MVP on 2 (worst seed: 2), ≥ the rule on 2 (worst seed: 2), \
+             ≥ the rule under the MVP shield on 2 (worst seed: 1); \
+             under the MVP shield itself, ≥ the rule under it on 1 of the 2 measured (worst seed: 1 of the 2 measured); \
              median MAASA / planner 97 %."
+        );
+        by_sector.remove("a");
+        assert_eq!(
+            summary(&by_sector).unwrap(),
+            "Over the 2 sectors (one seed a sector, at its shortest budget): MAASA ≥ MVP on 2, ≥ the rule on 1, \
+             ≥ the rule under the MVP shield on 1; under the MVP shield itself, ≥ the rule under it on 1; \
+             median MAASA / planner 98 %."
         );
         assert_eq!(summary(&BTreeMap::new()), None);
     }
