@@ -153,6 +153,61 @@ pub fn encode(meta: &Meta, nets: &mut [CpuNet], opts: &mut [Adam]) -> Result<Vec
     safetensors::serialize(views, &metadata).map_err(|e| CheckpointError::Encode(e.to_string()))
 }
 
+/// The file bytes of a checkpoint of networks trained elsewhere (PyTorch,
+/// through the Python binding): `weights` one map a model, named and shaped
+/// as [`load`] gives them (`NAME.weight`, `NAME.bias`), of `framework` with
+/// `attention`, for the first `weights.len()` reward functions of Table III,
+/// "trained on" `scenario`. Its counters are 0 and its Adam moments zero:
+/// `eval` flies it, a training resumed from it starts Adam afresh. A
+/// missing, extra, mis-shaped or non-finite tensor is refused, naming it.
+pub fn encode_weights(
+    framework: Framework,
+    attention: Attention,
+    scenario: &str,
+    weights: &[NamedValues],
+) -> Result<Vec<u8>, CheckpointError> {
+    let bad = |reason: String| CheckpointError::Encode(reason);
+    let all = RewardParams::TABLE_III.len();
+    if !(1..=all).contains(&weights.len()) {
+        return Err(bad(format!(
+            "{} models given: 1 to {all} (the reward functions of Table III)",
+            weights.len()
+        )));
+    }
+    let dev = dfdx::tensor::Cpu::default();
+    let mut nets = Vec::with_capacity(weights.len());
+    for (m, w) in weights.iter().enumerate() {
+        let mut net: CpuNet = crate::Network::new(&dev).with_attention(attention);
+        let expected = export(&mut net);
+        if let Some(extra) = w.keys().find(|k| !expected.contains_key(*k)) {
+            return Err(bad(format!("model {m}: no parameter `{extra}` in this network")));
+        }
+        if let Some((name, i)) =
+            w.iter().find_map(|(n, (_, v))| v.iter().position(|x| !x.is_finite()).map(|i| (n, i)))
+        {
+            return Err(bad(format!("model {m}: tensor {name} holds {} at index {i}", w[name].1[i])));
+        }
+        let missing = import(&mut net, w);
+        if !missing.is_empty() {
+            return Err(bad(format!("model {m} lacks or mis-shapes {}", missing.join(", "))));
+        }
+        nets.push(net);
+    }
+    let mut opts: Vec<Adam> = nets.iter().map(|_| Adam::new(Default::default(), None)).collect();
+    let meta = Meta {
+        format: FORMAT_VERSION,
+        framework,
+        attention,
+        reward_functions: RewardParams::first(weights.len()),
+        scenario: scenario.to_owned(),
+        episode: 0,
+        updates: 0,
+        adam_steps: vec![0; weights.len()],
+        rng: rand::SeedableRng::seed_from_u64(0),
+    };
+    encode(&meta, &mut nets, &mut opts)
+}
+
 /// Reads and checks a checkpoint.
 pub fn load(path: &Path) -> Result<Checkpoint, CheckpointError> {
     let bytes =

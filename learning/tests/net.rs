@@ -343,3 +343,44 @@ fn the_reward_functions_keep_their_saved_name() {
     let back: agents::EnvConfig = serde_json::from_value(json).unwrap();
     assert_eq!(back, config);
 }
+
+/// Weights saved by `encode_weights` (as a network trained elsewhere is)
+/// load as they were given and fly as a policy; a missing, extra,
+/// mis-shaped or non-finite tensor is refused, naming it.
+#[test]
+fn weights_from_elsewhere_encode_to_a_checkpoint_that_loads_them() {
+    let dir = std::env::temp_dir().join(format!("learning-encode-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("trained.safetensors");
+    let mut t = Trainer::new(scenario(), tiny_config(1)).unwrap();
+    t.step().unwrap();
+    std::fs::write(&path, t.checkpoint().unwrap()).unwrap();
+    let trained = checkpoint::load(&path).unwrap();
+    let bytes =
+        checkpoint::encode_weights(Framework::Maasa, Attention::Scaled, "elsewhere", &trained.weights)
+            .unwrap();
+    let copy = dir.join("copy.safetensors");
+    std::fs::write(&copy, bytes).unwrap();
+    let loaded = checkpoint::load(&copy).unwrap();
+    assert_eq!(loaded.weights, trained.weights);
+    assert_eq!((loaded.meta.scenario.as_str(), loaded.meta.episode), ("elsewhere", 0));
+    assert_eq!(LearnedPolicy::load_all(&copy).unwrap().len(), trained.weights.len());
+    let refused = |w: &[learning::params::NamedValues]| {
+        checkpoint::encode_weights(Framework::Maasa, Attention::Scaled, "x", w).err().unwrap().to_string()
+    };
+    let name = trained.weights[0].keys().next().unwrap().clone();
+    let mut w = trained.weights.clone();
+    w[0].remove(&name);
+    assert!(refused(&w).contains(&format!("model 0 lacks or mis-shapes {name}")), "{}", refused(&w));
+    let mut w = trained.weights.clone();
+    w[0].get_mut(&name).unwrap().0.push(1);
+    assert!(refused(&w).contains(&name));
+    let mut w = trained.weights.clone();
+    w[0].insert("nowhere.weight".into(), (vec![1], vec![0.0]));
+    assert!(refused(&w).contains("no parameter `nowhere.weight`"));
+    let mut w = trained.weights.clone();
+    w[0].get_mut(&name).unwrap().1[2] = f32::NAN;
+    assert!(refused(&w).contains(&format!("tensor {name} holds NaN at index 2")));
+    assert!(refused(&[]).contains("0 models given"));
+    std::fs::remove_dir_all(dir).ok();
+}

@@ -7,7 +7,8 @@ its docs). ``Network`` runs a program on NumPy (float64: a reference for the
 Rust float32 pass) and ``torch_module`` builds a ``torch.nn.Module`` that runs
 the same steps, its parameters named as in our checkpoints. Both read the
 weights of a safetensors checkpoint written by ``cargo xtask train``
-(``load_checkpoint``); ``tests/test_network.py`` checks NumPy against the
+(``load_checkpoint``), and ``save_checkpoint`` writes weights trained here
+as one that ``cargo xtask eval`` flies; ``tests/test_network.py`` checks NumPy against the
 Rust network on random batches (and PyTorch, where torch is installed).
 
 Inputs are laid out as ``VecEnv`` lays them out: ``own`` ``(B, 8)``,
@@ -51,6 +52,35 @@ def load_checkpoint(path: str) -> tuple[dict[str, Any], list[dict[str, np.ndarra
                 continue
             models.setdefault(int(head[len("model"):]), {})[name] = f.get_tensor(key)
     return meta, [models[m] for m in sorted(models)]
+
+
+def save_checkpoint(
+    path: str,
+    weights: list[dict[str, np.ndarray]],
+    framework: str = "maasa",
+    attention: str = "scaled",
+    scenario: str = "elsewhere",
+) -> None:
+    """Writes ``weights`` (one dict a model, as ``load_checkpoint`` gives
+    them or ``checkpoint_weights()`` of ``torch_module``) as our checkpoint:
+    ``cargo xtask eval --policy PATH`` and ``Policy.load(PATH)`` fly it.
+    The file is written whole or not at all (a temporary file renamed)."""
+    import os
+    import tempfile
+
+    as_f32 = [{k: np.ascontiguousarray(v, dtype=np.float32) for k, v in w.items()} for w in weights]
+    data = _core.encode_checkpoint(as_f32, framework, attention, scenario)
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        os.unlink(tmp)
+        raise
 
 
 def program_of(meta: dict[str, Any]) -> dict[str, Any]:

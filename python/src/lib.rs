@@ -781,6 +781,42 @@ fn network_program(framework: &str, attention: &str) -> PyResult<String> {
     Ok(serde_json::to_string(&learning::program::program(f, a)).expect("a program serialises"))
 }
 
+/// The bytes of a checkpoint of networks trained elsewhere
+/// (`learning::checkpoint::encode_weights`): `weights` one dict a model,
+/// `NAME.weight` / `NAME.bias` to float32 arrays, as `load_checkpoint`
+/// gives them; refused, naming the tensor, where one is missing, extra,
+/// mis-shaped or not finite.
+#[pyfunction]
+#[pyo3(signature = (weights, framework="maasa", attention="scaled", scenario="elsewhere"))]
+fn encode_checkpoint<'py>(
+    py: Python<'py>,
+    weights: Vec<std::collections::HashMap<String, numpy::PyReadonlyArrayDyn<'py, f32>>>,
+    framework: &str,
+    attention: &str,
+    scenario: &str,
+) -> PyResult<Bound<'py, pyo3::types::PyBytes>> {
+    let f = framework
+        .parse::<learning::Framework>()
+        .map_err(|_| value_error(format!("unknown framework `{framework}`: expected maasa or d2mav-a")))?;
+    let a = attention
+        .parse::<learning::Attention>()
+        .map_err(|_| value_error(format!("unknown attention `{attention}`: expected scaled or authors")))?;
+    let named: Vec<learning::params::NamedValues> = weights
+        .iter()
+        .map(|model| {
+            model
+                .iter()
+                .map(|(name, array)| {
+                    let array = array.as_array();
+                    (name.clone(), (array.shape().to_vec(), array.iter().copied().collect()))
+                })
+                .collect()
+        })
+        .collect();
+    let bytes = learning::checkpoint::encode_weights(f, a, scenario, &named).map_err(value_error)?;
+    Ok(pyo3::types::PyBytes::new(py, &bytes))
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<VecEnv>()?;
@@ -788,6 +824,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(episode_seed, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(network_program, m)?)?;
+    m.add_function(wrap_pyfunction!(encode_checkpoint, m)?)?;
     m.add("TEST_SEED_BASE", eval::TEST_SEED_BASE)?;
     m.add("OWNSHIP_FEATURES", OWNSHIP_FEATURES)?;
     m.add("INTRUDER_FEATURES", INTRUDER_FEATURES)?;

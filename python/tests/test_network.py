@@ -2,6 +2,8 @@
 Rust network, on the weights of checkpoints `cargo xtask train` wrote, for
 both frameworks and both attention forms."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -99,6 +101,17 @@ def test_torch_gives_the_rust_networks_outputs(run):
             np.testing.assert_allclose(v.numpy(), value, atol=1e-5, rtol=1e-5)
             if framework == "maasa":
                 np.testing.assert_allclose(i.numpy(), intent, atol=1e-5, rtol=0)
+    # Changed in PyTorch, saved as our checkpoint, flown by Rust as changed.
+    with torch.no_grad():
+        module.layers["fc2"].bias.add_(0.25)
+    saved = out.parent / "changed-in-torch.safetensors"
+    network.save_checkpoint(str(saved), [module.checkpoint_weights()] + models[1:], framework, meta.get("attention", "scaled"))
+    own, intruders, mask = next(batches(np.random.default_rng(10), 2))
+    with torch.no_grad():
+        p, v, _ = module(own, intruders, mask)
+    probs, value, _ = maasa_env.Policy.load(saved).forward(0, own, intruders, mask)
+    np.testing.assert_allclose(p.numpy(), probs, atol=1e-5, rtol=0)
+    np.testing.assert_allclose(v.numpy(), value, atol=1e-5, rtol=1e-5)
 
 
 def test_bad_names_models_and_inputs_are_refused(run):
@@ -114,3 +127,52 @@ def test_bad_names_models_and_inputs_are_refused(run):
     own[0, 0] = np.nan
     with pytest.raises(ValueError, match="must be finite"):
         network.Network.from_checkpoint(weights)(own, intruders, mask)
+
+
+def test_saved_weights_load_and_fly_as_the_rust_policy(run, tmp_path):
+    """Weights saved from Python (as a network trained there would be) load
+    back unchanged, give the same forward in Rust, and `cargo xtask eval`
+    flies them on the same episodes as the checkpoint they came from."""
+    framework, attention, out = run
+    policy = maasa_env.Policy.load(out)
+    meta, models = network.load_checkpoint(policy.weights)
+    saved = tmp_path / "from-python.safetensors"
+    network.save_checkpoint(str(saved), models, framework, attention, scenario="tiny")
+    meta2, models2 = network.load_checkpoint(str(saved))
+    assert (meta2["framework"], meta2.get("attention", "scaled"), meta2["scenario"]) == (framework, attention, "tiny")
+    for a, b in zip(models, models2):
+        assert a.keys() == b.keys()
+        for k in a:
+            np.testing.assert_array_equal(a[k], b[k])
+    again = maasa_env.Policy.load(saved)
+    own, intruders, mask = next(batches(np.random.default_rng(4), 2))
+    for got, want in zip(again.forward(1, own, intruders, mask), policy.forward(1, own, intruders, mask)):
+        if want is None:
+            assert got is None
+        else:
+            np.testing.assert_array_equal(got, want)
+    sector = out.parent / "tiny.toml"
+    flown = [json.loads(xtask("eval", "--scenario", str(sector), "--policy", str(p), "--episodes", "2", "--json"))
+             for p in (policy.weights, saved)]
+    for field in ("mean_score", "aircraft_lost", "los_pairs", "mean_delay_s", "min_separation_nmi"):
+        assert flown[0][field] == flown[1][field], field
+
+
+def test_bad_weights_are_refused_by_name_and_nothing_is_written(run, tmp_path):
+    _, _, out = run
+    _, models = network.load_checkpoint(maasa_env.Policy.load(out).weights)
+    target = tmp_path / "bad.safetensors"
+    name = sorted(models[0])[0]
+    broken = [dict(m) for m in models]
+    del broken[0][name]
+    with pytest.raises(ValueError, match=f"model 0 lacks or mis-shapes {name}"):
+        network.save_checkpoint(str(target), broken)
+    broken = [dict(m) for m in models]
+    broken[1] = dict(broken[1], **{"nowhere.weight": np.zeros(3)})
+    with pytest.raises(ValueError, match="model 1: no parameter `nowhere.weight`"):
+        network.save_checkpoint(str(target), broken)
+    broken = [dict(m) for m in models]
+    broken[0][name] = np.full_like(broken[0][name], np.inf)
+    with pytest.raises(ValueError, match=f"tensor {name} holds inf"):
+        network.save_checkpoint(str(target), broken)
+    assert list(tmp_path.iterdir()) == []
