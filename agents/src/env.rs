@@ -176,6 +176,8 @@ pub struct Env {
     /// Scratch: the advisory and distribution each aircraft took, by simulator index.
     taken: Vec<(SpeedAdvisory, Option<[f32; 3]>)>,
     done: bool,
+    /// The episode's seed.
+    seed: u64,
 }
 
 /// The random stream for model assignment (arrivals use stream 0 via the scenario).
@@ -210,6 +212,7 @@ impl Env {
             transition: Transition::default(),
             taken: Vec::new(),
             done: true,
+            seed: 0,
         })
     }
 
@@ -270,6 +273,7 @@ impl Env {
 
     /// Starts the episode with this seed: its traffic is `scenario.arrivals(seed)`.
     pub fn reset(&mut self, seed: u64) -> &Observation {
+        self.seed = seed;
         self.rng = ChaCha8Rng::seed_from_u64(seed);
         self.rng.set_stream(MODEL_STREAM);
         self.model_of.clear();
@@ -291,6 +295,9 @@ impl Env {
             |id| model_of[id.0 as usize] as usize,
             &mut self.obs,
         );
+        for g in &mut self.obs.groups {
+            g.episode = self.seed;
+        }
     }
 
     /// Applies one advisory per agent, flies the decision step, and returns

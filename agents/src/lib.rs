@@ -32,6 +32,7 @@ pub use env::{
 };
 pub use mvp::MvpPolicy;
 pub use obs::{feature, IntruderRule, Kinematics, ModelBatch, Normalisation, Observation, Visibility};
+pub use planner::{PlanCache, PlannerPolicy};
 pub use policy::{HoldPolicy, Policy, RandomPolicy, Resolver, RulePolicy};
 pub use record::{
     observe_episode, record_episode, AircraftState, EpisodeObserver, EpisodeRecord, EpisodeRecorder, Flight,
@@ -39,4 +40,4 @@ pub use record::{
 };
 pub use reward::RewardParams;
 pub use rows::{ObsRows, INTRUDER_FEATURES, OWNSHIP_FEATURES};
-pub use shield::{Fallback, Override, Shield, ShieldSpec, Substitution};
+pub use shield::{Fallback, Override, Shield, ShieldSpec, Shields, Substitution};

@@ -269,6 +269,15 @@ pub struct ModelBatch {
     pub intruder_ids: Vec<AircraftId>,
     /// Simulator index of each intruder row's aircraft.
     pub intruder_sim_index: Vec<u32>,
+    /// The episode's seed (its traffic is `scenario.arrivals(episode)`).
+    pub episode: u64,
+    /// Simulated time, s.
+    pub time: f64,
+    /// Each agent as the simulator flies it (route, schedule, speed), in the
+    /// order of the rows: privileged, for centralised references that plan
+    /// from the episode's whole traffic ([`crate::planner::PlannerPolicy`]);
+    /// no learned policy reads it.
+    pub aircraft: Vec<Aircraft>,
 }
 
 impl ModelBatch {
@@ -289,6 +298,7 @@ impl ModelBatch {
         self.rows.clear();
         self.intruder_ids.clear();
         self.intruder_sim_index.clear();
+        self.aircraft.clear();
     }
 }
 
@@ -381,7 +391,8 @@ pub(crate) struct Encoder {
 }
 
 impl Encoder {
-    /// Encodes the simulator's aircraft into `obs`; `model_of` gives each aircraft's model.
+    /// Encodes the simulator's aircraft into `obs` (the batches' `episode`
+    /// is the caller's to set); `model_of` gives each aircraft's model.
     pub(crate) fn encode(
         &mut self,
         sim: &Simulator,
@@ -396,6 +407,7 @@ impl Encoder {
         obs.groups.resize_with(norm.models, ModelBatch::default);
         for (m, g) in obs.groups.iter_mut().enumerate() {
             g.clear(m);
+            g.time = sim.time();
         }
         obs.norm = Some(*norm);
         obs.time = sim.time();
@@ -408,6 +420,7 @@ impl Encoder {
             let g = &mut obs.groups[m];
             g.agents.push(own.id);
             g.sim_index.push(index(i));
+            g.aircraft.push(*own);
             norm.kinematics(sector, own, &mut g.rows.own);
             g.rows.own.push(to_f32(norm.separation / norm.intruder_radius));
             g.rows.own.push(norm.model(m));

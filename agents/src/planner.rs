@@ -21,7 +21,9 @@
 //! fewest aircraft, the nominal speed on ties).
 //!
 //! Flown with the same traffic, the plan loses exactly the aircraft its last
-//! check lost. It is a feasible plan, not an optimum: the score it reaches
+//! check lost. [`PlannerPolicy`] flies it as any policy is flown (`eval`,
+//! `replay`, `safety`, `stress`, a shield's fallback, a kickstart teacher),
+//! planning each episode from the batch's privileged view of the traffic. It is a feasible plan, not an optimum: the score it reaches
 //! is a lower bound on the best any speed-only controller could do (a
 //! controller that changes speed more than once per flight, or plans all
 //! aircraft jointly, may do better), and an unresolved aircraft is one this
@@ -38,10 +40,14 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-use crate::policy::towards;
+use crate::obs::{ModelBatch, Normalisation};
+use crate::policy::{towards, Policy};
 use airspace::{Aircraft, Arrival, Simulator, SpeedAdvisory};
+use rand::RngCore;
 use scenarios::Scenario;
 use serde::Serialize;
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex, OnceLock, Weak};
 
 /// How long after its entry a two-phase candidate holds its first speed, s
 /// (1, 2, 4 and 8 min).
@@ -106,6 +112,77 @@ impl Plan {
             .iter()
             .position(|&(route, at)| route == aircraft.route && at == aircraft.scheduled)?;
         Some(towards(aircraft.speed, self.targets[k].at(now - aircraft.entered), self.half_step))
+    }
+}
+
+/// The plans of one scenario's episodes, shared by the policies that fly
+/// them (one a model, on any thread): each episode is planned once, by the
+/// first to ask, and kept while a policy flies it.
+#[derive(Clone, Default)]
+pub struct PlanCache {
+    plans: Arc<Mutex<HashMap<u64, Weak<OnceLock<Plan>>>>>,
+}
+
+impl PlanCache {
+    /// The cell of episode `seed`'s plan, shared with every policy flying it.
+    fn cell(&self, seed: u64) -> Arc<OnceLock<Plan>> {
+        // A poisoned lock only means a planning thread panicked; the map is still whole.
+        let mut plans = self.plans.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        if let Some(cell) = plans.get(&seed).and_then(Weak::upgrade) {
+            return cell;
+        }
+        plans.retain(|_, w| w.strong_count() > 0);
+        let cell = Arc::new(OnceLock::new());
+        plans.insert(seed, Arc::downgrade(&cell));
+        cell
+    }
+}
+
+/// The planner as a [`Policy`]: each agent steers to its planned speed
+/// ([`Plan::advisory`]), the episode planned from the batch's privileged
+/// view ([`ModelBatch::episode`], [`ModelBatch::aircraft`]). Not a
+/// controller an aircraft could run: a reference that knows the future
+/// traffic.
+pub struct PlannerPolicy {
+    scenario: Arc<Scenario>,
+    plans: PlanCache,
+    flying: Option<(u64, Arc<OnceLock<Plan>>)>,
+}
+
+impl PlannerPolicy {
+    /// The planner of `scenario`'s episodes, sharing `plans` with the
+    /// other models' planners.
+    pub fn new(scenario: Arc<Scenario>, plans: PlanCache) -> Self {
+        Self { scenario, plans, flying: None }
+    }
+}
+
+impl Policy for PlannerPolicy {
+    fn name(&self) -> String {
+        "planner".into()
+    }
+
+    fn act(
+        &mut self,
+        batch: &ModelBatch,
+        _norm: &Normalisation,
+        _rng: &mut dyn RngCore,
+        actions: &mut [SpeedAdvisory],
+        _probs: Option<&mut [[f32; 3]]>,
+    ) -> bool {
+        if batch.is_empty() {
+            return false;
+        }
+        let seed = batch.episode;
+        let cell = match &self.flying {
+            Some((s, cell)) if *s == seed => cell,
+            _ => &self.flying.insert((seed, self.plans.cell(seed))).1,
+        };
+        let plan = cell.get_or_init(|| plan_episode(&self.scenario, seed));
+        for (a, aircraft) in actions.iter_mut().zip(&batch.aircraft) {
+            *a = plan.advisory(aircraft, batch.time).unwrap_or(SpeedAdvisory::Hold);
+        }
+        false
     }
 }
 
@@ -307,6 +384,27 @@ mod tests {
             lost += events.aircraft_lost();
         }
         assert_eq!((goals, lost), (plan.score, plan.lost));
+    }
+
+    /// Flown through the environment by one [`PlannerPolicy`] a model, the
+    /// plan loses what it lost when planned, and is planned once.
+    #[test]
+    fn the_planner_policy_flies_the_plan_in_the_environment() {
+        let s = Scenario::builtin("c").unwrap();
+        let plans = PlanCache::default();
+        let shared = Arc::new(s.clone());
+        let mut env = crate::Env::new(s.clone(), crate::EnvConfig::default()).unwrap();
+        let mut policies: Vec<Box<dyn Policy>> = (0..3)
+            .map(|_| Box::new(PlannerPolicy::new(shared.clone(), plans.clone())) as Box<dyn Policy>)
+            .collect();
+        for seed in [5, 6] {
+            let record = crate::record_episode(&mut env, &mut policies, seed);
+            let plan = plan_episode(&s, seed);
+            assert_eq!((record.score(), record.aircraft_lost()), (plan.score, plan.lost), "seed {seed}");
+        }
+        // Seed 5's plan is dropped once no policy flies it.
+        let live = plans.plans.lock().unwrap().values().filter(|w| w.strong_count() > 0).count();
+        assert_eq!(live, 1);
     }
 
     #[test]

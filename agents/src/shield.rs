@@ -23,12 +23,15 @@
 //! [`Policy::take_shield_counts`] gives the decisions and overrides so far.
 
 use crate::obs::{Kinematics, ModelBatch, Normalisation};
+use crate::planner::{PlanCache, PlannerPolicy};
 use crate::policy::{Policy, RulePolicy};
 use crate::MvpPolicy;
 use airspace::separation::{encounter, Motion};
 use airspace::{AircraftId, SpeedAdvisory};
 use glam::DVec2;
 use rand::RngCore;
+use scenarios::Scenario;
+use std::sync::Arc;
 
 /// One substituted advisory.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -99,17 +102,21 @@ pub enum Fallback {
     Mvp,
     /// [`RulePolicy`].
     Rule,
+    /// [`PlannerPolicy`]: the centralised plan of the episode's whole
+    /// traffic (privileged: a reference, not an onboard fallback).
+    Planner,
 }
 
 /// A shield by name, as command lines and the Python binding take it:
-/// `FALLBACK[:RULE]`, the fallback `mvp` or `rule` and the [`Substitution`]
-/// by its name (default `later-loss`).
+/// `FALLBACK[:RULE]`, the fallback `mvp`, `rule` or `planner` and the
+/// [`Substitution`] by its name (default `later-loss`).
 ///
 /// ```
 /// use agents::{Fallback, ShieldSpec, Substitution};
 /// let spec: ShieldSpec = "mvp:always".parse().unwrap();
 /// assert_eq!(spec, ShieldSpec { fallback: Fallback::Mvp, substitution: Substitution::Always });
 /// assert_eq!("rule".parse::<ShieldSpec>().unwrap().substitution, Substitution::LaterLoss);
+/// assert_eq!("planner".parse::<ShieldSpec>().unwrap().fallback, Fallback::Planner);
 /// assert!("mvp:sometimes".parse::<ShieldSpec>().is_err());
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -121,11 +128,44 @@ pub struct ShieldSpec {
 }
 
 impl ShieldSpec {
-    /// `inner` under this shield, the fallback returning to `nominal_speed` (m/s).
-    pub fn wrap(self, inner: Box<dyn Policy>, nominal_speed: f64) -> Shield {
-        let fallback: Box<dyn Policy> = match self.fallback {
-            Fallback::Mvp => Box::new(MvpPolicy::new(nominal_speed)),
-            Fallback::Rule => Box::new(RulePolicy::new(nominal_speed)),
+    /// This shield for the policies flying `scenario` (a planner fallback
+    /// plans each episode once for all of them).
+    pub fn for_scenario(self, scenario: &Scenario) -> Shields {
+        let nominal = scenario.performance.speed_initial;
+        let fallback = match self.fallback {
+            Fallback::Mvp => Fallbacks::Mvp(nominal),
+            Fallback::Rule => Fallbacks::Rule(nominal),
+            Fallback::Planner => Fallbacks::Planner(Arc::new(scenario.clone()), PlanCache::default()),
+        };
+        Shields { fallback, substitution: self.substitution }
+    }
+}
+
+/// A [`ShieldSpec`] for one scenario's policies ([`ShieldSpec::for_scenario`]).
+pub struct Shields {
+    fallback: Fallbacks,
+    substitution: Substitution,
+}
+
+/// What makes each shield's fallback.
+enum Fallbacks {
+    /// MVP returning to this speed, m/s.
+    Mvp(f64),
+    /// The rule returning to this speed, m/s.
+    Rule(f64),
+    /// The planner of this scenario, its plans shared.
+    Planner(Arc<Scenario>, PlanCache),
+}
+
+impl Shields {
+    /// `inner` under the shield.
+    pub fn wrap(&self, inner: Box<dyn Policy>) -> Shield {
+        let fallback: Box<dyn Policy> = match &self.fallback {
+            Fallbacks::Mvp(nominal) => Box::new(MvpPolicy::new(*nominal)),
+            Fallbacks::Rule(nominal) => Box::new(RulePolicy::new(*nominal)),
+            Fallbacks::Planner(scenario, plans) => {
+                Box::new(PlannerPolicy::new(scenario.clone(), plans.clone()))
+            }
         };
         Shield::new(inner, fallback).with_substitution(self.substitution)
     }
@@ -139,9 +179,10 @@ impl std::str::FromStr for ShieldSpec {
         let fallback = match fallback {
             "mvp" => Fallback::Mvp,
             "rule" => Fallback::Rule,
+            "planner" => Fallback::Planner,
             other => {
                 return Err(format!(
-                    "unknown shield `{s}`: expected FALLBACK[:RULE], the fallback mvp or rule (not `{other}`)"
+                    "unknown shield `{s}`: expected FALLBACK[:RULE], the fallback mvp, rule or planner (not `{other}`)"
                 ))
             }
         };

@@ -33,13 +33,13 @@
 //! assert_eq!(kept.coef_at(1_000), 0.2);
 //! ```
 
-use agents::planner::{plan_episode, Plan};
-use agents::{Env, MvpPolicy, Policy, RulePolicy, Shield};
+use agents::{Env, MvpPolicy, PlanCache, PlannerPolicy, Policy, RulePolicy, Shield};
 use airspace::SpeedAdvisory;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use scenarios::Scenario;
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// The controller whose advisories a kickstarted learner is pulled towards.
 #[derive(strum::IntoStaticStr, strum::EnumString, strum::VariantArray)]
@@ -68,14 +68,11 @@ impl Teacher {
     }
 }
 
-/// A teacher at work in one environment: the policy it runs, or the plan
-/// of the episode being played.
+/// A teacher at work in one environment: the policy it runs.
 pub struct Teaching {
-    teacher: Teacher,
-    policy: Option<Box<dyn Policy>>,
-    plan: Option<Plan>,
+    policy: Box<dyn Policy>,
     advice: Vec<SpeedAdvisory>,
-    // The rule and MVP draw nothing from it: they are deterministic.
+    // The rule, MVP and the planner draw nothing from it: they are deterministic.
     rng: ChaCha8Rng,
 }
 
@@ -83,23 +80,18 @@ impl Teaching {
     /// `teacher` for episodes of `scenario`.
     pub fn new(teacher: Teacher, scenario: &Scenario) -> Self {
         let nominal = scenario.performance.speed_initial;
-        let policy: Option<Box<dyn Policy>> = match teacher {
-            Teacher::Rule => Some(Box::new(RulePolicy::new(nominal))),
-            Teacher::Mvp => Some(Box::new(MvpPolicy::new(nominal))),
-            Teacher::ShieldedRule => Some(Box::new(Shield::new(
-                Box::new(RulePolicy::new(nominal)),
-                Box::new(MvpPolicy::new(nominal)),
-            ))),
-            Teacher::Planner => None,
+        let policy: Box<dyn Policy> = match teacher {
+            Teacher::Rule => Box::new(RulePolicy::new(nominal)),
+            Teacher::Mvp => Box::new(MvpPolicy::new(nominal)),
+            Teacher::ShieldedRule => {
+                Box::new(Shield::new(Box::new(RulePolicy::new(nominal)), Box::new(MvpPolicy::new(nominal))))
+            }
+            // One planner for every model's agents: each episode is planned once.
+            Teacher::Planner => {
+                Box::new(PlannerPolicy::new(Arc::new(scenario.clone()), PlanCache::default()))
+            }
         };
-        Self { teacher, policy, plan: None, advice: Vec::new(), rng: ChaCha8Rng::seed_from_u64(0) }
-    }
-
-    /// A new episode, `seed`, of `env`'s scenario (the planner plans it).
-    pub fn reset(&mut self, env: &Env, seed: u64) {
-        if self.teacher == Teacher::Planner {
-            self.plan = Some(plan_episode(env.scenario(), seed));
-        }
+        Self { policy, advice: Vec::new(), rng: ChaCha8Rng::seed_from_u64(0) }
     }
 
     /// The teacher's advisories for model `model`'s agents in `env`'s
@@ -108,15 +100,7 @@ impl Teaching {
         let batch = &env.observation().groups[model];
         self.advice.clear();
         self.advice.resize(batch.len(), SpeedAdvisory::Hold);
-        if let Some(p) = self.policy.as_mut() {
-            p.act(batch, env.normalisation(), &mut self.rng, &mut self.advice, None);
-        } else if let Some(plan) = &self.plan {
-            let sim = env.sim();
-            for (a, id) in self.advice.iter_mut().zip(&batch.agents) {
-                let aircraft = sim.aircraft().iter().find(|x| x.id == *id);
-                *a = aircraft.and_then(|x| plan.advisory(x, sim.time())).unwrap_or(SpeedAdvisory::Hold);
-            }
-        }
+        self.policy.act(batch, env.normalisation(), &mut self.rng, &mut self.advice, None);
         &self.advice
     }
 }
@@ -174,7 +158,6 @@ mod tests {
         let mut decisions = Decisions::default();
         let (mut overrides, mut kept) = (0, 0);
         env.reset(7);
-        teaching.reset(&env, 7);
         while !env.is_done() {
             decisions.resize_for(env.observation());
             for g in 0..env.observation().groups.len() {

@@ -152,12 +152,8 @@ pub fn play_lockstep<R: Rng>(
     let mut eps: Vec<Episode> = envs
         .iter_mut()
         .zip(seeds)
-        .enumerate()
-        .map(|(e, (env, &seed))| {
+        .map(|(env, &seed)| {
             env.reset(seed);
-            if let Some(t) = teachers.get_mut(e) {
-                t.reset(env, seed);
-            }
             Episode {
                 seed,
                 samples: vec![Samples::default(); models],

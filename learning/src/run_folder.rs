@@ -19,10 +19,11 @@
 //! ```
 
 use crate::{CheckpointError, LearnedPolicy, Precision, PrecisionUnavailable};
-use agents::{EnvConfig, HoldPolicy, MvpPolicy, Policy, RandomPolicy, RulePolicy};
+use agents::{EnvConfig, HoldPolicy, MvpPolicy, PlanCache, PlannerPolicy, Policy, RandomPolicy, RulePolicy};
 use scenarios::Scenario;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use thiserror::Error;
 
 /// The checkpoint's file name inside a run folder.
@@ -37,8 +38,9 @@ pub const CONFIG: &str = "config.json";
 pub const LOG: &str = "episodes.csv";
 
 /// The baselines' names: a name here is the baseline, even where a file or
-/// folder of that name exists.
-pub const BASELINES: [&str; 4] = ["random", "hold", "rule", "mvp"];
+/// folder of that name exists. `planner` is the centralised reference
+/// (`agents::planner`), privileged: it knows the episode's whole traffic.
+pub const BASELINES: [&str; 5] = ["random", "hold", "rule", "mvp", "planner"];
 
 /// Makes one policy per model.
 pub type Factory = Box<dyn Fn(usize) -> Box<dyn Policy> + Sync>;
@@ -48,7 +50,7 @@ pub type Factory = Box<dyn Fn(usize) -> Box<dyn Policy> + Sync>;
 pub enum PolicyError {
     /// Neither a baseline nor an existing file or folder.
     #[error(
-        "unknown policy `{0}`: expected random, hold, rule, mvp, a training run folder or a checkpoint file"
+        "unknown policy `{0}`: expected random, hold, rule, mvp, planner, a training run folder or a checkpoint file"
     )]
     Unknown(String),
     /// The checkpoint cannot be read.
@@ -108,6 +110,10 @@ pub fn policies(
         "hold" => Box::new(|_| Box::new(HoldPolicy)),
         "rule" => Box::new(move |_| Box::new(RulePolicy::new(nominal))),
         "mvp" => Box::new(move |_| Box::new(MvpPolicy::new(nominal))),
+        "planner" => {
+            let (scenario, plans) = (Arc::new(scenario.clone()), PlanCache::default());
+            Box::new(move |_| Box::new(PlannerPolicy::new(scenario.clone(), plans.clone())))
+        }
         path if Path::new(path).exists() => {
             let file = weights_file(Path::new(path));
             let mut learned = LearnedPolicy::load_all(&file)?

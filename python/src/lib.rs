@@ -463,11 +463,11 @@ impl VecEnv {
             return Err(value_error(format!("los_reward must be finite, got {}", config.los_reward)));
         }
         let (n, k) = (scenario.traffic.aircraft, config.max_intruders);
-        let nominal = scenario.performance.speed_initial;
         let spec = shield.map(str::parse::<ShieldSpec>).transpose().map_err(value_error)?;
         let shields = |models: usize| -> Vec<Shield> {
             spec.map_or(Vec::new(), |s| {
-                (0..models).map(|_| s.wrap(Box::new(PythonActions), nominal)).collect()
+                let shields = s.for_scenario(&scenario);
+                (0..models).map(|_| shields.wrap(Box::new(PythonActions))).collect()
             })
         };
         let lanes = (0..num_envs)
@@ -693,8 +693,8 @@ fn evaluate(
         Err(e) => return Err(value_error(e)),
         Ok(None) => make,
         Ok(Some(spec)) => {
-            let nominal = scenario.performance.speed_initial;
-            Box::new(move |m| Box::new(spec.wrap(make(m), nominal)))
+            let shields = spec.for_scenario(&scenario);
+            Box::new(move |m| Box::new(shields.wrap(make(m))))
         }
     };
     let baseline = learning::run_folder::BASELINES.contains(&policy) || policy == "python";

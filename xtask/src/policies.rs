@@ -20,7 +20,7 @@ pub fn reward_functions(models: usize) -> Result<Vec<agents::RewardParams>> {
 
 pub use learning::run_folder::{weights_file, Factory, BASELINES};
 
-/// `random`, `hold`, `rule`, `mvp`, a folder written by `cargo xtask train`
+/// `random`, `hold`, `rule`, `mvp`, `planner`, a folder written by `cargo xtask train`
 /// or a checkpoint file (`learning::run_folder::policies`).
 pub fn factory(
     name: &str,
@@ -28,20 +28,14 @@ pub fn factory(
     models: usize,
     (greedy, precision): (bool, Precision),
 ) -> Result<Factory> {
-    let make = learning::run_folder::policies(name, scenario, models, greedy, precision);
-    make.map_err(|e| match e {
-        learning::run_folder::PolicyError::Unknown(_) => {
-            anyhow::anyhow!("{e} (eval also takes planner)")
-        }
-        e => e.into(),
-    })
+    Ok(learning::run_folder::policies(name, scenario, models, greedy, precision)?)
 }
 
 /// `make`'s policies under the shield `spec` names ([`ShieldSpec`]: `mvp`, `mvp:always`, ...).
 pub fn shielded(make: Factory, spec: &str, scenario: &Scenario) -> Result<Factory> {
-    let nominal = scenario.performance.speed_initial;
     let spec: ShieldSpec = spec.parse().map_err(|e| anyhow::anyhow!("--shield: {e}"))?;
-    Ok(Box::new(move |m| Box::new(spec.wrap(make(m), nominal))))
+    let shields = spec.for_scenario(scenario);
+    Ok(Box::new(move |m| Box::new(shields.wrap(make(m)))))
 }
 
 /// A command's choice of policy: `--policy`, `--shield`, `--models`,
