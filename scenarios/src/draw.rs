@@ -3,7 +3,7 @@
 
 use crate::Scenario;
 use airspace::units::nmi;
-use airspace::IntersectionKind;
+use airspace::{IntersectionKind, Sector};
 use glam::DVec2;
 use svg::node::element::{
     path::Data, Circle, Definitions, Group, Line, Marker, Path, Polygon, Rectangle as Rect, Text,
@@ -83,10 +83,23 @@ pub fn draw_svg_with(
     scenario: &Scenario,
     overlay: impl FnOnce(&dyn Fn(DVec2) -> (f64, f64)) -> String,
 ) -> String {
-    let sector = &scenario.sector;
     let frame = MapFrame::of(scenario);
-    let (scale, height) = (frame.scale, frame.height);
+    let y = frame.height - 25.0;
+    let svg = page(scenario, &frame)
+        .add(routes(&scenario.sector, &frame))
+        .add(intersections(&scenario.sector, &frame))
+        .add(scale_bar(&frame, y))
+        .add(legend(y))
+        .to_string();
+    let extra = overlay(&|p| frame.px(p));
+    match svg.trim_end().strip_suffix("</svg>") {
+        Some(body) if !extra.is_empty() => format!("{body}{extra}\n</svg>"),
+        _ => svg,
+    }
+}
 
+/// The page: its size, the arrowhead marker, a white ground and the title.
+fn page(scenario: &Scenario, frame: &MapFrame) -> Document {
     let arrowhead = Marker::new()
         .set("id", "arrowhead")
         .set("viewBox", "0 0 10 10")
@@ -96,10 +109,10 @@ pub fn draw_svg_with(
         .set("markerHeight", 7)
         .set("orient", "auto-start-reverse")
         .add(Polygon::new().set("points", "0,0 10,5 0,10").set("fill", "context-stroke"));
-    let mut doc = Document::new()
-        .set("viewBox", (0, 0, WIDTH, height))
+    Document::new()
+        .set("viewBox", (0, 0, WIDTH, frame.height))
         .set("width", WIDTH)
-        .set("height", height)
+        .set("height", frame.height)
         .set("font-family", "sans-serif")
         .add(Definitions::new().add(arrowhead))
         .add(Rect::new().set("width", "100%").set("height", "100%").set("fill", "white"))
@@ -108,8 +121,12 @@ pub fn draw_svg_with(
                 .set("x", MARGIN)
                 .set("y", 30)
                 .set("font-size", 16),
-        );
+        )
+}
 
+/// Each route: its polyline with an arrowhead at the exit, a direction
+/// arrow halfway along and its name at the entry, in its colour.
+fn routes(sector: &Sector, frame: &MapFrame) -> Group {
     let mut routes = Group::new().set("id", "routes");
     for (i, r) in sector.routes().iter().enumerate() {
         let colour = PALETTE[i % PALETTE.len()];
@@ -149,8 +166,11 @@ pub fn draw_svg_with(
                 .set("fill", colour),
         );
     }
-    doc = doc.add(routes);
+    routes
+}
 
+/// A ring at each crossing, a diamond at each merge.
+fn intersections(sector: &Sector, frame: &MapFrame) -> Group {
     let mut marks = Group::new().set("id", "intersections");
     for x in sector.intersections() {
         let (cx, cy) = frame.px(x.point);
@@ -177,17 +197,22 @@ pub fn draw_svg_with(
             ),
         };
     }
-    doc = doc.add(marks);
+    marks
+}
 
-    // Scale bar: the round number of nmi nearest a fifth of the drawing's width.
-    let target_nmi = (WIDTH - 2.0 * MARGIN) / 5.0 / (scale * nmi(1.0));
+/// A scale bar at height `y`: the round number of nmi nearest a fifth of
+/// the drawing's width.
+fn scale_bar(frame: &MapFrame, y: f64) -> Group {
+    let target_nmi = (WIDTH - 2.0 * MARGIN) / 5.0 / (frame.scale * nmi(1.0));
     let bar_nmi = [1.0, 2.0, 5.0, 10.0, 20.0, 25.0, 50.0, 100.0, 200.0, 500.0]
         .into_iter()
         .min_by(|a, b| (a - target_nmi).abs().total_cmp(&(b - target_nmi).abs()))
         .expect("non-empty");
-    let bar_px = bar_nmi * nmi(1.0) * scale;
-    let y = height - 25.0;
-    let bar = Group::new()
+    let bar_px = bar_nmi * nmi(1.0) * frame.scale;
+    let tick = |x: f64| {
+        Line::new().set("x1", x).set("y1", y - 6.0).set("x2", x).set("y2", y + 6.0).set("stroke", "black")
+    };
+    Group::new()
         .set("id", "scale-bar")
         .add(
             Line::new()
@@ -198,29 +223,19 @@ pub fn draw_svg_with(
                 .set("stroke", "black")
                 .set("stroke-width", 3),
         )
-        .add(
-            Line::new()
-                .set("x1", MARGIN)
-                .set("y1", y - 6.0)
-                .set("x2", MARGIN)
-                .set("y2", y + 6.0)
-                .set("stroke", "black"),
-        )
-        .add(
-            Line::new()
-                .set("x1", MARGIN + bar_px)
-                .set("y1", y - 6.0)
-                .set("x2", MARGIN + bar_px)
-                .set("y2", y + 6.0)
-                .set("stroke", "black"),
-        )
+        .add(tick(MARGIN))
+        .add(tick(MARGIN + bar_px))
         .add(
             Text::new(format!("{bar_nmi} nmi"))
                 .set("x", MARGIN + bar_px + 8.0)
                 .set("y", y + 5.0)
                 .set("font-size", 13),
-        );
-    let legend = Group::new()
+        )
+}
+
+/// The legend of the intersection marks, at height `y`.
+fn legend(y: f64) -> Group {
+    Group::new()
         .set("id", "legend")
         .add(
             Circle::new()
@@ -240,11 +255,5 @@ pub fn draw_svg_with(
                 .set("height", 12)
                 .set("transform", format!("translate({},{y}) rotate(45)", WIDTH - 130.0)),
         )
-        .add(Text::new("merge").set("x", WIDTH - 116.0).set("y", y + 5.0).set("font-size", 13));
-    let extra = overlay(&|p| frame.px(p));
-    let svg = doc.add(bar).add(legend).to_string();
-    match svg.trim_end().strip_suffix("</svg>") {
-        Some(body) if !extra.is_empty() => format!("{body}{extra}\n</svg>"),
-        _ => svg,
-    }
+        .add(Text::new("merge").set("x", WIDTH - 116.0).set("y", y + 5.0).set("font-size", 13))
 }
