@@ -17,7 +17,7 @@ use std::time::{Duration, Instant};
 const TIME_LIMIT: Duration = Duration::from_secs(20);
 
 /// Degenerate values of flags and operands.
-const VALUES: [&str; 24] = [
+const VALUES: [&str; 25] = [
     "",
     " ",
     "0",
@@ -42,6 +42,8 @@ const VALUES: [&str; 24] = [
     "DIR",
     "DIR/tiny.toml",
     "DIR/run/config.json",
+    // A policy, shield fallback and teacher that plans from the whole traffic.
+    "planner",
 ];
 
 /// Flags a hostile change may add, with a value from [`VALUES`].
