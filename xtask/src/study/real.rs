@@ -77,25 +77,46 @@ fn get<'a>(records: &'a BTreeMap<String, Record>, dir: &Path, stem: &str) -> Res
     records.get(stem).with_context(|| format!("{} has no {stem}.json", dir.display()))
 }
 
-/// The five tables, as Markdown.
+/// The five tables, as Markdown: baselines, warnings, training runs,
+/// kickstarting, and the recipe a table a teacher.
 pub fn tables(records: &Path) -> Result<String> {
     let (base_dir, warn_dir, plan_dir) =
         (records.join("real-baselines"), records.join("real-warnings"), records.join("real-planner"));
     let (base, warn, plan) = (folder(&base_dir)?, folder(&warn_dir)?, folder(&plan_dir)?);
+    let b = Baselines { base: (&base, &base_dir), warn: (&warn, &warn_dir), plan: (&plan, &plan_dir) };
     let sectors: Vec<String> =
         warn.keys().filter_map(|k| k.strip_suffix("-hold-zones")).map(str::to_owned).collect();
     if sectors.is_empty() {
         bail!("{} has no S-hold-zones.json record", warn_dir.display());
     }
-    let mut md = String::new();
+    let runs_dir = records.join("real-learning");
+    let runs = sorted_entries(&runs_dir)?
+        .into_iter()
+        .filter(|p| p.is_dir())
+        .map(|p| Run::read(&p))
+        .collect::<Result<Vec<_>>>()?;
+    Ok([
+        baselines_table(&sectors, &b)?,
+        warnings_table(&sectors, &b)?,
+        runs_table(&runs)?,
+        kickstart_table(&runs, &b)?,
+        recipe_tables(&runs, &b)?,
+    ]
+    .join("\n"))
+}
 
-    md.push_str("| sector | Hold | Random | rule | MVP | rule under the MVP shield | planner | MVP lost | planner lost (unresolved) | MVP / planner delay, s |\n");
-    md.push_str("|---|---|---|---|---|---|---|---|---|---|\n");
-    for s in &sectors {
-        let hold = get(&warn, &warn_dir, &format!("{s}-hold-reachable"))?;
-        let mvp = get(&warn, &warn_dir, &format!("{s}-mvp-reachable"))?;
-        let random = get(&base, &base_dir, &format!("{s}-random"))?;
-        let rule = get(&base, &base_dir, &format!("{s}-rule"))?;
+/// Every sector's baselines and the planner.
+fn baselines_table(sectors: &[String], b: &Baselines<'_>) -> Result<String> {
+    let ((base, base_dir), (warn, warn_dir), (plan, _)) = (b.base, b.warn, b.plan);
+    let mut md = String::from(
+        "| sector | Hold | Random | rule | MVP | rule under the MVP shield | planner | MVP lost | planner lost (unresolved) | MVP / planner delay, s |\n\
+         |---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for s in sectors {
+        let hold = get(warn, warn_dir, &format!("{s}-hold-reachable"))?;
+        let mvp = get(warn, warn_dir, &format!("{s}-mvp-reachable"))?;
+        let random = get(base, base_dir, &format!("{s}-random"))?;
+        let rule = get(base, base_dir, &format!("{s}-rule"))?;
         let planner = match plan.get(&format!("{s}-planner")) {
             Some(p) => [
                 format!("{:.2}", p.num("/mean_score")?),
@@ -122,18 +143,25 @@ pub fn tables(records: &Path) -> Result<String> {
             planner[2],
         );
     }
+    Ok(md)
+}
 
-    md.push_str("\n| sector | LOS pairs | both airborne ≥ 3 min | late, paper | late, reachable | late, zones | MVP: paper / reachable / zones |\n");
-    md.push_str("|---|---|---|---|---|---|---|\n");
+/// Hold's losses by warning time under each intruder rule, and MVP's score under each.
+fn warnings_table(sectors: &[String], b: &Baselines<'_>) -> Result<String> {
+    let (warn, warn_dir) = b.warn;
+    let mut md = String::from(
+        "| sector | LOS pairs | both airborne ≥ 3 min | late, paper | late, reachable | late, zones | MVP: paper / reachable / zones |\n\
+         |---|---|---|---|---|---|---|\n",
+    );
     let (mut late_total, mut long_total, mut pairs_total) = ([0u64; 3], 0, 0);
-    for s in &sectors {
-        let zones = get(&warn, &warn_dir, &format!("{s}-hold-zones"))?;
+    for s in sectors {
+        let zones = get(warn, warn_dir, &format!("{s}-hold-zones"))?;
         let mut late = [0u64; 3];
         let mut mvp = Vec::new();
         for (i, r) in RULES.iter().enumerate() {
-            late[i] = get(&warn, &warn_dir, &format!("{s}-hold-{r}"))?.count("/warnings/late")?;
+            late[i] = get(warn, warn_dir, &format!("{s}-hold-{r}"))?.count("/warnings/late")?;
             late_total[i] += late[i];
-            mvp.push(format!("{:.2}", get(&warn, &warn_dir, &format!("{s}-mvp-{r}"))?.num("/mean_score")?));
+            mvp.push(format!("{:.2}", get(warn, warn_dir, &format!("{s}-mvp-{r}"))?.num("/mean_score")?));
         }
         let (pairs, long) = (zones.count("/warnings/losses")?, zones.count("/warnings/airborne_long")?);
         pairs_total += pairs;
@@ -155,16 +183,16 @@ pub fn tables(records: &Path) -> Result<String> {
         share(late_total[1]),
         late_total[2]
     );
+    Ok(md)
+}
 
-    let runs_dir = records.join("real-learning");
-    let runs = sorted_entries(&runs_dir)?
-        .into_iter()
-        .filter(|p| p.is_dir())
-        .map(|p| Run::read(&p))
-        .collect::<Result<Vec<_>>>()?;
-    md.push_str("\n| run | training score per 100 episodes | best 150-ep. rolling mean (episode) | test: score, aircraft lost, delay s |\n");
-    md.push_str("|---|---|---|---|\n");
-    for run in &runs {
+/// Every training run: its training score a block, its best window, its test.
+fn runs_table(runs: &[Run]) -> Result<String> {
+    let mut md = String::from(
+        "| run | training score per 100 episodes | best 150-ep. rolling mean (episode) | test: score, aircraft lost, delay s |\n\
+         |---|---|---|---|\n",
+    );
+    for run in runs {
         let blocks: Vec<String> = run
             .scores
             .chunks(BLOCK)
@@ -180,9 +208,16 @@ pub fn tables(records: &Path) -> Result<String> {
             run.best.count("/episode")? + 1
         );
     }
+    Ok(md)
+}
 
-    md.push_str("\n| sector | rule | MVP | planner | plain PPO, test (seed) | kickstarted, test: score, lost, delay s (run) |\n");
-    md.push_str("|---|---|---|---|---|---|\n");
+/// Plain PPO against kickstarted runs, on the sectors with a kickstarted run.
+fn kickstart_table(runs: &[Run], b: &Baselines<'_>) -> Result<String> {
+    let ((base, base_dir), (warn, warn_dir), (plan, plan_dir)) = (b.base, b.warn, b.plan);
+    let mut md = String::from(
+        "| sector | rule | MVP | planner | plain PPO, test (seed) | kickstarted, test: score, lost, delay s (run) |\n\
+         |---|---|---|---|---|---|\n",
+    );
     let mut by_sector: BTreeMap<&str, (Vec<&Run>, Vec<&Run>)> = BTreeMap::new();
     for run in runs.iter().filter(|r| r.test.is_some()) {
         let entry = by_sector.entry(run.sector.as_str()).or_default();
@@ -206,17 +241,13 @@ pub fn tables(records: &Path) -> Result<String> {
         let _ = writeln!(
             md,
             "| {s} | {:.2} | {:.2} | {:.2} | {} | {} |",
-            get(&base, &base_dir, &format!("{s}-rule"))?.num("/mean_score")?,
-            get(&warn, &warn_dir, &format!("{s}-mvp-reachable"))?.num("/mean_score")?,
-            get(&plan, &plan_dir, &format!("{s}-planner"))?.num("/mean_score")?,
+            get(base, base_dir, &format!("{s}-rule"))?.num("/mean_score")?,
+            get(warn, warn_dir, &format!("{s}-mvp-reachable"))?.num("/mean_score")?,
+            get(plan, plan_dir, &format!("{s}-planner"))?.num("/mean_score")?,
             if plain.is_empty() { "—".to_string() } else { plain.join(", ") },
             kicked.join("; ")
         );
     }
-    md.push('\n');
-    let baselines =
-        Baselines { base: (&base, &base_dir), warn: (&warn, &warn_dir), plan: (&plan, &plan_dir) };
-    md.push_str(&recipe_tables(&runs, &baselines)?);
     Ok(md)
 }
 
