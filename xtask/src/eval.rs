@@ -68,7 +68,9 @@ pub fn run(args: EvalArgs) -> Result<()> {
             format!("unknown --los-detection `{d}`: expected exact or intruders-at-steps")
         })?;
     }
-    if args.policy == "planner" {
+    // The planner alone is summed up from its plans (with the arrivals it
+    // left unresolved); under a shield it flies as any policy.
+    if args.policy == "planner" && args.shield.is_none() {
         return planner(&args, &scenario);
     }
     let choice = crate::policies::Choice {
@@ -160,9 +162,6 @@ pub fn planner_test(scenario: &Scenario, episodes: usize, seed: u64) -> PlannerT
 }
 
 fn planner(args: &EvalArgs, scenario: &Scenario) -> Result<()> {
-    if args.shield.is_some() {
-        anyhow::bail!("--shield: the planner flies its own plan; a shield cannot override it");
-    }
     let t = planner_test(scenario, args.episodes, args.seed);
     let out = PlannerOutput {
         scenario: &scenario.name,
