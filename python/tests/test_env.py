@@ -225,12 +225,24 @@ def xtask(*args):
     ("mvp", {"episodes": 4}, ["--episodes", "4"]),
     ("rule", {"episodes": 3, "shield": "mvp", "los_detection": "intruders-at-steps"},
      ["--episodes", "3", "--shield", "mvp", "--los-detection", "intruders-at-steps"]),
+    ("hold", {"episodes": 2, "shield": "planner"}, ["--episodes", "2", "--shield", "planner"]),
 ])
 def test_evaluate_gives_the_command_lines_numbers_for_a_baseline(policy, kwargs, flags):
     rust = json.loads(xtask("eval", "--scenario", "a", "--policy", policy, "--json", *flags))
     assert maasa_env.evaluate("a", policy, **kwargs) == rust
     # The record says the shield it flew under, and leaves it out when alone.
     assert rust.get("shield") == kwargs.get("shield")
+
+
+def test_the_planner_flown_as_a_policy_loses_what_its_plans_lose():
+    """`evaluate` flies the planner through the environment; `cargo xtask
+    eval --policy planner` sums up its plans: the same aircraft reach their
+    goal and are lost (on a real sector, where it does lose some)."""
+    sector = str(ROOT / "scenarios" / "data" / "real" / "jp-central.toml")
+    plans = json.loads(xtask("eval", "--scenario", sector, "--policy", "planner", "--episodes", "3", "--json"))
+    flown = maasa_env.evaluate(sector, "planner", episodes=3)
+    assert plans["aircraft_lost"] > 0
+    assert (flown["mean_score"], flown["aircraft_lost"]) == (plans["mean_score"], plans["aircraft_lost"])
 
 
 def test_evaluate_gives_the_command_lines_numbers_for_a_trained_run(tmp_path):
