@@ -101,7 +101,8 @@ pub fn run(args: SafetyArgs) -> Result<()> {
         precision: args.precision.value,
     };
     let crate::policies::Flight { make, env: config } = choice.flight(&scenario, &args.sight)?;
-    let hold = crate::policies::factory("hold", &scenario, args.models, (false, args.precision.value))?;
+    // The same episodes without resolutions, for the domino effect.
+    let hold: crate::policies::Factory = Box::new(|_| Box::new(agents::HoldPolicy));
     let settings = Settings {
         scenario: scenario.name.clone(),
         policy: args.policy.clone(),
