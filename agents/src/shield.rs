@@ -17,7 +17,10 @@
 //! When a loss is predicted under the proposal, [`Substitution`] decides
 //! whether the fallback's advisory is flown: always (the simplex pattern as
 //! written), or only when the same prediction says the fallback's advisory
-//! keeps separation, or when it at least puts the loss later.
+//! keeps separation, or when it at least puts the loss later. With a hold
+//! ([`Shield::hold_s`]), an aircraft once handed to the fallback keeps
+//! flying it for that long, so that the policy cannot undo a resolution
+//! the next decision (0, the default: decided afresh at every decision).
 //!
 //! Every override is recorded (aircraft, decision, proposed, substituted);
 //! [`Policy::take_shield_counts`] gives the decisions and overrides so far.
@@ -108,16 +111,19 @@ pub enum Fallback {
 }
 
 /// A shield by name, as command lines and the Python binding take it:
-/// `FALLBACK[:RULE]`, the fallback `mvp`, `rule` or `planner` and the
-/// [`Substitution`] by its name (default `later-loss`).
+/// `FALLBACK[:RULE[:HOLD]]`, the fallback `mvp`, `rule` or `planner`, the
+/// [`Substitution`] by its name (default `later-loss`) and the hold after
+/// an override in whole seconds (default 0).
 ///
 /// ```
 /// use agents::{Fallback, ShieldSpec, Substitution};
 /// let spec: ShieldSpec = "mvp:always".parse().unwrap();
-/// assert_eq!(spec, ShieldSpec { fallback: Fallback::Mvp, substitution: Substitution::Always });
+/// assert_eq!(spec, ShieldSpec { fallback: Fallback::Mvp, substitution: Substitution::Always, hold_s: 0 });
 /// assert_eq!("rule".parse::<ShieldSpec>().unwrap().substitution, Substitution::LaterLoss);
 /// assert_eq!("planner".parse::<ShieldSpec>().unwrap().fallback, Fallback::Planner);
+/// assert_eq!("mvp:later-loss:120".parse::<ShieldSpec>().unwrap().hold_s, 120);
 /// assert!("mvp:sometimes".parse::<ShieldSpec>().is_err());
+/// assert!("mvp:always:-5".parse::<ShieldSpec>().is_err());
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ShieldSpec {
@@ -125,6 +131,8 @@ pub struct ShieldSpec {
     pub fallback: Fallback,
     /// When it does.
     pub substitution: Substitution,
+    /// How long an aircraft keeps flying the fallback after an override, s.
+    pub hold_s: u32,
 }
 
 impl ShieldSpec {
@@ -137,7 +145,7 @@ impl ShieldSpec {
             Fallback::Rule => Fallbacks::Rule(nominal),
             Fallback::Planner => Fallbacks::Planner(Arc::new(scenario.clone()), PlanCache::default()),
         };
-        Shields { fallback, substitution: self.substitution }
+        Shields { fallback, substitution: self.substitution, hold_s: self.hold_s }
     }
 }
 
@@ -145,6 +153,7 @@ impl ShieldSpec {
 pub struct Shields {
     fallback: Fallbacks,
     substitution: Substitution,
+    hold_s: u32,
 }
 
 /// What makes each shield's fallback.
@@ -167,7 +176,9 @@ impl Shields {
                 Box::new(PlannerPolicy::new(scenario.clone(), plans.clone()))
             }
         };
-        Shield::new(inner, fallback).with_substitution(self.substitution)
+        let mut shield = Shield::new(inner, fallback).with_substitution(self.substitution);
+        shield.hold_s = f64::from(self.hold_s);
+        shield
     }
 }
 
@@ -175,18 +186,28 @@ impl std::str::FromStr for ShieldSpec {
     type Err = String;
 
     fn from_str(s: &str) -> Result<Self, String> {
-        let (fallback, rule) = s.split_once(':').unwrap_or((s, Substitution::default().name()));
+        let mut parts = s.splitn(3, ':');
+        let fallback = parts.next().unwrap_or_default();
+        let rule = parts.next().unwrap_or(Substitution::default().name());
+        let hold_s = match parts.next() {
+            None => 0,
+            Some(h) => h.parse::<u32>().map_err(|_| {
+                format!(
+                    "shield `{s}`: the hold after an override must be whole seconds, 0 or more (not `{h}`)"
+                )
+            })?,
+        };
         let fallback = match fallback {
             "mvp" => Fallback::Mvp,
             "rule" => Fallback::Rule,
             "planner" => Fallback::Planner,
             other => {
                 return Err(format!(
-                    "unknown shield `{s}`: expected FALLBACK[:RULE], the fallback mvp, rule or planner (not `{other}`)"
+                    "unknown shield `{s}`: expected FALLBACK[:RULE[:HOLD]], the fallback mvp, rule or planner (not `{other}`)"
                 ))
             }
         };
-        Ok(Self { fallback, substitution: rule.parse()? })
+        Ok(Self { fallback, substitution: rule.parse()?, hold_s })
     }
 }
 
@@ -200,6 +221,13 @@ pub struct Shield {
     pub margin: f64,
     /// When a predicted loss makes it fly the fallback's advisory.
     pub substitution: Substitution,
+    /// How long an aircraft keeps flying the fallback after an override, s
+    /// (0: every decision is the substitution rule's afresh).
+    pub hold_s: f64,
+    /// Until when each aircraft of the episode flies the fallback, by id.
+    held_until: Vec<f64>,
+    /// The episode `held_until` is of.
+    episode: Option<u64>,
     decisions: u64,
     overrides: Vec<Override>,
     counted: (u64, u64),
@@ -220,6 +248,9 @@ impl Shield {
             lookahead: 300.0,
             margin: 1.05,
             substitution: Substitution::default(),
+            hold_s: 0.0,
+            held_until: Vec::new(),
+            episode: None,
             decisions: 0,
             overrides: Vec::new(),
             counted: (0, 0),
@@ -315,14 +346,28 @@ impl Policy for Shield {
         self.fallback.act(batch, norm, rng, &mut self.scratch, None);
         self.last.clear();
         self.last.resize(actions.len(), false);
+        // Aircraft ids start again from 0 each episode.
+        if self.episode != Some(batch.episode) {
+            self.episode = Some(batch.episode);
+            self.held_until.clear();
+        }
         for (k, a) in actions.iter_mut().enumerate() {
             let decision = self.decisions;
             self.decisions += 1;
             let safe = self.scratch[k];
+            let id = batch.agents[k].0 as usize;
+            let held = self.held_until.get(id).is_some_and(|&until| batch.time < until);
             let substitute = *a != safe
-                && self.predicted_loss(batch, norm, k, *a).is_some_and(|t| {
-                    self.substitution.substitutes(t, || self.predicted_loss(batch, norm, k, safe))
-                });
+                && (held
+                    || self.predicted_loss(batch, norm, k, *a).is_some_and(|t| {
+                        self.substitution.substitutes(t, || self.predicted_loss(batch, norm, k, safe))
+                    }));
+            if substitute && !held && self.hold_s > 0.0 {
+                if self.held_until.len() <= id {
+                    self.held_until.resize(id + 1, f64::NEG_INFINITY);
+                }
+                self.held_until[id] = batch.time + self.hold_s;
+            }
             if substitute {
                 self.overrides.push(Override {
                     aircraft: batch.agents[k],

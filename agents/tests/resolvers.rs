@@ -200,3 +200,43 @@ fn an_episode_record_marks_every_override() {
     assert!(overrides > 0, "Hold on C needs the shield");
     assert_eq!(marked, overrides);
 }
+
+/// With a hold, an aircraft handed to the fallback keeps flying it until the
+/// hold ends, even where the policy's own advisory is no longer predicted to
+/// lose separation; a new episode (whose ids start again) holds nobody.
+#[test]
+fn a_held_override_keeps_the_fallback_until_the_hold_ends() {
+    let n = norm();
+    let v = n.performance.speed_initial;
+    let at = |mut b: ModelBatch, episode: u64, time: f64| {
+        b.episode = episode;
+        b.time = time;
+        b
+    };
+    // Slower than nominal, nobody near: MVP returns to its nominal speed
+    // (accelerate); Hold keeps the speed and is predicted to keep separation.
+    let slow_clear = encounter(
+        row(&n, DVec2::new(0.0, -20_000.0), 0.0, v - 10.0),
+        row(&n, DVec2::new(-30_000.0, 0.0), FRAC_PI_2, v),
+        &n,
+    );
+    let fly = |shield: &mut Shield, b: &ModelBatch| {
+        let mut actions = [SpeedAdvisory::Hold];
+        let mut rng = rand::rngs::mock::StepRng::new(0, 1);
+        shield.act(b, &n, &mut rng, &mut actions, None);
+        actions[0]
+    };
+    let mut held = Shield::new(Box::new(HoldPolicy), Box::new(MvpPolicy::new(v)));
+    held.hold_s = 60.0;
+    assert_eq!(fly(&mut held, &at(crossing(&n, 20_000.0, 19_000.0), 0, 0.0)), SpeedAdvisory::Decelerate);
+    assert_eq!(fly(&mut held, &at(slow_clear.clone(), 0, 12.0)), SpeedAdvisory::Accelerate);
+    assert_eq!(fly(&mut held, &at(slow_clear.clone(), 0, 60.0)), SpeedAdvisory::Hold);
+    assert_eq!(held.take_shield_counts(), Some((3, 2)));
+    // Held in episode 1 from t = 0; episode 2's aircraft 0 is another aircraft.
+    fly(&mut held, &at(crossing(&n, 20_000.0, 19_000.0), 1, 0.0));
+    assert_eq!(fly(&mut held, &at(slow_clear.clone(), 2, 12.0)), SpeedAdvisory::Hold);
+    // Without a hold the same decision is Hold's.
+    let mut afresh = Shield::new(Box::new(HoldPolicy), Box::new(MvpPolicy::new(v)));
+    fly(&mut afresh, &at(crossing(&n, 20_000.0, 19_000.0), 0, 0.0));
+    assert_eq!(fly(&mut afresh, &at(slow_clear, 0, 12.0)), SpeedAdvisory::Hold);
+}
