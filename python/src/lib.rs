@@ -764,7 +764,17 @@ fn episode_seed(base: u64, i: u64) -> u64 {
     seed_of(base, i)
 }
 
-/// The Rust side of `maasa_env`.
+/// A network's framework and attention by name, checked.
+fn network_form(framework: &str, attention: &str) -> PyResult<(learning::Framework, learning::Attention)> {
+    let f = framework
+        .parse::<learning::Framework>()
+        .map_err(|_| value_error(format!("unknown framework `{framework}`: expected maasa or d2mav-a")))?;
+    let a = attention
+        .parse::<learning::Attention>()
+        .map_err(|_| value_error(format!("unknown attention `{attention}`: expected scaled or authors")))?;
+    Ok((f, a))
+}
+
 /// The network of `framework` (`"maasa"` or `"d2mav-a"`) with `attention`
 /// (`"scaled"` or `"authors"`) as data, JSON ([`learning::program`]): its
 /// layers and its forward pass recorded from the Rust pass, for
@@ -772,12 +782,7 @@ fn episode_seed(base: u64, i: u64) -> u64 {
 #[pyfunction]
 #[pyo3(signature = (framework="maasa", attention="scaled"))]
 fn network_program(framework: &str, attention: &str) -> PyResult<String> {
-    let f = framework
-        .parse::<learning::Framework>()
-        .map_err(|_| value_error(format!("unknown framework `{framework}`: expected maasa or d2mav-a")))?;
-    let a = attention
-        .parse::<learning::Attention>()
-        .map_err(|_| value_error(format!("unknown attention `{attention}`: expected scaled or authors")))?;
+    let (f, a) = network_form(framework, attention)?;
     Ok(serde_json::to_string(&learning::program::program(f, a)).expect("a program serialises"))
 }
 
@@ -795,12 +800,7 @@ fn encode_checkpoint<'py>(
     attention: &str,
     scenario: &str,
 ) -> PyResult<Bound<'py, pyo3::types::PyBytes>> {
-    let f = framework
-        .parse::<learning::Framework>()
-        .map_err(|_| value_error(format!("unknown framework `{framework}`: expected maasa or d2mav-a")))?;
-    let a = attention
-        .parse::<learning::Attention>()
-        .map_err(|_| value_error(format!("unknown attention `{attention}`: expected scaled or authors")))?;
+    let (f, a) = network_form(framework, attention)?;
     let named: Vec<learning::params::NamedValues> = weights
         .iter()
         .map(|model| {
@@ -817,6 +817,7 @@ fn encode_checkpoint<'py>(
     Ok(pyo3::types::PyBytes::new(py, &bytes))
 }
 
+/// The Rust side of `maasa_env`.
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<VecEnv>()?;
