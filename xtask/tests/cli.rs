@@ -623,11 +623,12 @@ fn hostile_command_lines_are_clear_errors() {
     let (ok, _, err) = xtask(&["reproduce", "--profile", "smoke", "--jobs", "0", "--out", o]);
     assert!(!ok && err.contains("--jobs must be 1 to 1024, got 0"), "{err}");
     for (shield, says) in [
-        ("tcas", "unknown shield `tcas`: expected FALLBACK[:RULE]"),
+        ("tcas", "unknown shield `tcas`: expected FALLBACK[:RULE[:HOLD]], the fallback mvp, rule or planner"),
         (
             "mvp:sometimes",
             "unknown shield substitution `sometimes`: expected always, fallback-safe, later-loss",
         ),
+        ("mvp:always:-5", "the hold after an override must be whole seconds, 0 or more (not `-5`)"),
     ] {
         let (ok, _, err) = xtask(&["eval", "--scenario", "a", "--policy", "hold", "--shield", shield]);
         assert!(!ok && err.contains("--shield") && err.contains(says), "{err}");
