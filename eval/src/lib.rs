@@ -87,7 +87,7 @@ pub struct Summary {
     pub policy: String,
     /// The weights file tested, for a learned policy.
     pub weights: Option<String>,
-    /// The shield it flew under, as given (`FALLBACK[:RULE]`); left out
+    /// The shield it flew under, as given (`FALLBACK[:RULE[:HOLD]]`); left out
     /// when it flew alone.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub shield: Option<String>,

@@ -29,12 +29,13 @@ pub struct EvalArgs {
     /// A learned policy takes its most likely advisory instead of sampling one.
     #[arg(long)]
     greedy: bool,
-    /// Fly the policy under a runtime-assurance shield, `FALLBACK[:RULE]`:
-    /// the fallback mvp or rule; where a loss of separation is predicted
-    /// under the proposed advisory, the fallback's is flown if the rule
-    /// agrees: later-loss (the default: where the fallback's advisory is
-    /// predicted to keep separation or to lose it later), fallback-safe
-    /// (only where it keeps it) or always.
+    /// Fly the policy under a runtime-assurance shield, `FALLBACK[:RULE[:HOLD]]`:
+    /// the fallback mvp, rule or planner; where a loss of separation is
+    /// predicted under the proposed advisory, the fallback's is flown if the
+    /// rule agrees: later-loss (the default: where the fallback's advisory
+    /// is predicted to keep separation or to lose it later), fallback-safe
+    /// (only where it keeps it) or always; HOLD: seconds an overridden
+    /// aircraft keeps flying the fallback (default 0).
     #[arg(long)]
     shield: Option<String>,
     /// Number of reward functions (R1..Rm of Table III).

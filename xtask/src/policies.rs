@@ -43,7 +43,7 @@ pub fn shielded(make: Factory, spec: &str, scenario: &Scenario) -> Result<Factor
 pub struct Choice<'a> {
     /// A baseline's name, a run folder or a checkpoint file.
     pub policy: &'a str,
-    /// The shield it flies under, `FALLBACK[:RULE]`, if any.
+    /// The shield it flies under, `FALLBACK[:RULE[:HOLD]]`, if any.
     pub shield: Option<&'a str>,
     /// How many reward functions (models) of Table III.
     pub models: usize,

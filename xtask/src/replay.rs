@@ -17,7 +17,7 @@ pub struct ReplayArgs {
     /// random, hold, rule, mvp, or a run folder of `cargo xtask train`.
     #[arg(long, default_value = "rule")]
     policy: String,
-    /// Fly the policy under this shield (`FALLBACK[:RULE]`, as `eval --shield`); its overrides are drawn.
+    /// Fly the policy under this shield (`FALLBACK[:RULE[:HOLD]]`, as `eval --shield`); its overrides are drawn.
     #[arg(long)]
     shield: Option<String>,
     /// Number of reward functions.

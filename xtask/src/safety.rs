@@ -25,7 +25,7 @@ pub struct SafetyArgs {
     /// random, hold, rule, mvp, a run folder of `cargo xtask train` or a checkpoint file.
     #[arg(long)]
     policy: String,
-    /// Fly the policy under this shield (`FALLBACK[:RULE]`, as `eval --shield`).
+    /// Fly the policy under this shield (`FALLBACK[:RULE[:HOLD]]`, as `eval --shield`).
     #[arg(long)]
     shield: Option<String>,
     /// What an agent sees; a run folder's own by default.

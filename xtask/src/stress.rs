@@ -21,7 +21,7 @@ pub struct StressArgs {
     /// Policies, comma-separated: random, hold, rule, mvp, or a training run folder.
     #[arg(long, value_delimiter = ',', default_value = "random,hold,rule,mvp")]
     policy: Vec<String>,
-    /// Also test each policy under this shield (`FALLBACK[:RULE]`, as `eval --shield`).
+    /// Also test each policy under this shield (`FALLBACK[:RULE[:HOLD]]`, as `eval --shield`).
     #[arg(long)]
     shield: Option<String>,
     /// Densities, comma-separated, each `MIN-MAXxAIRCRAFT` (inter-arrival window in minutes, aircraft per episode).
