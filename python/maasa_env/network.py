@@ -97,8 +97,8 @@ class _NumPy:
         return np.asarray(x, dtype=np.float64)
 
     @staticmethod
-    def zeros(shape, like):
-        return np.zeros(shape, dtype=like.dtype)
+    def mask(m, like):
+        return np.asarray(m, dtype=bool)
 
     @staticmethod
     def softmax(x):
@@ -106,8 +106,29 @@ class _NumPy:
         return e / e.sum(axis=-1, keepdims=True)
 
     @staticmethod
+    def masked_softmax(x, m):
+        top = np.where(m, x, -np.inf).max(axis=-1, keepdims=True, initial=-np.inf)
+        e = np.where(m, np.exp(np.where(m, x - np.where(np.isfinite(top), top, 0.0), 0.0)), 0.0)
+        total = e.sum(axis=-1, keepdims=True)
+        return e / np.where(total > 0, total, 1.0)
+
+    @staticmethod
     def tanh(x):
         return np.tanh(x)
+
+    @staticmethod
+    def finite(x):
+        return bool(np.isfinite(x).all())
+
+    @staticmethod
+    def leaky(x, slope):
+        return np.where(x >= 0, x, slope * x)
+
+    @staticmethod
+    def expand(x, keep, k):
+        out = np.zeros((x.shape[0], k, *x.shape[2:]), dtype=x.dtype)
+        out[:, keep] = x
+        return out
 
 
 class _Torch:
@@ -117,30 +138,59 @@ class _Torch:
         self.torch = torch
 
     def asarray(self, x):
-        return self.torch.as_tensor(np.asarray(x), dtype=self.torch.float32)
+        return self.torch.as_tensor(x, dtype=self.torch.float32)
 
-    def zeros(self, shape, like):
-        return self.torch.zeros(shape, dtype=like.dtype)
+    def mask(self, m, like):
+        return self.torch.as_tensor(m, dtype=self.torch.bool, device=like.device)
 
     def softmax(self, x):
         return self.torch.softmax(x, dim=-1)
 
+    def masked_softmax(self, x, m):
+        t = self.torch
+        zero = t.zeros_like(x)
+        if x.shape[-1] == 0:
+            return zero
+        top = t.where(m, x, t.full_like(x, -float("inf"))).amax(dim=-1, keepdim=True).detach()
+        top = t.where(t.isfinite(top), top, t.zeros_like(top))
+        e = t.where(m, t.exp(t.where(m, x - top, zero)), zero)
+        total = e.sum(dim=-1, keepdim=True)
+        return e / t.where(total > 0, total, t.ones_like(total))
+
     def tanh(self, x):
         return self.torch.tanh(x)
+
+    def finite(self, x):
+        return bool(self.torch.isfinite(x).all())
+
+    def leaky(self, x, slope):
+        return self.torch.nn.functional.leaky_relu(x, slope)
+
+    def expand(self, x, keep, k):
+        out = self.torch.zeros((x.shape[0], k, *x.shape[2:]), dtype=x.dtype, device=x.device)
+        out[:, keep] = x
+        return out
 
 
 def _run(prog, weight, bias, xp, own, intruders, mask):
     """Runs ``prog`` with layer parameters ``weight(name)`` and ``bias(name)``
-    (``None`` without one) on backend ``xp``. Returns the action
-    distributions ``(B, 3)``, the values ``(B,)`` and, for MAASA, the intent
-    distributions ``(B, K, 3)`` (zero at padding)."""
-    mask = np.asarray(mask, dtype=bool)
-    if not (np.isfinite(np.asarray(own)).all() and np.isfinite(np.asarray(intruders)).all()):
-        raise ValueError("own and intruders must be finite")  # as Policy.act refuses them
+    (``None`` without one) on backend ``xp``. Returns the action logits
+    ``(B, 3)``, the values ``(B,)`` and, for MAASA, the intent logits
+    ``(B, K, 3)`` (meaningless at padding: ``_distributions`` zeroes them).
+
+    Intruder rows are carried padded, ``(B, K, H)``: every layer acts on one
+    row at a time, so a padding row changes no real row, and the attention
+    and the intent head read ``mask`` alone (a padding row weighs 0; an
+    agent with no intruder pools to 0, as in Rust). Slots no agent of the
+    batch fills are left out, and put back as zeros in the intent."""
     own = xp.asarray(own)
-    rows = xp.asarray(np.asarray(intruders)[mask])
-    b, k = mask.shape
-    offsets = np.concatenate([[0], np.cumsum(mask.sum(axis=1))])
+    rows = xp.asarray(intruders)
+    if not (xp.finite(own) and xp.finite(rows)):
+        raise ValueError("own and intruders must be finite")  # as Policy.act refuses them
+    mask = xp.mask(mask, own)
+    k = mask.shape[1]
+    keep = mask.any(0)
+    rows, mask = rows[:, keep], mask[:, keep]
     slope = prog["leaky_slope"]
 
     def layer(x, name):
@@ -149,7 +199,7 @@ def _run(prog, weight, bias, xp, own, intruders, mask):
         return y if bb is None else y + bb
 
     def act(x, activation):
-        return x if activation == "identity" else x * (x >= 0) + slope * x * (x < 0)
+        return x if activation == "identity" else xp.leaky(x, slope)
 
     def through(x, layers):
         for a in layers:
@@ -160,15 +210,12 @@ def _run(prog, weight, bias, xp, own, intruders, mask):
         authors = prog["attention"] == "authors"
         q = q_in if authors else layer(q_in, "query")
         keys = h @ weight("key").T if authors else layer(h, "key")
-        pooled = xp.zeros((b, h.shape[1]), like=h)
-        scale = 1.0 if authors else 1.0 / math.sqrt(h.shape[1])
-        for i in range(b):
-            lo, hi = int(offsets[i]), int(offsets[i + 1])
-            if hi == lo:
-                continue  # no rows: pools to 0
-            w = xp.softmax((keys[lo:hi] @ q[i]) * scale)
-            mean_h = w @ h[lo:hi]
-            pooled[i] = mean_h @ weight("value").T if authors else layer(mean_h, "value")
+        scale = 1.0 if authors else 1.0 / math.sqrt(h.shape[-1])
+        w = xp.masked_softmax((keys * q[:, None, :]).sum(-1) * scale, mask)  # (B, K)
+        mean_h = (w[:, :, None] * h).sum(1)
+        pooled = mean_h @ weight("value").T if authors else layer(mean_h, "value")
+        none = (w.sum(-1) == 0)[:, None]  # no intruder: pools to 0, bias and all
+        pooled = pooled * (1 - none * 1.0)
         return xp.tanh(pooled) if authors else pooled
 
     values = []
@@ -188,13 +235,20 @@ def _run(prog, weight, bias, xp, own, intruders, mask):
         else:
             raise ValueError(f"unknown step `{op}` in the program")
     out = prog["outputs"]
-    probs = xp.softmax(values[out["logits"]])
+    logits = values[out["logits"]]
     value = values[out["value"]][:, 0]
     intent = None
     if out["intent"] is not None:
-        intent = xp.zeros((b, k, 3), like=probs)
-        intent[mask] = xp.softmax(values[out["intent"]])
-    return probs, value, intent
+        intent = xp.expand(values[out["intent"]], keep, k)
+    return logits, value, intent
+
+
+def _distributions(xp, logits, value, intent, mask):
+    """``_run``'s logits as ``(probs, value, intent)``: the intent a
+    distribution per intruder row, zero at padding."""
+    if intent is not None:
+        intent = xp.softmax(intent) * xp.mask(mask, intent)[..., None]
+    return xp.softmax(logits), value, intent
 
 
 def _check_weights(prog, weights):
@@ -228,7 +282,7 @@ class Network:
 
     def __call__(self, own, intruders, mask):
         """``(probs, value, intent)`` of ``B`` agents (module docs)."""
-        return _run(
+        outputs = _run(
             self.program,
             lambda n: self.weights[f"{n}.weight"],
             lambda n: self.weights.get(f"{n}.bias"),
@@ -237,6 +291,7 @@ class Network:
             intruders,
             mask,
         )
+        return _distributions(_NumPy, *outputs, mask)
 
 
 def torch_module(prog: dict[str, Any], weights: dict[str, np.ndarray] | None = None):
@@ -256,6 +311,12 @@ def torch_module(prog: dict[str, Any], weights: dict[str, np.ndarray] | None = N
             )
 
         def forward(self, own, intruders, mask):
+            """``(probs, value, intent)``, as ``Network``."""
+            return _distributions(_Torch(torch), *self.logits(own, intruders, mask), mask)
+
+        def logits(self, own, intruders, mask):
+            """``(logits, value, intent logits)``: the logits, for a loss
+            (the intent's meaningless where ``mask`` is false)."""
             return _run(
                 self.program,
                 lambda n: self.layers[n].weight,

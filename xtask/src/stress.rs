@@ -72,10 +72,12 @@ pub fn run(args: StressArgs) -> Result<()> {
                 None => name.clone(),
             };
             println!(
-                "{}: {policy}: score {:.2}, {} aircraft lost",
+                "{}: {policy}: score {:.2}, {} aircraft lost (intruders {}, {} slots)",
                 level.label(),
                 e.score.mean,
-                e.aircraft_lost
+                e.aircraft_lost,
+                flight.env.intruders.name(),
+                flight.env.max_intruders
             );
             rows.push(StressRow::of(policy, level, &e));
         }

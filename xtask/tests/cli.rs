@@ -765,41 +765,26 @@ fn a_run_is_tested_with_the_sight_it_was_trained_with() {
         "--quiet",
     ]);
     assert!(ok, "{err}");
+    // The run flown by `cmd` on one episode, with `extra` flags.
+    let flown = |cmd: &str, extra: &[&str]| {
+        let mut args = vec![cmd, "--scenario", s, "--policy", r, "--models", "1", "--episodes", "1"];
+        args.extend_from_slice(extra);
+        xtask(&args)
+    };
     // Without sight flags the run's own are used...
-    let (ok, out, err) =
-        xtask(&["eval", "--scenario", s, "--policy", r, "--models", "1", "--episodes", "1", "--json"]);
+    let (ok, out, err) = flown("eval", &["--json"]);
     assert!(ok, "{err}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(v["intruders"], "zones");
     // ... and another is refused, naming the file and the field.
-    let (ok, _, err) = xtask(&[
-        "eval",
-        "--scenario",
-        s,
-        "--policy",
-        r,
-        "--models",
-        "1",
-        "--episodes",
-        "1",
-        "--intruders",
-        "reachable",
-    ]);
+    let (ok, _, err) = flown("eval", &["--intruders", "reachable"]);
     assert!(!ok && err.contains("config.json") && err.contains("config.env.intruders = zones"), "{err}");
-    let (ok, _, err) = xtask(&[
-        "eval",
-        "--scenario",
-        s,
-        "--policy",
-        r,
-        "--models",
-        "1",
-        "--episodes",
-        "1",
-        "--max-intruders",
-        "8",
-    ]);
+    let (ok, _, err) = flown("eval", &["--max-intruders", "8"]);
     assert!(!ok && err.contains("config.env.max_intruders = 4"), "{err}");
+    // `stress` flies the run with its own sight too (it once used the default).
+    let stress_out = dir.join("stress");
+    let (ok, out, err) = flown("stress", &["--levels", "1-2x3", "--out", stress_out.to_str().unwrap()]);
+    assert!(ok && out.contains("(intruders zones, 4 slots)"), "{out}{err}");
     std::fs::remove_dir_all(dir).ok();
 }
 
