@@ -41,7 +41,7 @@ mod train;
 
 pub use arch::Framework;
 pub use checkpoint::CheckpointError;
-pub use kernels::{vector_isa, with_precision, Precision, PrecisionUnavailable};
+pub use kernels::{bf16_unit, vector_isa, with_precision, Precision, PrecisionUnavailable};
 pub use net::Network;
 pub use ops::Attention;
 pub use policy::LearnedPolicy;

@@ -2,11 +2,11 @@
 //! (values and gradients) and against central finite differences. Sizes
 //! cover both the sequential and the multi-threaded paths of the kernels.
 //!
-//! Each op is also checked with its products in bf16 (AMX tiles) against
+//! Each op is also checked with its products in bf16 (AMX tiles or AVX512-BF16) against
 //! plain f32 dfdx, within the bf16 tolerance of [`close`]; the finite
 //! differences are f32 only (a step of 1e-4 is below bf16's resolution).
-//! Without AMX those tests say that they skipped; under `CI=true` on a CPU
-//! that lists `amx_bf16`, they must run.
+//! Without either unit those tests say that they skipped; under `CI=true` on a CPU
+//! that lists `amx_bf16` or `avx512_bf16`, they must run.
 
 use approx::relative_eq;
 use dfdx::nn::builders;
@@ -77,23 +77,24 @@ fn close(p: Precision, a: &[f32], b: &[f32], what: &str) {
 
 /// Whether the bf16 tests can run here (they print that they skipped if not).
 #[allow(clippy::print_stderr)]
-fn amx_here() -> bool {
+fn bf16_here() -> bool {
     if Precision::Bf16.supported() {
         return true;
     }
-    let listed = std::fs::read_to_string("/proc/cpuinfo").is_ok_and(|c| c.contains("amx_bf16"));
+    let listed = std::fs::read_to_string("/proc/cpuinfo")
+        .is_ok_and(|c| c.contains("amx_bf16") || c.contains("avx512_bf16"));
     assert!(
         !(listed && std::env::var("CI").as_deref() == Ok("true")),
-        "this CPU lists amx_bf16 but bf16 does not run: the bf16 tests must run in CI"
+        "this CPU lists amx_bf16 or avx512_bf16 but bf16 does not run: the bf16 tests must run in CI"
     );
-    eprintln!("skipped: no AMX-BF16 here ({})", learning::PrecisionUnavailable);
+    eprintln!("skipped: no bf16 unit here ({})", learning::PrecisionUnavailable);
     false
 }
 
-/// Runs the check `f` in f32, then in bf16 where the machine has AMX.
+/// Runs the check `f` in f32, then in bf16 where the machine runs it.
 fn both(f: impl Fn(Precision)) {
     f(Precision::F32);
-    if amx_here() {
+    if bf16_here() {
         with_precision(Precision::Bf16, || f(Precision::Bf16));
     }
 }
@@ -470,7 +471,7 @@ fn exact_products<const I: usize, const O: usize>(rows: usize, rng: &mut ChaCha8
 
 #[test]
 fn bf16_products_are_exact_on_bf16_inputs() {
-    if !amx_here() {
+    if !bf16_here() {
         return;
     }
     let mut rng = ChaCha8Rng::seed_from_u64(10);
@@ -491,7 +492,7 @@ proptest::proptest! {
     fn bf16_rounding_is_to_nearest_even(x in proptest::collection::vec(
         (proptest::num::f32::NORMAL | proptest::num::f32::ZERO)
             .prop_filter("finite in bf16", |x| half::bf16::from_f32(*x).is_finite()), D)) {
-        if amx_here() {
+        if bf16_here() {
             let dev = Cpu::seed_from_u64(11);
             let mut layer: Square = dev.build_module::<builders::Linear<D, D>, f32>();
             let eye: Vec<f32> = (0..D * D).map(|i| if i / D == i % D { 1.0 } else { 0.0 }).collect();
@@ -508,7 +509,7 @@ proptest::proptest! {
 
 #[test]
 fn bf16_inference_is_close_to_f32() {
-    if !amx_here() {
+    if !bf16_here() {
         return;
     }
     let dev = Cpu::seed_from_u64(12);
@@ -572,7 +573,7 @@ fn network_gradient(p: Precision) -> learning::params::NamedValues {
 /// product's inputs, summed over 256 samples whose terms largely cancel).
 #[test]
 fn the_networks_bf16_gradient_points_where_f32s_does() {
-    if !amx_here() {
+    if !bf16_here() {
         return;
     }
     let (f, h) = (network_gradient(Precision::F32), network_gradient(Precision::Bf16));

@@ -13,7 +13,7 @@
 //! wall seconds and episodes, at most `N` episodes.
 //!
 //! Each figure is taken in every precision asked for (`--precision`; by
-//! default f32 and, where the CPU has AMX, bf16), ours against PyTorch's
+//! default f32 and, where the CPU runs it, bf16), ours against PyTorch's
 //! f32 and its `torch.autocast("cpu", dtype=torch.bfloat16)`.
 
 use anyhow::{bail, Context, Result};

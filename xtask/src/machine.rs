@@ -2,12 +2,13 @@
 //! run is bit for bit the same on one CPU kind, and another run on another
 //! (ARCHITECTURE.md, "Determinism"), so a figure names where it was made.
 
-/// `CPU, N threads, vector ISA[, AMX-BF16]`, e.g.
-/// `Intel(R) Xeon(R) Processor, 2 threads, AVX-512, AMX-BF16`.
+/// `CPU, N threads, vector ISA[, bf16 unit]`, e.g.
+/// `Intel(R) Xeon(R) Processor, 2 threads, AVX-512, AMX-BF16` or
+/// `AMD EPYC, 2 threads, AVX-512, AVX512-BF16`.
 pub fn describe() -> String {
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let amx = if learning::Precision::Bf16.supported() { ", AMX-BF16" } else { "" };
-    format!("{}, {threads} threads, {}{amx}", cpu(), learning::vector_isa())
+    let bf16 = learning::bf16_unit().map(|u| format!(", {u}")).unwrap_or_default();
+    format!("{}, {threads} threads, {}{bf16}", cpu(), learning::vector_isa())
 }
 
 #[cfg(any(target_arch = "x86", target_arch = "x86_64"))]

@@ -7,13 +7,14 @@ use learning::Precision;
 #[derive(Args, Clone, Copy)]
 pub struct Flag {
     /// Arithmetic of the network's matrix products: f32, bf16 (Intel AMX
-    /// tiles, f32 accumulation) or auto (bf16 where this machine runs it).
+    /// tiles or AVX512-BF16 dot products, f32 accumulation) or auto (bf16
+    /// where this machine runs it).
     #[arg(long = "precision", value_name = "PRECISION", default_value = "f32", value_parser = parse)]
     pub value: Precision,
 }
 
 /// Parses `f32`, `bf16` or `auto` (bf16 where this machine runs it, else
-/// f32); bf16 on a machine without AMX is refused here, with why.
+/// f32); bf16 on a machine with neither unit is refused here, with why.
 pub fn parse(s: &str) -> Result<Precision, String> {
     match s {
         "auto" => Ok(Precision::auto()),

@@ -1,7 +1,7 @@
 //! The kernels alone: a dense layer (2,048 rows, 256 → 256, leaky) and a
 //! ragged attention pooling (256 ownships, 10 intruder rows each, width
 //! 128), in the precision of the thread's scope (f32 here; bf16 where the
-//! CPU has AMX). `cargo bench -p kernels`.
+//! CPU runs it: AMX tiles or AVX512-BF16). `cargo bench -p kernels`.
 #![allow(missing_docs)]
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};

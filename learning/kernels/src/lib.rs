@@ -7,7 +7,7 @@
 //!
 //! Products run in the [`Precision`] of the calling thread's scope
 //! ([`with_precision`]): f32 on gemm, or bf16 inputs with f32 accumulation
-//! on AMX tiles (`amx.rs`). Everything else is f32 whatever the precision.
+//! on AMX tiles or AVX512-BF16 dot products (`bf16.rs`). Everything else is f32 whatever the precision.
 //! This crate holds the workspace's only `unsafe` (the products' and the
 //! tiles'), every block with its SAFETY comment.
 //!
@@ -23,7 +23,7 @@
 //! assert_eq!(&y[..4], &[1.0, -0.4, 3.0, 1.0]);
 //! ```
 
-mod amx;
+mod bf16;
 mod products;
 
 pub use products::{matmul, matmul_into, Mat};
@@ -52,15 +52,16 @@ pub enum Precision {
     #[default]
     F32,
     /// Inputs rounded to bf16 (to nearest, ties to even), products summed
-    /// in f32, on Intel AMX tiles: relative error about 2⁻⁸ per product
-    /// against f32; subnormal inputs count as 0 (as the tiles read them).
-    /// Needs a CPU with AMX-BF16 and an OS that grants it.
+    /// in f32, on Intel AMX tiles or else AVX512-BF16 dot products
+    /// ([`bf16_unit`]): relative error about 2⁻⁸ per product against f32;
+    /// subnormal inputs count as 0 (as both units read them). Needs a CPU
+    /// with AMX-BF16 (and an OS that grants it) or AVX512-BF16.
     Bf16,
 }
 
 /// A precision this machine cannot run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
-#[error("bf16 precision needs Intel AMX (amx_bf16 and amx_tile in /proc/cpuinfo, and Linux ≥ 5.16 granting tile data); this machine has not got it: use f32")]
+#[error("bf16 precision needs Intel AMX (amx_bf16 and amx_tile in /proc/cpuinfo, and Linux ≥ 5.16 granting tile data) or AVX512-BF16 (avx512_bf16 in /proc/cpuinfo); this machine has neither: use f32")]
 pub struct PrecisionUnavailable;
 
 impl Precision {
@@ -71,7 +72,7 @@ impl Precision {
 
     /// Whether this machine runs it.
     pub fn supported(self) -> bool {
-        self == Precision::F32 || amx::available()
+        self == Precision::F32 || bf16::available()
     }
 
     /// `Ok(self)` when this machine runs it.
@@ -83,7 +84,7 @@ impl Precision {
         }
     }
 
-    /// The fastest precision this machine runs: bf16 with AMX, else f32.
+    /// The fastest precision this machine runs: bf16 where it runs, else f32.
     pub fn auto() -> Self {
         if Precision::Bf16.supported() {
             Precision::Bf16
@@ -121,6 +122,17 @@ pub fn vector_isa() -> &'static str {
     {
         std::env::consts::ARCH
     }
+}
+
+/// The unit this machine runs bf16 products on, by name: `"AMX-BF16"`
+/// (Intel AMX tiles, preferred), `"AVX512-BF16"` (dot products on vector
+/// registers) or `None` (then [`Precision::Bf16`] is not supported).
+///
+/// ```
+/// assert_eq!(kernels::bf16_unit().is_some(), kernels::Precision::Bf16.supported());
+/// ```
+pub fn bf16_unit() -> Option<&'static str> {
+    bf16::unit().map(bf16::Unit::name)
 }
 
 thread_local! {
@@ -446,12 +458,12 @@ impl FrozenWeight {
     pub fn set_precision(&mut self, w: &[f32], cols: usize, precision: Precision) {
         let outputs = w.len() / cols.max(1);
         self.packed = (precision == Precision::Bf16)
-            .then(|| amx::Panels::of(amx::Strided { data: w, rs: 1, cs: cols }, (cols, outputs)));
+            .then(|| bf16::Panels::of(bf16::Strided { data: w, rs: 1, cs: cols }, (cols, outputs)));
     }
 }
 
 /// A weight's transpose packed for the bf16 tiles.
-pub type PackedWeight = amx::Panels;
+pub type PackedWeight = bf16::Panels;
 
 /// `y = act(Σ x·wᵀ + bias)` over `rows` rows, `bias.len()` outputs each
 /// (leaky ReLU of slope `slope`, or none), recording the activation's
@@ -472,14 +484,14 @@ pub fn dense(
     let bf16 = precision() == Precision::Bf16;
     let (x, w) = view(first, rows);
     match first.w.packed().filter(|_| bf16) {
-        Some(p) => amx::matmul_panels(scratch(y, rows * out), rows, x.strided(), p, false),
+        Some(p) => bf16::matmul_panels(scratch(y, rows * out), rows, x.strided(), p, false),
         None => matmul_into(y, (rows, out, first.cols), x, w),
     }
     let y = &mut y[..rows * out];
     for i in rest {
         let (x, w) = view(i, rows);
         match i.w.packed().filter(|_| bf16) {
-            Some(p) => amx::matmul_panels(y, rows, x.strided(), p, true),
+            Some(p) => bf16::matmul_panels(y, rows, x.strided(), p, true),
             None => matmul(y, (rows, out, i.cols), x, w, true),
         }
     }

@@ -1,10 +1,10 @@
 //! The matrix products of the kernels, `dst [+]= a·b` on strided views:
-//! f32 on gemm (its one call, [`gemm_raw`], is with the AMX tiles the only
-//! `unsafe` of the crate), or bf16 tiles ([`super::amx`]) when the calling
+//! f32 on gemm (its one call, [`gemm_raw`], is with the bf16 kernels the only
+//! `unsafe` of the crate), or bf16 products ([`super::bf16`]: AMX tiles or AVX512-BF16) when the calling
 //! thread's scope says so ([`super::with_precision`]).
 #![allow(unsafe_code)]
 
-use super::{amx, precision, Precision};
+use super::{bf16, precision, Precision};
 use rayon::prelude::*;
 
 /// Multiply-adds from which a product is worth splitting over threads.
@@ -35,8 +35,8 @@ impl<'a> Mat<'a> {
         Self { data: &self.data[off.min(self.data.len())..], ..self }
     }
 
-    pub(super) fn strided(self) -> amx::Strided<'a> {
-        amx::Strided { data: self.data, rs: self.rs, cs: self.cs }
+    pub(super) fn strided(self) -> bf16::Strided<'a> {
+        bf16::Strided { data: self.data, rs: self.rs, cs: self.cs }
     }
 
     fn fits(&self, rows: usize, cols: usize) -> bool {
@@ -56,7 +56,7 @@ const K_SLICE: usize = 2048;
 pub fn matmul(dst: &mut [f32], (m, n, k): (usize, usize, usize), a: Mat<'_>, b: Mat<'_>, accumulate: bool) {
     assert!(dst.len() >= m * n && a.fits(m, k) && b.fits(k, n), "matmul: operand too small");
     if precision() == Precision::Bf16 {
-        return amx::matmul(dst, (m, n, k), a.strided(), b.strided(), accumulate);
+        return bf16::matmul(dst, (m, n, k), a.strided(), b.strided(), accumulate);
     }
     if k >= 2 * K_SLICE && k >= 8 * m.max(n) {
         let partials: Vec<Vec<f32>> = (0..k.div_ceil(K_SLICE))
@@ -90,7 +90,7 @@ pub fn matmul_into(dst: &mut Vec<f32>, (m, n, k): (usize, usize, usize), a: Mat<
         assert!(a.fits(m, k) && b.fits(k, n), "matmul: operand too small");
         dst.clear();
         dst.reserve(len);
-        amx::matmul_uninit(&mut dst.spare_capacity_mut()[..len], (m, n, k), a.strided(), b.strided());
+        bf16::matmul_uninit(&mut dst.spare_capacity_mut()[..len], (m, n, k), a.strided(), b.strided());
         // SAFETY: `matmul_uninit` wrote every one of the `len` values.
         unsafe { dst.set_len(len) };
         return;

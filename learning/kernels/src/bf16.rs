@@ -1,30 +1,41 @@
-//! The bf16 path of the matrix products: Intel AMX tiles, f32 accumulation.
+//! The bf16 path of the matrix products: bf16 inputs, f32 accumulation, on
+//! one of two units ([`Unit`]): Intel AMX tiles (`TDPBF16PS`) or AVX512-BF16
+//! dot products on vector registers (`VDPBF16PS`, e.g. AMD EPYC Zen 4).
 //!
 //! `dst (m×n) [+]= a (m×k) · b (k×n)` with every element of `a` and `b`
 //! rounded to bf16 (to nearest, ties to even: [`round`]) and every product
-//! summed in f32 by `TDPBF16PS`. A product of two bf16 values is exact in
-//! f32, so the only error against the f32 path is the rounding of the
-//! inputs (relative 2⁻⁹ each) and the order of the f32 sums.
+//! summed in f32. A product of two bf16 values is exact in f32, so the only
+//! error against the f32 path is the rounding of the inputs (relative 2⁻⁹
+//! each) and the order of the f32 sums (which differs between the units:
+//! a seeded bf16 run is another run on the other unit).
 //!
-//! Layout (what the tile loads want):
+//! Layout (what the tile loads want; the dot products read the same):
 //! - `a` is packed row-major, `mp` rows of `kp` bf16 values, `mp` and `kp`
 //!   the rows and depth rounded up to 32 and padded with zeros, at a row
 //!   stride of `kp + 32` (a stride that is a multiple of 4 KiB would put
 //!   every row in the same L1 set);
 //! - `b` is packed into panels of 16 columns in the "VNNI" order: panel
 //!   `p` holds, for each pair of depths `(2r, 2r + 1)`, 16 columns × 2
-//!   values, so one 64-byte tile row is `b[2r][j], b[2r+1][j]` for 16 `j`.
+//!   values, so one 64-byte row (a tile row, or one vector register) is
+//!   `b[2r][j], b[2r+1][j]` for 16 `j`.
 //!
-//! Each 32 × 32 block of `dst` lives in four tile registers (tmm0–3) while
-//! its two `a` tiles (tmm4–5) and two `b` tiles (tmm6–7) stream over the
-//! depth, 32 at a time: four loads for four tile products. Blocks of rows
-//! run in parallel when the product is large; every block is computed the
-//! same way whichever thread runs it, so results do not depend on the
-//! thread count.
+//! Each 32 × 32 block of `dst` is one call of the unit's block kernel:
+//! - tiles: the block lives in four tile registers (tmm0–3) while its two
+//!   `a` tiles (tmm4–5) and two `b` tiles (tmm6–7) stream over the depth,
+//!   32 at a time: four loads for four tile products;
+//! - dot products: 8 rows × 32 columns at a time in 16 vector registers;
+//!   per depth pair, the two panels' 64-byte rows are loaded once and each
+//!   row's pair of `a` values is broadcast to all 16 lanes: 2 loads and 8
+//!   broadcasts for 16 `VDPBF16PS` (each lane `acc += a₀b₀ + a₁b₁`).
+//!
+//! Blocks of rows run in parallel when the product is large; every block
+//! is computed the same way whichever thread runs it, so results do not
+//! depend on the thread count.
 //!
 //! Tiles need the CPU (`amx-tile`, `amx-bf16`) and, on Linux, the
 //! process's permission to use their register state, asked for once with
-//! `arch_prctl(ARCH_REQ_XCOMP_PERM, XFEATURE_XTILEDATA)`: [`available`].
+//! `arch_prctl(ARCH_REQ_XCOMP_PERM, XFEATURE_XTILEDATA)`; the dot products
+//! need `avx512f` and `avx512bf16`: [`unit`].
 #![allow(unsafe_code)]
 
 use super::scratch;
@@ -41,10 +52,45 @@ const DEPTH: usize = 32;
 /// Columns per `b` panel (one tile).
 const PANEL: usize = 16;
 
-/// Whether this CPU has AMX-BF16 tiles and the OS lets this process use them.
+/// The hardware that runs the bf16 products.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Unit {
+    /// Intel AMX tiles (`TDPBF16PS`), preferred where present.
+    Tiles,
+    /// AVX512-BF16 dot products on vector registers (`VDPBF16PS`).
+    Dot,
+}
+
+impl Unit {
+    /// The name reports use: `"AMX-BF16"` or `"AVX512-BF16"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Unit::Tiles => "AMX-BF16",
+            Unit::Dot => "AVX512-BF16",
+        }
+    }
+}
+
+/// The unit this machine runs bf16 products on: AMX tiles where the CPU
+/// has them and the OS lets this process use them, else AVX512-BF16, else none.
+pub fn unit() -> Option<Unit> {
+    static UNIT: OnceLock<Option<Unit>> = OnceLock::new();
+    *UNIT.get_or_init(|| {
+        if cpu_has_amx_bf16() && os_grants_tile_data() {
+            Some(Unit::Tiles)
+        } else if std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512bf16")
+        {
+            Some(Unit::Dot)
+        } else {
+            None
+        }
+    })
+}
+
+/// Whether this machine runs bf16 products at all.
 pub fn available() -> bool {
-    static OK: OnceLock<bool> = OnceLock::new();
-    *OK.get_or_init(|| cpu_has_amx_bf16() && os_grants_tile_data())
+    unit().is_some()
 }
 
 fn cpu_has_amx_bf16() -> bool {
@@ -122,8 +168,8 @@ impl Drop for Tiles {
     }
 }
 
-/// One 32 × 32 block: `out (32 rows at a stride of ldo values) = a_rows ·
-/// b_panels` over depth `kp`.
+/// One 32 × 32 block on the tiles: `out (32 rows at a stride of ldo
+/// values) = a_rows · b_panels` over depth `kp`.
 ///
 /// # Safety
 /// Tiles configured ([`Tiles`]); `a` points to 32 rows of `kp` bf16 values
@@ -131,7 +177,7 @@ impl Drop for Tiles {
 /// `out` to 32 rows of 32 writable f32 values at a stride of `ldo`; `kp` a
 /// multiple of 32.
 #[inline]
-unsafe fn block(
+unsafe fn tile_block(
     a: *const u16,
     (kp, lda): (usize, usize),
     b0: *const u16,
@@ -178,6 +224,83 @@ unsafe fn block(
     }
 }
 
+/// Rows of a block the dot-product kernel holds at once (2 × 8 accumulators).
+const DOT_ROWS: usize = 8;
+
+/// One 32 × 32 block on AVX512-BF16 dot products; the same contract as
+/// [`tile_block`], with `avx512f` and `avx512bf16` in place of the tiles,
+/// except that only the first `height` rows (rounded up to 8) are computed
+/// and stored: a batch of one ownship costs one group of rows, not 32.
+///
+/// # Safety
+/// The CPU has `avx512f` and `avx512bf16`; the pointers as for [`tile_block`].
+#[target_feature(enable = "avx512f,avx512bf16")]
+unsafe fn dot_block(
+    height: usize,
+    a: *const u16,
+    (kp, lda): (usize, usize),
+    b0: *const u16,
+    b1: *const u16,
+    (out, ldo): (*mut f32, usize),
+) {
+    use std::arch::x86_64::{
+        __m512bh, _mm512_dpbf16_ps, _mm512_loadu_si512, _mm512_set1_epi32, _mm512_setzero_ps,
+        _mm512_storeu_ps,
+    };
+    for g in (0..height.min(BLOCK)).step_by(DOT_ROWS) {
+        let mut acc = [_mm512_setzero_ps(); 2 * DOT_ROWS];
+        for r in 0..kp / 2 {
+            // SAFETY: pair r of a panel is its 32 values at r · 32 (r < kp / 2),
+            // and row g + i < 32 of `a` holds kp values from a + (g + i) · lda.
+            // The transmutes reinterpret 512 bits of bf16 pairs as the
+            // intrinsics' bf16 vector type.
+            unsafe {
+                let vb0: __m512bh = std::mem::transmute(_mm512_loadu_si512(b0.add(r * 2 * PANEL).cast()));
+                let vb1: __m512bh = std::mem::transmute(_mm512_loadu_si512(b1.add(r * 2 * PANEL).cast()));
+                for i in 0..DOT_ROWS {
+                    let pair = a.add((g + i) * lda + 2 * r).cast::<i32>().read_unaligned();
+                    let va: __m512bh = std::mem::transmute(_mm512_set1_epi32(pair));
+                    acc[2 * i] = _mm512_dpbf16_ps(acc[2 * i], va, vb0);
+                    acc[2 * i + 1] = _mm512_dpbf16_ps(acc[2 * i + 1], va, vb1);
+                }
+            }
+        }
+        for (i, pair) in acc.chunks_exact(2).enumerate() {
+            // SAFETY: row g + i of `out` holds 32 writable values from out + (g + i) · ldo.
+            unsafe {
+                let row = out.add((g + i) * ldo);
+                _mm512_storeu_ps(row, pair[0]);
+                _mm512_storeu_ps(row.add(PANEL), pair[1]);
+            }
+        }
+    }
+}
+
+/// One 32 × 32 block on `unit` (see [`tile_block`] for the operands), of
+/// which the first `height` rows are used (the others may be left unwritten).
+///
+/// # Safety
+/// `unit` is this machine's ([`unit`]), its tiles configured when it is
+/// [`Unit::Tiles`]; the pointers as for [`tile_block`].
+#[inline]
+unsafe fn block(
+    unit: Unit,
+    height: usize,
+    a: *const u16,
+    (kp, lda): (usize, usize),
+    b0: *const u16,
+    b1: *const u16,
+    (out, ldo): (*mut f32, usize),
+) {
+    // SAFETY: the caller's contract, for either unit.
+    unsafe {
+        match unit {
+            Unit::Tiles => tile_block(a, (kp, lda), b0, b1, (out, ldo)),
+            Unit::Dot => dot_block(height, a, (kp, lda), b0, b1, (out, ldo)),
+        }
+    }
+}
+
 /// A strided operand: element (i, j) is `data[i·rs + j·cs]`.
 #[derive(Clone, Copy)]
 pub struct Strided<'a> {
@@ -187,10 +310,18 @@ pub struct Strided<'a> {
 }
 
 /// `a` (m × k) packed row-major into `out` (`mp` rows at stride `lda`, zero padded).
-fn pack_rows(a: Strided<'_>, (m, k): (usize, usize), (mp, lda): (usize, usize), out: &mut Vec<u16>) {
-    // Every packer writes every element, padding included: no memset.
+/// The padding rows written are those the unit reads: up to `read` (the
+/// rest of the `mp` rows is left as it was).
+fn pack_rows(
+    a: Strided<'_>,
+    (m, k): (usize, usize),
+    (mp, lda): (usize, usize),
+    read: usize,
+    out: &mut Vec<u16>,
+) {
+    // Every packer writes every element it reads, padding included: no memset.
     let out = scratch(out, mp * lda);
-    out[m * lda..].fill(0);
+    out[m * lda..read * lda].fill(0);
     let rows = out[..m * lda].chunks_exact_mut(lda);
     if a.cs == 1 {
         for (i, row) in rows.enumerate() {
@@ -393,7 +524,8 @@ fn matmul_packed(
     accumulate: bool,
     mut ap: Vec<u16>,
 ) -> Vec<u16> {
-    assert!(available(), "bf16 products need AMX tiles (check Precision::Bf16.supported() first)");
+    let unit = unit()
+        .expect("bf16 products need AMX tiles or AVX512-BF16 (check Precision::Bf16.supported() first)");
     let dst = &mut dst[..m * n];
     if m == 0 || n == 0 {
         return ap;
@@ -401,14 +533,16 @@ fn matmul_packed(
     let (mp, np, kp) = (m.next_multiple_of(BLOCK), n.next_multiple_of(BLOCK), depth(k));
     assert_eq!(bp.len(), kp * np, "packed panels of another shape");
     let lda = kp + DEPTH;
-    pack_rows(a, (m, k), (mp, lda), &mut ap);
+    // The tiles read every row of a band; the dot products the groups of 8 that hold rows.
+    let read = if unit == Unit::Tiles { mp } else { m.next_multiple_of(DOT_ROWS) };
+    pack_rows(a, (m, k), (mp, lda), read, &mut ap);
     {
         let ap = &ap[..];
         // One band: BLOCK rows of dst, all its column blocks.
         let band = |(band, rows): (usize, &mut [MaybeUninit<f32>])| {
             let mut out = [0.0f32; BLOCK * BLOCK];
-            // SAFETY: `available()` was asserted above.
-            let _tiles = unsafe { Tiles::configure() };
+            // SAFETY: `unit` is this machine's: with tiles, AMX is available.
+            let _tiles = (unit == Unit::Tiles).then(|| unsafe { Tiles::configure() });
             let a_rows = &ap[band * BLOCK * lda..(band + 1) * BLOCK * lda];
             let height = rows.len() / n;
             for jb in (0..np).step_by(BLOCK) {
@@ -418,14 +552,24 @@ fn matmul_packed(
                     // A whole block of dst: the tiles are stored into it directly.
                     let at = rows[jb..(BLOCK - 1) * n + jb + BLOCK].as_mut_ptr().cast::<f32>();
                     // SAFETY: as below, and `at` spans 32 rows of 32 values at stride n.
-                    unsafe { block(a_rows.as_ptr(), (kp, lda), p0.as_ptr(), p1.as_ptr(), (at, n)) };
+                    unsafe {
+                        block(unit, BLOCK, a_rows.as_ptr(), (kp, lda), p0.as_ptr(), p1.as_ptr(), (at, n))
+                    };
                     continue;
                 }
                 // SAFETY: a_rows holds 32 rows of lda ≥ kp values, p0 and p1 one
                 // panel of kp·16 values each (the slices are bounds-checked),
                 // out 32 × 32 values; kp is a multiple of 32.
                 unsafe {
-                    block(a_rows.as_ptr(), (kp, lda), p0.as_ptr(), p1.as_ptr(), (out.as_mut_ptr(), BLOCK))
+                    block(
+                        unit,
+                        height,
+                        a_rows.as_ptr(),
+                        (kp, lda),
+                        p0.as_ptr(),
+                        p1.as_ptr(),
+                        (out.as_mut_ptr(), BLOCK),
+                    )
                 };
                 for (r, row) in rows.chunks_exact_mut(n).enumerate().take(height) {
                     let (d, v) = (&mut row[jb..jb + width], &out[r * BLOCK..r * BLOCK + width]);
