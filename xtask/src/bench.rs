@@ -108,6 +108,8 @@ const PPO_SAMPLES: usize = 2048;
 
 #[derive(Serialize)]
 struct Figures {
+    /// Where they were measured (`machine::describe`): a figure names its CPU kind.
+    machine: String,
     threads: usize,
     slots: usize,
     ours: Vec<Ours>,
@@ -241,7 +243,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
     precisions.dedup();
     let ours: Vec<Ours> = precisions.iter().map(|&p| self::ours(&args, p)).collect::<Result<_>>()?;
     let torch = torch(&args, threads, &precisions)?;
-    println!("Learning speed, {threads} threads, K = {} intruders (medians)", args.slots);
+    println!("Learning speed on {}, K = {} intruders (medians)", crate::machine::describe(), args.slots);
     match &torch {
         Some(t) => {
             println!("PyTorch {} on {} threads, same run (bf16: torch.autocast)\n", t.torch, t.threads)
@@ -298,7 +300,8 @@ pub fn run(args: BenchArgs) -> Result<()> {
             if c.converged { "" } else { ", not converged within the cap" }
         );
     }
-    let figures = Figures { threads, slots: args.slots, ours, torch, converge };
+    let figures =
+        Figures { machine: crate::machine::describe(), threads, slots: args.slots, ours, torch, converge };
     if let Some(path) = &args.json {
         crate::write::atomic(path, serde_json::to_string_pretty(&figures)?.as_bytes())?;
     }

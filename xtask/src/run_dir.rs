@@ -53,18 +53,16 @@ impl RunDir {
     /// [`RunDir::keep_log_before`]); else clears an earlier run's log, best
     /// weights and best info and returns false.
     pub fn open(out: &Path, run: &RunFile, resume: bool) -> Result<(Self, bool)> {
-        std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-        let lock = crate::write::lock(&out.join(LOCK), "another training run")?;
+        let lock = crate::write::lock_folder(out, LOCK, "another training run")?;
         let dir = Self { out: out.to_owned(), _lock: lock };
-        remove_stale_temporaries(out)?;
         let resuming = resume && dir.checkpoint().exists();
-        if resuming {
-            check_same_run(&out.join(CONFIG), run)?;
-        } else {
+        if !resuming {
             // A fresh run (or one killed before its first checkpoint) starts its log anew.
             for stale in [dir.log(), out.join(BEST), out.join(BEST_INFO)] {
-                remove_if_exists(&stale)?;
+                crate::write::remove_if_exists(&stale)?;
             }
+        } else {
+            check_same_run(&out.join(CONFIG), run)?;
         }
         Ok((dir, resuming))
     }
@@ -210,29 +208,6 @@ fn check_same_run(path: &Path, now: &RunFile) -> Result<()> {
         bail!("--resume: {} was trained with other settings: {}", path.display(), differ.join("; "));
     }
     Ok(())
-}
-
-/// With the folder's lock held no other run writes here: a temporary file
-/// left is a write that a kill interrupted.
-fn remove_stale_temporaries(dir: &Path) -> Result<()> {
-    let entries = std::fs::read_dir(dir).with_context(|| format!("cannot read {}", dir.display()))?;
-    for e in entries.flatten() {
-        let name = e.file_name();
-        let name = name.to_string_lossy();
-        if name.starts_with('.') && name.contains(".tmp") {
-            remove_if_exists(&e.path())?;
-        }
-    }
-    Ok(())
-}
-
-fn remove_if_exists(path: &Path) -> Result<()> {
-    match std::fs::remove_file(path) {
-        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-            Err(e).with_context(|| format!("cannot remove {}", path.display()))
-        }
-        _ => Ok(()),
-    }
 }
 
 /// On resume, drops log rows of episodes after the checkpoint (they will be

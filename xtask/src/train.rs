@@ -335,8 +335,8 @@ pub fn scores_in(reader: impl std::io::Read, name: &Path) -> Result<Vec<f64>> {
 
 pub fn run(args: TrainArgs) -> Result<()> {
     // `config` checks --workers before any thread starts.
-    let config = config(&args)?;
-    on_threads(args.workers, || run_with(&args, config))
+    let (config, scenario) = (config(&args)?, scenario(&args)?);
+    on_threads(args.workers, || run_with(&args, scenario, config))
 }
 
 /// Runs `f` on a pool of `threads` threads (every rayon task it starts
@@ -350,12 +350,12 @@ fn on_threads<R: Send>(threads: Option<usize>, f: impl FnOnce() -> Result<R> + S
         .install(f)
 }
 
-fn run_with(args: &TrainArgs, config: TrainConfig) -> Result<()> {
+fn run_with(args: &TrainArgs, scenario: Scenario, config: TrainConfig) -> Result<()> {
     let progress = crate::progress::Progress::new(args.episodes, "episodes", args.quiet);
     let mut los = 0usize;
     let started = std::time::Instant::now();
     let mut steps = 0usize;
-    train(scenario(args)?, config, &args.run_options(), |report, done, rolling| {
+    train(scenario, config, &args.run_options(), |report, done, rolling| {
         for (_, e) in &report.episodes {
             los += e.los_events;
             steps += e.agent_steps;

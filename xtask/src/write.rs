@@ -9,6 +9,9 @@ use std::sync::atomic::{AtomicU64, Ordering};
 /// Distinguishes the temporary files of one process's concurrent writes.
 static NEXT: AtomicU64 = AtomicU64::new(0);
 
+/// What names a temporary file of [`atomic`]: `.NAME.tmpPID-N`.
+const TEMPORARY: &str = ".tmp";
+
 /// Writes `bytes` to `path` through a temporary file in the same folder and a
 /// rename, so a reader sees the old file or the new one, never a torn one.
 /// The file and its folder are synced before the call returns. A target that
@@ -24,7 +27,7 @@ pub fn atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create folder {}", dir.display()))?;
     let name = path.file_name().with_context(|| format!("{} is not a file path", path.display()))?;
     let unique = NEXT.fetch_add(1, Ordering::Relaxed);
-    let tmp = dir.join(format!(".{}.tmp{}-{unique}", name.to_string_lossy(), std::process::id()));
+    let tmp = dir.join(format!(".{}{TEMPORARY}{}-{unique}", name.to_string_lossy(), std::process::id()));
     let written = (|| -> Result<()> {
         let mut f =
             std::fs::File::create_new(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
@@ -70,5 +73,62 @@ pub fn lock(path: &Path, holder: &str) -> Result<std::fs::File> {
         Err(std::fs::TryLockError::Error(e)) => {
             Err(e).with_context(|| format!("cannot lock {}", path.display()))
         }
+    }
+}
+
+/// Opens the folder `dir` for one writer: creates it, takes the exclusive
+/// lock `dir/lock_name` ([`lock`]), then removes the temporary files that
+/// writes ([`atomic`]) killed in this folder left. With the lock held no
+/// other writer is at work here, so every such file is a dead one.
+pub fn lock_folder(dir: &Path, lock_name: &str, holder: &str) -> Result<std::fs::File> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let lock = lock(&dir.join(lock_name), holder)?;
+    let entries = std::fs::read_dir(dir).with_context(|| format!("cannot read {}", dir.display()))?;
+    for e in entries.flatten() {
+        let name = e.file_name();
+        let name = name.to_string_lossy();
+        if name.starts_with('.') && name.contains(TEMPORARY) {
+            remove_if_exists(&e.path())?;
+        }
+    }
+    Ok(lock)
+}
+
+/// Removes `path`; one that is not there is no error.
+pub fn remove_if_exists(path: &Path) -> Result<()> {
+    match std::fs::remove_file(path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            Err(e).with_context(|| format!("cannot remove {}", path.display()))
+        }
+        _ => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_locked_folder_has_no_dead_temporaries_and_one_writer() {
+        let dir = std::env::temp_dir().join(format!("xtask-lock-folder-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        // What a killed `atomic` leaves, and files that only look alike.
+        for name in [".checkpoint.safetensors.tmp123-0", ".lock", ".hidden", "run.tmp1-0", "episodes.csv"] {
+            std::fs::write(dir.join(name), b"x").unwrap();
+        }
+        let held = lock_folder(&dir, ".lock", "the test").unwrap();
+        let mut left: Vec<String> = std::fs::read_dir(&dir)
+            .unwrap()
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into())
+            .collect();
+        left.sort();
+        assert_eq!(left, [".hidden", ".lock", "episodes.csv", "run.tmp1-0"]);
+        let second = lock_folder(&dir, ".lock", "the test").unwrap_err().to_string();
+        assert!(second.contains("is held by the test"), "{second}");
+        drop(held);
+        assert!(lock_folder(&dir, ".lock", "the test").is_ok());
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
