@@ -51,7 +51,9 @@ impl RunDir {
     /// With `resume` and a checkpoint there, checks `run` against its
     /// `config.json` and returns true (the caller resumes, then
     /// [`RunDir::keep_log_before`]); else clears an earlier run's log, best
-    /// weights and best info and returns false.
+    /// weights and best info and returns false. Then writes `run` as the
+    /// folder's `config.json` (on a resume only what may change differs:
+    /// the budget, the workers, the stopping rule).
     pub fn open(out: &Path, run: &RunFile, resume: bool) -> Result<(Self, bool)> {
         let lock = crate::write::lock_folder(out, LOCK, "another training run")?;
         let dir = Self { out: out.to_owned(), _lock: lock };
@@ -64,6 +66,7 @@ impl RunDir {
         } else {
             check_same_run(&out.join(CONFIG), run)?;
         }
+        crate::write::atomic(&out.join(CONFIG), serde_json::to_string_pretty(run)?.as_bytes())?;
         Ok((dir, resuming))
     }
 
@@ -75,11 +78,6 @@ impl RunDir {
             best.push(score);
         }
         Ok(best)
-    }
-
-    /// Writes the run's settings as its `config.json`.
-    pub fn write_run_file(&self, run: &RunFile) -> Result<()> {
-        crate::write::atomic(&self.out.join(CONFIG), serde_json::to_string_pretty(run)?.as_bytes())
     }
 
     /// The latest checkpoint's path.

@@ -118,21 +118,9 @@ pub fn framework(name: &str) -> Result<Framework> {
     }
 }
 
-/// The scenario with the run's traffic settings.
-pub fn scenario(args: &TrainArgs) -> Result<Scenario> {
-    let mut s = Scenario::load(&args.scenario)?;
-    if let Some(max) = args.interarrival_max {
-        s.traffic.interarrival_max = max * 60.0;
-        s.traffic.validate().context("--interarrival-max")?;
-    }
-    if let Some(n) = args.aircraft {
-        s.traffic.aircraft = n;
-        s.traffic.validate().context("--aircraft")?;
-    }
-    Ok(s)
-}
-
-pub fn config(args: &TrainArgs) -> Result<TrainConfig> {
+/// The scenario (with the run's traffic settings) and the training settings
+/// these arguments ask for, every flag checked.
+pub fn settings(args: &TrainArgs) -> Result<(Scenario, TrainConfig)> {
     if args.episodes == 0 {
         bail!("--episodes must be at least 1");
     }
@@ -215,7 +203,16 @@ pub fn config(args: &TrainArgs) -> Result<TrainConfig> {
         }
         c.ppo.ent_coef = e;
     }
-    Ok(c)
+    let mut s = Scenario::load(&args.scenario)?;
+    if let Some(max) = args.interarrival_max {
+        s.traffic.interarrival_max = max * 60.0;
+        s.traffic.validate().context("--interarrival-max")?;
+    }
+    if let Some(n) = args.aircraft {
+        s.traffic.aircraft = n;
+        s.traffic.validate().context("--aircraft")?;
+    }
+    Ok((s, c))
 }
 
 /// How a run uses its folder.
@@ -266,7 +263,6 @@ pub fn train(
     } else {
         (Trainer::new(scenario, config.clone())?, RollingBest::new(ROLLING_WINDOW))
     };
-    dir.write_run_file(&run_file)?;
     let mut log = dir.episode_log(config.env.reward_functions.len(), config.kickstart.is_some())?;
     let mut last_saved = trainer.episode();
     while trainer.episode() < episodes && !(run.until_converged && best.converged()) {
@@ -334,8 +330,8 @@ pub fn scores_in(reader: impl std::io::Read, name: &Path) -> Result<Vec<f64>> {
 }
 
 pub fn run(args: TrainArgs) -> Result<()> {
-    // `config` checks --workers before any thread starts.
-    let (config, scenario) = (config(&args)?, scenario(&args)?);
+    // `settings` checks --workers before any thread starts.
+    let (scenario, config) = settings(&args)?;
     on_threads(args.workers, || run_with(&args, scenario, config))
 }
 
