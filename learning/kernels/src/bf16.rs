@@ -88,6 +88,23 @@ pub fn unit() -> Option<Unit> {
     })
 }
 
+/// This machine's unit, for a product asked for in bf16.
+fn machine_unit() -> Unit {
+    unit().expect("bf16 products need AMX tiles or AVX512-BF16 (check Precision::Bf16.supported() first)")
+}
+
+/// Whether this machine can run `unit` (an AMX machine may have AVX512-BF16 too).
+fn has(wanted: Unit) -> bool {
+    match wanted {
+        Unit::Tiles => unit() == Some(Unit::Tiles),
+        Unit::Dot => has_avx512_bf16(),
+    }
+}
+
+fn has_avx512_bf16() -> bool {
+    std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("avx512bf16")
+}
+
 /// Whether this machine runs bf16 products at all.
 pub fn available() -> bool {
     unit().is_some()
@@ -501,14 +518,14 @@ fn matmul_any(
     let (ap, mut bp) = PACKED.take();
     let len = depth(k) * n.next_multiple_of(BLOCK);
     pack_panels(b, (k, n), (depth(k), n.next_multiple_of(BLOCK)), &mut bp);
-    let ap = matmul_packed(dst, m, a, (&bp[..len], k, n), accumulate, ap);
+    let ap = matmul_packed(machine_unit(), dst, m, a, (&bp[..len], k, n), accumulate, ap);
     PACKED.set((ap, bp));
 }
 
 /// `dst (m×n) [+]= a·b` with `b` packed beforehand.
 pub fn matmul_panels(dst: &mut [f32], m: usize, a: Strided<'_>, b: &Panels, accumulate: bool) {
     let (ap, bp) = PACKED.take();
-    let ap = matmul_packed(as_uninit(dst), m, a, (&b.data, b.k, b.n), accumulate, ap);
+    let ap = matmul_packed(machine_unit(), as_uninit(dst), m, a, (&b.data, b.k, b.n), accumulate, ap);
     PACKED.set((ap, bp));
 }
 
@@ -516,7 +533,10 @@ pub fn matmul_panels(dst: &mut [f32], m: usize, a: Strided<'_>, b: &Panels, accu
 /// buffer `a` is packed into, handed back for reuse. Every value of `dst`
 /// is written (with an initialised f32); it is read only when `accumulate`,
 /// when the caller vouches it is initialised.
+/// The product runs on `unit`, which this machine must have (the tests
+/// name one; every other caller [`machine_unit`]).
 fn matmul_packed(
+    unit: Unit,
     dst: &mut [MaybeUninit<f32>],
     m: usize,
     a: Strided<'_>,
@@ -524,8 +544,7 @@ fn matmul_packed(
     accumulate: bool,
     mut ap: Vec<u16>,
 ) -> Vec<u16> {
-    let unit = unit()
-        .expect("bf16 products need AMX tiles or AVX512-BF16 (check Precision::Bf16.supported() first)");
+    assert!(has(unit), "bf16 products on {}: this machine has not got it", unit.name());
     let dst = &mut dst[..m * n];
     if m == 0 || n == 0 {
         return ap;
@@ -588,4 +607,52 @@ fn matmul_packed(
         }
     }
     ap
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every unit this machine has (on an AMX machine with AVX512-BF16,
+    /// both: the dot products are tested there too, though never picked),
+    /// on bf16-exact operands whose products and sums are exact in f32:
+    /// each unit gives the exact product, whatever its order of sums.
+    /// Shapes off the blocks (one row, 5, 33, 70 rows; depths 10, 40;
+    /// widths 3, 17, 40) and accumulation are covered.
+    #[test]
+    #[allow(clippy::print_stderr, clippy::cast_precision_loss)]
+    fn every_unit_here_gives_the_exact_product() {
+        let units: Vec<Unit> = [Unit::Tiles, Unit::Dot].into_iter().filter(|u| has(*u)).collect();
+        if units.is_empty() {
+            eprintln!("skipped: no bf16 unit here");
+            return;
+        }
+        // Small integers times powers of two: exact in bf16, their sums exact in f32.
+        let value = |i: usize, salt: usize| ((i * 7 + salt * 13) % 9) as f32 - 4.0;
+        for unit in units {
+            for (m, k, n) in [(1, 10, 3), (5, 40, 17), (33, 10, 40), (70, 40, 3)] {
+                let a: Vec<f32> = (0..m * k).map(|i| value(i, 1) * 0.5).collect();
+                let b: Vec<f32> = (0..k * n).map(|i| value(i, 2) * 0.25).collect();
+                let want: Vec<f32> = (0..m * n)
+                    .map(|ij| (0..k).map(|d| a[(ij / n) * k + d] * b[d * n + ij % n]).sum())
+                    .collect();
+                let panels = Panels::of(Strided { data: &b, rs: n, cs: 1 }, (k, n));
+                let a = Strided { data: &a, rs: k, cs: 1 };
+                for accumulate in [false, true] {
+                    let mut dst = vec![1.0f32; m * n];
+                    matmul_packed(
+                        unit,
+                        as_uninit(&mut dst),
+                        m,
+                        a,
+                        (&panels.data, k, n),
+                        accumulate,
+                        Vec::new(),
+                    );
+                    let want: Vec<f32> = want.iter().map(|w| if accumulate { w + 1.0 } else { *w }).collect();
+                    assert_eq!(dst, want, "{unit:?}, {m} × {k} × {n}, accumulate {accumulate}");
+                }
+            }
+        }
+    }
 }
