@@ -15,6 +15,9 @@ mod plan;
 mod report;
 mod stages;
 
+/// The one recipe the real-airspace study trains every sector with.
+pub use plan::real_recipe;
+
 use crate::progress::Progress;
 use anyhow::Result;
 use clap::Args;

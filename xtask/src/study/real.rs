@@ -440,6 +440,25 @@ fn test_cell(t: &Record) -> Result<String> {
     ))
 }
 
+/// The teacher of a run trained with the real profile's recipe
+/// ([`crate::reproduce::real_recipe`]) by any teacher: same
+/// framework, intruder rule and kickstart schedule, read from the recipe
+/// itself so that the tables follow it. `None` for any other run.
+fn recipe_teacher(config: &Record) -> Result<Option<String>> {
+    fn as_json(v: impl serde::Serialize) -> Result<Value> {
+        serde_json::to_value(v).context("the recipe serialises")
+    }
+    let recipe = crate::reproduce::real_recipe(config.count("/config/episodes")?, 0);
+    let mut schedule = as_json(recipe.kickstart)?;
+    let teacher = config.value.pointer("/config/kickstart/teacher").cloned();
+    let Some(teacher) = teacher else { return Ok(None) };
+    schedule["teacher"] = teacher.clone();
+    let same = config.field("/config/framework")? == &as_json(recipe.framework)?
+        && config.field("/config/env/intruders")? == &as_json(recipe.env.intruders)?
+        && config.field("/config/kickstart")? == &schedule;
+    Ok(same.then(|| teacher.as_str().map(str::to_owned)).flatten())
+}
+
 /// One training run's record.
 struct Run {
     name: String,
@@ -474,13 +493,7 @@ impl Run {
         let log = dir.join("episodes.csv.gz");
         let file = std::fs::File::open(&log).with_context(|| format!("cannot read {}", log.display()))?;
         let test = dir.join("test.json");
-        let kick = |pointer: &str| config.value.pointer(&format!("/config/kickstart{pointer}")).cloned();
-        let recipe = (text("/config/framework")? == "maasa"
-            && kick("/coef").and_then(|v| v.as_f64()) == Some(10.0)
-            && kick("/floor").and_then(|v| v.as_f64()) == Some(1.0)
-            && kick("/episodes").and_then(|v| v.as_u64()) == Some(1000))
-        .then(|| kick("/teacher").and_then(|t| t.as_str().map(str::to_owned)))
-        .flatten();
+        let recipe = recipe_teacher(&config)?;
         let mut records = folder(dir)?;
         let greedy = records.remove("test-greedy");
         let shielded = records
