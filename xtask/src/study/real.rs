@@ -346,8 +346,15 @@ fn recipe_table(runs: &[&Run], b: &Baselines<'_>) -> Result<String> {
             planner.count("/aircraft_lost")?,
         );
     }
-    if let Some(line) = summary(&by_sector) {
+    if let Some(line) = summary(&by_sector, Budget::Shortest) {
         let _ = writeln!(md, "\n{line}");
+    }
+    let budgets =
+        |runs: &Vec<Standing>| runs.iter().map(|r| r.episodes).collect::<std::collections::BTreeSet<_>>();
+    if by_sector.values().any(|runs| budgets(runs).len() > 1) {
+        if let Some(line) = summary(&by_sector, Budget::Longest) {
+            let _ = writeln!(md, "\n{line}");
+        }
     }
     Ok(md)
 }
@@ -362,19 +369,42 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
+/// Which of a sector's training budgets its summary standing is taken at.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Budget {
+    /// The shortest it was trained on: the recipe's one budget where every
+    /// sector has it.
+    Shortest,
+    /// The longest it was trained on: what the sector reached within the
+    /// budgets tried (not the best of them).
+    Longest,
+}
+
+impl Budget {
+    fn name(self) -> &'static str {
+        match self {
+            Budget::Shortest => "shortest",
+            Budget::Longest => "longest",
+        }
+    }
+}
+
 /// The summary line over sectors (`None` with no sector). A sector stands
-/// by its runs at the shortest budget it was trained on (the recipe's one
-/// budget where every sector has it): their median seed, and, where some
-/// sector has more than one seed, their worst beside it.
-fn summary(by_sector: &BTreeMap<&str, Vec<Standing>>) -> Option<String> {
+/// by its runs at one of its budgets: their median seed, and, where some
+/// sector has more than one seed there, their worst beside it.
+fn summary(by_sector: &BTreeMap<&str, Vec<Standing>>, budget: Budget) -> Option<String> {
     if by_sector.is_empty() {
         return None;
     }
     let seeds: Vec<Vec<Standing>> = by_sector
         .values()
         .map(|runs| {
-            let shortest = runs.iter().map(|r| r.episodes).min();
-            runs.iter().filter(|r| Some(r.episodes) == shortest).copied().collect()
+            let budgets = runs.iter().map(|r| r.episodes);
+            let at = match budget {
+                Budget::Shortest => budgets.min(),
+                Budget::Longest => budgets.max(),
+            };
+            runs.iter().filter(|r| Some(r.episodes) == at).copied().collect()
         })
         .collect();
     let most = seeds.iter().map(Vec::len).max().unwrap_or(0);
@@ -413,10 +443,11 @@ fn summary(by_sector: &BTreeMap<&str, Vec<Standing>>) -> Option<String> {
             median_seed
         }
     };
+    let at = budget.name();
     let which = if most > 1 {
-        format!("each sector's median seed, up to {most} a sector, at its shortest budget")
+        format!("each sector's median seed, up to {most} a sector, at its {at} budget")
     } else {
-        "one seed a sector, at its shortest budget".to_owned()
+        format!("one seed a sector, at its {at} budget")
     };
     Some(format!(
         "Over the {} sectors ({which}): MAASA ≥ MVP on {}, ≥ the rule on {}, \
@@ -536,7 +567,7 @@ mod tests {
     /// below; +1.0 − rule: above; 0.93 of the planner; its shielded
     /// standing missing on one seed, so NaN: not measured), its worst seed
     /// the lower (−1.5, +0.5); a third run of a, on a longer budget, is
-    /// left out; b's one run is level with MVP (≥ counts a tie) and below
+    /// left out at the shortest budgets; b's one run is level with MVP (≥ counts a tie) and below
     /// the rule; c is above everything. Medians of planner shares 0.93,
     /// 0.97, 1.0: 97 %.
     #[test]
@@ -548,20 +579,28 @@ mod tests {
         by_sector.insert("b", vec![standing(0.0, -0.25, 0.97, -0.1)]);
         by_sector.insert("c", vec![standing(2.0, 3.0, 1.0, 0.3)]);
         assert_eq!(
-            summary(&by_sector).unwrap(),
+            summary(&by_sector, Budget::Shortest).unwrap(),
             "Over the 3 sectors (each sector's median seed, up to 2 a sector, at its shortest budget): \
              MAASA ≥ MVP on 2 (worst seed: 2), ≥ the rule on 2 (worst seed: 2), \
              ≥ the rule under the MVP shield on 2 (worst seed: 1); \
              under the MVP shield itself, ≥ the rule under it on 1 of the 2 measured (worst seed: 1 of the 2 measured); \
              median MAASA / planner 97 %."
         );
+        // At the longest budgets a stands by its one 2,000-episode run (+9
+        // everywhere, 9.0 of the planner): planner shares 0.97, 1.0, 9.0.
+        assert_eq!(
+            summary(&by_sector, Budget::Longest).unwrap(),
+            "Over the 3 sectors (one seed a sector, at its longest budget): MAASA ≥ MVP on 3, ≥ the rule on 2, \
+             ≥ the rule under the MVP shield on 2; under the MVP shield itself, ≥ the rule under it on 2; \
+             median MAASA / planner 100 %."
+        );
         by_sector.remove("a");
         assert_eq!(
-            summary(&by_sector).unwrap(),
+            summary(&by_sector, Budget::Shortest).unwrap(),
             "Over the 2 sectors (one seed a sector, at its shortest budget): MAASA ≥ MVP on 2, ≥ the rule on 1, \
              ≥ the rule under the MVP shield on 1; under the MVP shield itself, ≥ the rule under it on 1; \
              median MAASA / planner 98 %."
         );
-        assert_eq!(summary(&BTreeMap::new()), None);
+        assert_eq!(summary(&BTreeMap::new(), Budget::Shortest), None);
     }
 }
