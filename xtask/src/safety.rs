@@ -112,6 +112,9 @@ pub fn run(args: SafetyArgs) -> Result<()> {
         part: args.part,
         seed: args.seed,
     };
+    // The lock first, so that two runs racing on a new folder cannot both
+    // write their settings.
+    let _lock = crate::write::lock_folder(&args.out, ".lock", "another safety run")?;
     let settings_file = args.out.join("settings.json");
     match std::fs::read_to_string(&settings_file) {
         Ok(text) => {
@@ -131,7 +134,6 @@ pub fn run(args: SafetyArgs) -> Result<()> {
         }
         Err(e) => return Err(e).with_context(|| format!("cannot read {}", settings_file.display())),
     }
-    let _lock = crate::write::lock(&args.out.join(".lock"), "another safety run")?;
 
     let mut paper_scenario = scenario.clone();
     paper_scenario.sim.los_detection = airspace::LosDetection::IntrudersAtSteps;

@@ -883,5 +883,15 @@ fn safety_flies_until_its_flight_hours_and_a_rerun_continues_the_same_episodes()
         ]);
         assert!(!ok && err.contains(says), "{hours} {part}: {err}");
     }
+    // A folder another run holds is refused before anything is written in it.
+    let held = dir.join("held");
+    std::fs::create_dir_all(&held).unwrap();
+    let lock = std::fs::File::create(held.join(".lock")).unwrap();
+    lock.try_lock().unwrap();
+    let (ok, _, err) =
+        xtask(&["safety", "--scenario", "a", "--policy", "rule", "--out", held.to_str().unwrap()]);
+    assert!(!ok && err.contains("is held by another safety run"), "{err}");
+    assert!(!held.join("settings.json").exists());
+    drop(lock);
     std::fs::remove_dir_all(dir).ok();
 }
