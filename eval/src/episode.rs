@@ -47,6 +47,12 @@ pub struct EpisodeMetrics {
     pub mean_delay_s: f64,
     /// Pairs that were in conflict at some decision step (module docs).
     pub conflicts: usize,
+    /// Losses of separation (pairs) whose pair had been in conflict at a
+    /// decision step at or before the start of the step of the loss: the
+    /// losses a state-based detection saw coming; at most `los_events`.
+    /// `None` in records written before it was counted.
+    #[serde(default)]
+    pub conflicts_lost: Option<usize>,
     /// Flight time of every aircraft, h: each aircraft airborne at a
     /// decision step counts the step's length (to the next step's start).
     pub flight_hours: f64,
@@ -87,6 +93,7 @@ pub fn measure(record: &EpisodeRecord, scenario: &Scenario) -> EpisodeMetrics {
     let mut advisories = 0;
     let separation = scenario.sim.separation;
     let mut conflicts = HashSet::new();
+    let mut conflicts_lost = 0;
     let mut flight_seconds = 0.0;
     for (k, step) in record.steps.iter().enumerate() {
         let next = record.steps.get(k + 1).map_or(step.time + record.decision_step, |n| n.time);
@@ -104,6 +111,9 @@ pub fn measure(record: &EpisodeRecord, scenario: &Scenario) -> EpisodeMetrics {
         }
         for l in &step.losses {
             min_sep = min_sep.min(l.min_distance);
+            if conflicts.contains(&(l.pair[0], l.pair[1])) {
+                conflicts_lost += 1;
+            }
         }
     }
     let speed = scenario.performance.speed_initial;
@@ -126,6 +136,7 @@ pub fn measure(record: &EpisodeRecord, scenario: &Scenario) -> EpisodeMetrics {
         mean_delay_s: if goals > 0 { delay / goals as f64 } else { f64::NAN },
         shield: None,
         conflicts: conflicts.len(),
+        conflicts_lost: Some(conflicts_lost),
         flight_hours: flight_seconds / 3600.0,
     }
 }

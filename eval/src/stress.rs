@@ -159,6 +159,7 @@ mod tests {
         for (episode, los) in e.episodes.iter_mut().zip([0, 1, 0, 1]) {
             episode.flight_hours = 25.0;
             episode.los_events = los;
+            episode.conflicts_lost = Some(los);
         }
         let level = Level { interarrival_min: 3.0, interarrival_max: 6.0, aircraft: 50 };
         let r = StressRow::of("p".into(), &level, &e);

@@ -206,7 +206,7 @@ fn markdown(r: &Report<'_>) -> String {
     let _ = writeln!(
         md,
         "# Safety of {}{} on {}\n\n{} test episodes (seeds from {:#x}, as `eval`), intruder rule `{}`, {:.0} flight hours. \
-         Rates are per flight hour; bounds are exact one-sided {} % upper bounds of a Poisson rate (`eval::safety`). \
+         Rates are per flight hour; bounds are exact one-sided {} % upper bounds of a Poisson rate, and of a share for the conflicts ending in a loss (Clopper–Pearson; one minus the share is the intrusion prevention rate; `eval::safety`). \
          Conflicts: pairs predicted within the separation within {:.0} s on straight lines.\n",
         s.policy,
         s.shield.as_ref().map_or(String::new(), |x| format!(" under the shield {x}")),
@@ -218,14 +218,14 @@ fn markdown(r: &Report<'_>) -> String {
         eval::safety::CONFIDENCE * 100.0,
         eval::CONFLICT_LOOK_AHEAD_S
     );
-    let _ = writeln!(md, "| flown | flight hours | LOS (pairs) | LOS per flight hour | upper bound | aircraft lost per flight hour | upper bound | conflicts per flight hour | closest approach min / 1 % / 5 % / median, nmi | delay, s |\n|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(md, "| flown | flight hours | LOS (pairs) | LOS per flight hour | upper bound | aircraft lost per flight hour | upper bound | conflicts per flight hour | conflicts ending in a LOS: of all, share, upper bound | LOS never predicted | closest approach min / 1 % / 5 % / median, nmi | delay, s |\n|---|---|---|---|---|---|---|---|---|---|---|---|");
     for (name, x) in
         [("exact detection", &r.exact), ("the paper's check", &r.paper_check), ("Hold, exact", &r.hold)]
     {
         let c = x.closest_approach_nmi;
         let _ = writeln!(
             md,
-            "| {name} | {:.0} | {} | {} | {} | {} | {} | {} | {:.2} / {:.2} / {:.2} / {:.2} | {:.0} |",
+            "| {name} | {:.0} | {} | {} | {} | {} | {} | {} | {} | {} | {:.2} / {:.2} / {:.2} / {:.2} | {:.0} |",
             x.flight_hours,
             x.los.events,
             rate(x.los.per_flight_hour),
@@ -233,6 +233,14 @@ fn markdown(r: &Report<'_>) -> String {
             rate(x.aircraft_lost.per_flight_hour),
             rate(x.aircraft_lost.upper_bound),
             rate(x.conflicts.per_flight_hour),
+            x.conflicts_lost.map_or("—".into(), |c| format!(
+                "{} of {}, {}, {}",
+                c.events,
+                c.trials,
+                rate(c.share),
+                rate(c.upper_bound)
+            )),
+            x.unpredicted_los.map_or("—".into(), |n| n.to_string()),
             c[0],
             c[1],
             c[2],
