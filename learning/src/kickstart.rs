@@ -14,7 +14,13 @@
 //! c_t = floor + (coef − floor) · max(0, 1 − e / episodes)
 //! ```
 //!
-//! with `e` the episodes trained before the update. Since the learner, not
+//! with `e` the episodes trained before the update. With a `critical`
+//! weight `κ ≠ 1`, the cross-entropy is a weighted mean,
+//! `L_teacher = −E[w ln π(a* | s)]`, `w = κ` at the states where the
+//! teacher's own shield overrode its policy (the shielded-rule teacher's
+//! last-moment resolutions: about 1–2 % of the states on a real sector)
+//! and 1 elsewhere; a teacher without a shield weighs every state 1.
+//! Since the learner, not
 //! the teacher, plays, its best weights are always weights that played.
 //! With `floor = 0` (Schmitt et al.'s schedule) the run is plain PPO past
 //! `episodes`; a positive floor keeps the teacher's pull for the whole run,
@@ -23,7 +29,7 @@
 //!
 //! ```
 //! use learning::kickstart::{Kickstart, Teacher};
-//! let k = Kickstart { teacher: Teacher::Rule, coef: 1.0, episodes: 400, floor: 0.0 };
+//! let k = Kickstart { teacher: Teacher::Rule, coef: 1.0, episodes: 400, floor: 0.0, critical: 1.0 };
 //! assert_eq!(k.coef_at(0), 1.0);
 //! assert_eq!(k.coef_at(100), 0.75);
 //! assert_eq!(k.coef_at(400), 0.0);
@@ -72,15 +78,19 @@ impl Teacher {
 pub struct Teaching {
     policy: Box<dyn Policy>,
     advice: Vec<SpeedAdvisory>,
+    /// [`Kickstart::critical`]: the weight of a state its shield overrode.
+    critical: f32,
+    weights: Vec<f32>,
+    overridden: Vec<bool>,
     // The rule, MVP and the planner draw nothing from it: they are deterministic.
     rng: ChaCha8Rng,
 }
 
 impl Teaching {
-    /// `teacher` for episodes of `scenario`.
-    pub fn new(teacher: Teacher, scenario: &Scenario) -> Self {
+    /// `kickstart`'s teacher for episodes of `scenario`.
+    pub fn new(kickstart: &Kickstart, scenario: &Scenario) -> Self {
         let nominal = scenario.performance.speed_initial;
-        let policy: Box<dyn Policy> = match teacher {
+        let policy: Box<dyn Policy> = match kickstart.teacher {
             Teacher::Rule => Box::new(RulePolicy::new(nominal)),
             Teacher::Mvp => Box::new(MvpPolicy::new(nominal)),
             Teacher::ShieldedRule => {
@@ -91,7 +101,14 @@ impl Teaching {
                 Box::new(PlannerPolicy::new(Arc::new(scenario.clone()), PlanCache::default()))
             }
         };
-        Self { policy, advice: Vec::new(), rng: ChaCha8Rng::seed_from_u64(0) }
+        Self {
+            policy,
+            advice: Vec::new(),
+            critical: kickstart.critical,
+            weights: Vec::new(),
+            overridden: Vec::new(),
+            rng: ChaCha8Rng::seed_from_u64(0),
+        }
     }
 
     /// The teacher's advisories for model `model`'s agents in `env`'s
@@ -102,6 +119,21 @@ impl Teaching {
         self.advice.resize(batch.len(), SpeedAdvisory::Hold);
         self.policy.act(batch, env.normalisation(), &mut self.rng, &mut self.advice, None);
         &self.advice
+    }
+
+    /// The weight of each state of the last [`Teaching::advise`] in the
+    /// cross-entropy (module docs); empty while every weight is 1, so that
+    /// the loss keeps its plain mean.
+    pub fn weights(&mut self) -> &[f32] {
+        self.weights.clear();
+        #[allow(clippy::float_cmp)]
+        if self.critical != 1.0 {
+            let shielded = self.policy.overridden(&mut self.overridden);
+            let critical = |i: usize| shielded && self.overridden[i];
+            self.weights
+                .extend((0..self.advice.len()).map(|i| if critical(i) { self.critical } else { 1.0 }));
+        }
+        &self.weights
     }
 }
 
@@ -117,10 +149,23 @@ pub struct Kickstart {
     /// The weight kept after `episodes`, at most `coef` (0: plain PPO then).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub floor: f32,
+    /// The weight, inside the cross-entropy, of a state where the
+    /// teacher's shield overrode its policy (module docs; 1: every state alike).
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub critical: f32,
 }
 
 fn is_zero(x: &f32) -> bool {
     *x == 0.0
+}
+
+fn one() -> f32 {
+    1.0
+}
+
+#[allow(clippy::float_cmp, clippy::trivially_copy_pass_by_ref)]
+fn is_one(x: &f32) -> bool {
+    *x == 1.0
 }
 
 impl Kickstart {
@@ -144,13 +189,16 @@ mod tests {
     /// Flown by the shielded-rule teacher's own advice over a real sector's
     /// episode, its label at every decision is MVP's advisory exactly where
     /// an independent rule-under-MVP shield overrides the rule, and the
-    /// rule's everywhere else; and the episode has both kinds to tell apart.
+    /// rule's everywhere else, weighted `critical` exactly there; and the
+    /// episode has both kinds to tell apart.
     #[test]
     fn the_shielded_rule_teacher_names_mvp_exactly_where_the_shield_overrides_the_rule() {
         let scenario = Scenario::suite("de-south").unwrap();
         let nominal = scenario.performance.speed_initial;
         let mut env = Env::new(scenario.clone(), EnvConfig::default()).unwrap();
-        let mut teaching = Teaching::new(Teacher::ShieldedRule, &scenario);
+        let kickstart =
+            Kickstart { teacher: Teacher::ShieldedRule, coef: 1.0, episodes: 1, floor: 0.0, critical: 4.0 };
+        let mut teaching = Teaching::new(&kickstart, &scenario);
         let mut shield = Shield::new(Box::new(RulePolicy::new(nominal)), Box::new(MvpPolicy::new(nominal)));
         let (mut rule, mut mvp) = (RulePolicy::new(nominal), MvpPolicy::new(nominal));
         let mut rng = ChaCha8Rng::seed_from_u64(0);
@@ -162,6 +210,7 @@ mod tests {
             decisions.resize_for(env.observation());
             for g in 0..env.observation().groups.len() {
                 let advice = teaching.advise(&env, g).to_vec();
+                let weights = teaching.weights().to_vec();
                 let (batch, norm) = (&env.observation().groups[g], env.normalisation());
                 for (p, out) in [(&mut rule as &mut dyn Policy, &mut by_rule), (&mut mvp, &mut by_mvp)] {
                     out.clear();
@@ -174,6 +223,7 @@ mod tests {
                 for i in 0..batch.len() {
                     let want = if flags[i] { by_mvp[i] } else { by_rule[i] };
                     assert_eq!(advice[i], want, "agent {i} of group {g} at t = {} s", env.sim().time());
+                    assert_eq!(weights[i], if flags[i] { 4.0 } else { 1.0 });
                     overrides += usize::from(flags[i]);
                     kept += usize::from(!flags[i] && by_rule[i] != by_mvp[i]);
                 }

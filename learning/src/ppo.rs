@@ -138,7 +138,7 @@ pub struct NonFiniteLoss {
 /// One PPO update of `net` on `samples`, its products in `cfg.precision`.
 /// `grads` is the reusable gradient buffer of `net`. With
 /// `cfg.teacher_coef > 0` and teacher labels in `samples`, the loss gains
-/// `teacher_coef · −E[ln π(a*)]` ([`crate::kickstart`]).
+/// `teacher_coef · −E[w ln π(a*)]`, `w` each sample's teacher weight (1 where none is given; [`crate::kickstart`]).
 ///
 /// # Panics
 /// If `cfg.precision` is not [`Precision::supported`] here.
@@ -166,6 +166,8 @@ fn update_in_scope(
     let n = samples.len();
     let (teacher_coef, taught) =
         (cfg.teacher_coef, cfg.teacher_coef > 0.0 && samples.teacher_actions.len() == n);
+    // Weights only where a teacher gave some (`kickstart`): else the plain mean.
+    let weighted = taught && samples.teacher_weights.len() == n;
     let mut stats =
         UpdateStats { samples: n, explained_variance: explained_variance(samples), ..Default::default() };
     if n == 0 {
@@ -203,7 +205,14 @@ fn update_in_scope(
             .mean();
             let teacher_ce = taught.then(|| {
                 let labels: Vec<usize> = chunk.iter().map(|&i| samples.teacher_actions[i] as usize).collect();
-                -logp_all.retaped::<OwnedTape<f32, Cpu>>().select(dev.tensor_from_vec(labels, (m,))).mean()
+                let logp_teacher =
+                    logp_all.retaped::<OwnedTape<f32, Cpu>>().select(dev.tensor_from_vec(labels, (m,)));
+                if weighted {
+                    let w: Vec<f32> = chunk.iter().map(|&i| samples.teacher_weights[i]).collect();
+                    -(logp_teacher * dev.tensor_from_vec(w, (m,))).mean()
+                } else {
+                    -logp_teacher.mean()
+                }
             });
             let logp = logp_all.select(dev.tensor_from_vec(actions, (m,)));
             let log_ratio = logp - dev.tensor_from_vec(old_logp, (m,));

@@ -21,6 +21,9 @@ pub struct Samples {
     /// The advisory a kickstarting teacher would have taken in each
     /// sample's state (empty without a teacher: [`crate::kickstart`]).
     pub teacher_actions: Vec<u8>,
+    /// Each sample's weight in the teacher's cross-entropy (empty while
+    /// every weight is 1: [`crate::kickstart::Kickstart::critical`]).
+    pub teacher_weights: Vec<f32>,
     /// Its log-probability under the acting policy.
     pub logp: Vec<f32>,
     /// The acting value estimate.
@@ -63,6 +66,7 @@ impl Samples {
             intruder_actions: (0..n * k).map(|i| SpeedAdvisory::ALL[i % 3].code()).collect(),
             actions: (0..n).map(|i| SpeedAdvisory::ALL[i % 3].code()).collect(),
             teacher_actions: Vec::new(),
+            teacher_weights: Vec::new(),
             logp: vec![-(3f32.ln()); n],
             values,
             rewards,
@@ -77,6 +81,7 @@ impl Samples {
         self.intruder_actions.extend_from_slice(&other.intruder_actions);
         self.actions.extend_from_slice(&other.actions);
         self.teacher_actions.extend_from_slice(&other.teacher_actions);
+        self.teacher_weights.extend_from_slice(&other.teacher_weights);
         self.logp.extend_from_slice(&other.logp);
         self.values.extend_from_slice(&other.values);
         self.rewards.extend_from_slice(&other.rewards);
@@ -200,6 +205,7 @@ pub fn play_lockstep<R: Rng>(
                 ep.decisions.probs[m].extend_from_slice(probs);
                 if let Some(t) = teachers.get_mut(e) {
                     s.teacher_actions.extend(t.advise(&envs[e], m).iter().map(|a| a.code()));
+                    s.teacher_weights.extend_from_slice(t.weights());
                 }
                 s.rows.append(&batch.rows);
                 row += batch.len();

@@ -403,7 +403,7 @@ impl Trainer {
                     scope.spawn(move || {
                         let mut played = Vec::new();
                         let mut teachers: Vec<Teaching> = kickstart
-                            .map(|k| (0..lockstep).map(|_| Teaching::new(k.teacher, scenario)).collect())
+                            .map(|k| (0..lockstep).map(|_| Teaching::new(&k, scenario)).collect())
                             .unwrap_or_default();
                         for g in groups.iter().skip(w).step_by(workers) {
                             let seeds: Vec<u64> =

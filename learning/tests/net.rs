@@ -282,6 +282,7 @@ fn a_non_finite_loss_stops_the_update() {
         intruder_actions: vec![],
         actions: vec![1; n],
         teacher_actions: vec![],
+        teacher_weights: vec![],
         logp: vec![-(3f32.ln()); n],
         values: vec![0.0; n],
         rewards: vec![0.0; n],

@@ -40,6 +40,7 @@ fn the_reported_loss_terms_are_the_formulas_by_hand() {
     };
     let mut opt = learning::params::Adam::new(Default::default(), cfg.max_grad_norm);
     let mut rng = ChaCha8Rng::seed_from_u64(23);
+    let start = net.clone();
     let stats = learning::ppo::update(
         &mut net,
         &mut opt,
@@ -90,6 +91,27 @@ fn the_reported_loss_terms_are_the_formulas_by_hand() {
             "{what}: update reports {got}, by hand {want}"
         );
     }
+
+    // Weighted (a critical state weighs 4): the mean of w · (−ln π(a*)).
+    let w = [1.0f32, 4.0, 1.0, 1.0];
+    s.teacher_weights = w.to_vec();
+    let (mut net, mut opt) = (start, learning::params::Adam::new(Default::default(), cfg.max_grad_norm));
+    let weighted = learning::ppo::update(
+        &mut net,
+        &mut opt,
+        &mut None,
+        Framework::Maasa,
+        &s,
+        &PpoConfig { teacher_coef: 0.5, ..cfg },
+        &mut ChaCha8Rng::seed_from_u64(23),
+    )
+    .unwrap()
+    .teacher_ce
+    .expect("a teacher term");
+    let by_hand =
+        (0..4).map(|i| -f64::from(w[i]) * (probs[i][s.teacher_actions[i] as usize] as f64).ln()).sum::<f64>()
+            / 4.0;
+    assert!((f64::from(weighted) - by_hand).abs() <= 1e-4 * (1.0 + by_hand), "{weighted} against {by_hand}");
 }
 
 /// Kickstarting alone (no advantage, value or intent signal): updates pull

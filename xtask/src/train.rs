@@ -102,6 +102,11 @@ pub struct TrainArgs {
     /// The teacher's weight kept after --kickstart-episodes (0: plain PPO then).
     #[arg(long, default_value_t = 0.0, requires = "kickstart")]
     pub kickstart_floor: f32,
+    /// The weight, inside the teacher's cross-entropy, of a state where the
+    /// teacher's shield overrode its policy (shielded-rule: its last-moment
+    /// resolutions); 1: every state alike.
+    #[arg(long, default_value_t = 1.0, requires = "kickstart")]
+    pub kickstart_critical: f32,
     /// Stop once the 150-episode rolling mean of the score is 50 (the paper's convergence).
     #[arg(long)]
     pub until_converged: bool,
@@ -195,7 +200,11 @@ pub fn settings(args: &TrainArgs) -> Result<(Scenario, TrainConfig)> {
         if !(floor.is_finite() && (0.0..=coef).contains(&floor)) {
             bail!("--kickstart-floor must be a number from 0 to --kickstart-coef ({coef}), got {floor}");
         }
-        c.kickstart = Some(Kickstart { teacher, coef, episodes, floor });
+        let critical = args.kickstart_critical;
+        if !(critical.is_finite() && critical > 0.0) {
+            bail!("--kickstart-critical must be a positive number, got {critical}");
+        }
+        c.kickstart = Some(Kickstart { teacher, coef, episodes, floor, critical });
     }
     if let Some(e) = args.ent_coef {
         if !(e.is_finite() && e >= 0.0) {

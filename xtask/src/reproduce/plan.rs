@@ -176,7 +176,8 @@ pub fn real_recipe(episodes: u64, seed: u64) -> learning::TrainConfig {
     use learning::kickstart::Kickstart;
     let mut c = learning::TrainConfig::preset(Preset::Ours, Framework::Maasa, episodes, seed);
     c.env.intruders = agents::IntruderRule::Reachable;
-    c.kickstart = Some(Kickstart { teacher: REAL_TEACHER, coef: 10.0, episodes: 1_000, floor: 1.0 });
+    c.kickstart =
+        Some(Kickstart { teacher: REAL_TEACHER, coef: 10.0, episodes: 1_000, floor: 1.0, critical: 1.0 });
     c
 }
 
