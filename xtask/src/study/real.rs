@@ -552,6 +552,34 @@ impl Run {
 mod tests {
     use super::*;
 
+    /// A run is the recipe's only with the recipe's framework, intruder
+    /// rule and kickstart schedule, whatever its teacher and budget.
+    #[test]
+    fn a_run_is_the_recipes_only_with_its_rule_and_schedule() {
+        let config = |edit: &dyn Fn(&mut learning::TrainConfig)| {
+            let mut c = crate::reproduce::real_recipe(2_000, 3);
+            edit(&mut c);
+            let value = serde_json::json!({ "scenario": "s", "config": c });
+            Record { path: PathBuf::from("config.json"), value }
+        };
+        let teacher = |c: &Record| recipe_teacher(c).unwrap();
+        assert_eq!(teacher(&config(&|_| {})).as_deref(), Some("shielded-rule"));
+        let by_rule = |c: &mut learning::TrainConfig| {
+            c.kickstart.as_mut().unwrap().teacher = learning::kickstart::Teacher::Rule;
+        };
+        assert_eq!(teacher(&config(&by_rule)).as_deref(), Some("rule"));
+        let not_the_recipe: [&dyn Fn(&mut learning::TrainConfig); 5] = [
+            &|c| c.env.intruders = agents::IntruderRule::Zones,
+            &|c| c.framework = learning::Framework::D2mavA,
+            &|c| c.kickstart.as_mut().unwrap().critical = 10.0,
+            &|c| c.kickstart.as_mut().unwrap().floor = 0.0,
+            &|c| c.kickstart = None,
+        ];
+        for edit in not_the_recipe {
+            assert_eq!(teacher(&config(edit)), None);
+        }
+    }
+
     fn standing(minus_mvp: f64, minus_rule: f64, of_planner: f64, shielded: f64) -> Standing {
         Standing {
             episodes: 1000,
