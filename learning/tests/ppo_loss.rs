@@ -14,7 +14,7 @@ use rand_chacha::ChaCha8Rng;
 #[test]
 fn the_reported_loss_terms_are_the_formulas_by_hand() {
     let dev = Cpu::seed_from_u64(21);
-    let mut net = Network::<f32, Cpu>::new(&dev);
+    let net = Network::<f32, Cpu>::new(&dev);
     let mut s = learning::rollout::Samples::synthetic(4, 2, 22);
     let frozen = InferenceNet::new(&net, Framework::Maasa);
     let mut ws = Workspace::default();
@@ -38,19 +38,23 @@ fn the_reported_loss_terms_are_the_formulas_by_hand() {
         norm_adv: true,
         ..PpoConfig::default()
     };
-    let mut opt = learning::params::Adam::new(Default::default(), cfg.max_grad_norm);
-    let mut rng = ChaCha8Rng::seed_from_u64(23);
-    let start = net.clone();
-    let stats = learning::ppo::update(
-        &mut net,
-        &mut opt,
-        &mut None,
-        Framework::Maasa,
-        &s,
-        &PpoConfig { teacher_coef: 0.5, ..cfg },
-        &mut rng,
-    )
-    .unwrap();
+    // One update of a copy of the starting weights on `s`: its reported terms.
+    let update_once = |s: &learning::rollout::Samples| {
+        let mut opt = learning::params::Adam::new(Default::default(), cfg.max_grad_norm);
+        let cfg = PpoConfig { teacher_coef: 0.5, ..cfg };
+        let mut net = net.clone();
+        learning::ppo::update(
+            &mut net,
+            &mut opt,
+            &mut None,
+            Framework::Maasa,
+            s,
+            &cfg,
+            &mut ChaCha8Rng::seed_from_u64(23),
+        )
+        .unwrap()
+    };
+    let stats = update_once(&s);
     assert_eq!(stats.minibatches, 1);
 
     // Advantages normalised with the unbiased standard deviation.
@@ -95,19 +99,7 @@ fn the_reported_loss_terms_are_the_formulas_by_hand() {
     // Weighted (a critical state weighs 4): the mean of w · (−ln π(a*)).
     let w = [1.0f32, 4.0, 1.0, 1.0];
     s.teacher_weights = w.to_vec();
-    let (mut net, mut opt) = (start, learning::params::Adam::new(Default::default(), cfg.max_grad_norm));
-    let weighted = learning::ppo::update(
-        &mut net,
-        &mut opt,
-        &mut None,
-        Framework::Maasa,
-        &s,
-        &PpoConfig { teacher_coef: 0.5, ..cfg },
-        &mut ChaCha8Rng::seed_from_u64(23),
-    )
-    .unwrap()
-    .teacher_ce
-    .expect("a teacher term");
+    let weighted = update_once(&s).teacher_ce.expect("a teacher term");
     let by_hand =
         (0..4).map(|i| -f64::from(w[i]) * (probs[i][s.teacher_actions[i] as usize] as f64).ln()).sum::<f64>()
             / 4.0;

@@ -600,6 +600,14 @@ fn hostile_command_lines_are_clear_errors() {
             &["--kickstart", "rule", "--kickstart-floor", "NaN"],
             "--kickstart-floor must be a number from 0 to",
         ),
+        (
+            &["--kickstart", "rule", "--kickstart-critical", "0"],
+            "--kickstart-critical must be a positive number",
+        ),
+        (
+            &["--kickstart", "rule", "--kickstart-critical", "NaN"],
+            "--kickstart-critical must be a positive number",
+        ),
     ] {
         let (ok, _, err) = train(extra);
         assert!(
