@@ -33,7 +33,7 @@ pub use env::{
 pub use mvp::MvpPolicy;
 pub use obs::{feature, IntruderRule, Kinematics, ModelBatch, Normalisation, Observation, Visibility};
 pub use planner::{PlanCache, PlannerPolicy};
-pub use policy::{HoldPolicy, Policy, RandomPolicy, Resolver, RulePolicy};
+pub use policy::{HoldPolicy, Policy, RandomPolicy, Resolver, RulePolicy, Sequencing};
 pub use record::{
     observe_episode, record_episode, AircraftState, EpisodeObserver, EpisodeRecord, EpisodeRecorder, Flight,
     StepRecord, StepView,

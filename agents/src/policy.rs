@@ -109,7 +109,9 @@ impl Policy for HoldPolicy {
 /// (`v` the later one's speed), so the pair needs
 /// `Δt ≥ margin · D / (v · cos(θ/2))`. **The aircraft that arrives later
 /// slows down** while the gap is short; the earlier one keeps its speed.
-/// Ties go to the aircraft nearer its exit (it is ahead in the flow).
+/// Ties go to the aircraft nearer its exit (it is ahead in the flow). With
+/// [`Sequencing::Shared`] the earlier one speeds up as well, so the gap
+/// opens from both ends.
 ///
 /// For an intruder on the same path ahead of the ownship (nearer the exit)
 /// and closer than `margin · D + v·lookahead`, the ownship slows down if it is
@@ -127,12 +129,40 @@ pub struct RulePolicy {
     pub nominal_speed: f64,
     /// How far off the nominal speed is accepted, m/s.
     pub tolerance: f64,
+    /// Which aircraft of a pair short of gap at a meeting point act.
+    pub sequencing: Sequencing,
+}
+
+/// Which aircraft of a crossing pair act when their time gap at the
+/// meeting point is short ([`RulePolicy`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Sequencing {
+    /// The later aircraft slows down; the earlier keeps its speed (the
+    /// rule as first written: every resolution is a delay).
+    #[default]
+    LaterSlows,
+    /// The later aircraft slows down and the earlier speeds up: the gap
+    /// opens about twice as fast, and the delays of the two roughly cancel.
+    /// Where one aircraft is the later of one pair and the earlier of
+    /// another, slowing wins.
+    Shared,
 }
 
 impl RulePolicy {
     /// The rule with default settings, returning to `nominal_speed` (m/s).
     pub fn new(nominal_speed: f64) -> Self {
-        Self { margin: 1.3, lookahead: 120.0, nominal_speed, tolerance: 3.0 }
+        Self {
+            margin: 1.3,
+            lookahead: 120.0,
+            nominal_speed,
+            tolerance: 3.0,
+            sequencing: Sequencing::LaterSlows,
+        }
+    }
+
+    /// The rule with [`Sequencing::Shared`], returning to `nominal_speed` (m/s).
+    pub fn shared(nominal_speed: f64) -> Self {
+        Self { sequencing: Sequencing::Shared, ..Self::new(nominal_speed) }
     }
 }
 
@@ -192,13 +222,17 @@ fn angle_between(a: f64, b: f64) -> f64 {
 
 impl Resolver for RulePolicy {
     fn name(&self) -> String {
-        "rule".into()
+        match self.sequencing {
+            Sequencing::LaterSlows => "rule".into(),
+            Sequencing::Shared => "rule-shared".into(),
+        }
     }
 
     fn decide(&self, batch: &ModelBatch, norm: &Normalisation, k: usize) -> SpeedAdvisory {
         let own = norm.kinematics_of(batch.rows.own_row(k));
         let (own_goal, own_v, own_hdg) = (own.to_exit, own.speed, own.heading);
         let d = norm.separation * self.margin;
+        let mut earlier_and_short = false;
         for r in batch.rows.intruder_range(k) {
             let row = batch.rows.intruder_row(r);
             let intruder = norm.kinematics_of(row);
@@ -220,14 +254,18 @@ impl Resolver for RulePolicy {
             let t_own = norm.route_distance(own_meet) / own_v;
             let t_int = norm.route_distance(int_meet) / int_v;
             let later = t_own > t_int || (t_own == t_int && own_goal > int_goal);
-            if !later {
-                continue;
-            }
-            let half_angle = 0.5 * angle_between(own_hdg, int_hdg);
-            let needed = d / (own_v * half_angle.cos().max(0.2));
-            if t_own - t_int < needed {
+            let cos_half_angle = (0.5 * angle_between(own_hdg, int_hdg)).cos().max(0.2);
+            if later && t_own - t_int < d / (own_v * cos_half_angle) {
                 return SpeedAdvisory::Decelerate;
             }
+            // The same test seen from the intruder, the later of the two.
+            if !later && self.sequencing == Sequencing::Shared && t_int - t_own < d / (int_v * cos_half_angle)
+            {
+                earlier_and_short = true;
+            }
+        }
+        if earlier_and_short {
+            return SpeedAdvisory::Accelerate;
         }
         towards(own_v, self.nominal_speed, self.tolerance)
     }

@@ -1,9 +1,10 @@
-//! The speed-only MVP resolver and the shield on hand-built encounters.
+//! The speed-only MVP resolver, the rule and the shield on hand-built encounters.
 // Hand-built features and small test sizes: narrowing casts here are exact or intended.
 #![allow(clippy::cast_possible_truncation)]
 
 use agents::{
-    HoldPolicy, ModelBatch, MvpPolicy, Normalisation, Policy, Shield, Substitution, INTRUDER_FEATURES,
+    HoldPolicy, ModelBatch, MvpPolicy, Normalisation, Policy, Resolver, RulePolicy, Sequencing, Shield,
+    Substitution, INTRUDER_FEATURES,
 };
 use airspace::{Performance, SpeedAdvisory};
 use glam::DVec2;
@@ -94,6 +95,55 @@ fn with_no_conflict_it_returns_to_its_nominal_speed() {
     assert_eq!(MvpPolicy::new(v).speed_change(&encounter(own, away, &n), &n, 0), None);
     assert_eq!(advise(&encounter(own, away, &n), &n, v), SpeedAdvisory::Hold);
     assert_eq!(advise(&encounter(own, away, &n), &n, v + 20.0), SpeedAdvisory::Accelerate);
+}
+
+/// The rule's advisory for an ownship north-bound at the nominal speed,
+/// `own_m` m from the meeting point of each intruder, the intruders
+/// east-bound at the same speed, each `(own_m, intruder_m)` from it.
+fn rule_at_crossings(rule: RulePolicy, meetings: &[(f64, f64)]) -> SpeedAdvisory {
+    let n = norm();
+    let v = n.performance.speed_initial;
+    let mut b = ModelBatch::default();
+    b.agents.push(airspace::AircraftId(0));
+    b.sim_index.push(0);
+    let own: Vec<f32> = row(&n, DVec2::new(0.0, -20_000.0), 0.0, v).into_iter().chain([0.06, 0.0]).collect();
+    let mut intruders = Vec::new();
+    for (i, &(own_m, intruder_m)) in meetings.iter().enumerate() {
+        intruders.extend(row(&n, DVec2::new(-intruder_m, -20_000.0 + own_m), FRAC_PI_2, v));
+        let to_meeting = |m: f64| (m / n.max_route_length) as f32;
+        intruders.extend([0.0, 0.3, to_meeting(own_m), to_meeting(intruder_m)]);
+        b.intruder_ids.push(airspace::AircraftId(i as u32 + 1));
+        b.intruder_sim_index.push(i as u32 + 1);
+    }
+    b.rows.push(&own, &intruders);
+    rule.decide(&b, &n, 0)
+}
+
+#[test]
+fn at_a_90_degree_crossing_the_rule_slows_the_later_and_shared_speeds_the_earlier() {
+    let v = norm().performance.speed_initial;
+    let (later_slows, shared) = (RulePolicy::new(v), RulePolicy::shared(v));
+    assert_eq!(later_slows.sequencing, Sequencing::LaterSlows);
+    // By hand: the pair needs a time gap of 1.3 · 5,556 / (v cos 45°), so
+    // at one speed an along-track gap of 7,222.8 / 0.70711 = 10,214.6 m.
+    for rule in [later_slows, shared] {
+        // 20 km against 19 km: 1 km apart, short; the ownship is later.
+        assert_eq!(rule_at_crossings(rule, &[(20_000.0, 19_000.0)]), SpeedAdvisory::Decelerate);
+        // 10,000 m apart: short; 11,000 m: enough, so both hold.
+        assert_eq!(rule_at_crossings(rule, &[(29_000.0, 19_000.0)]), SpeedAdvisory::Decelerate);
+        assert_eq!(rule_at_crossings(rule, &[(30_000.0, 19_000.0)]), SpeedAdvisory::Hold);
+        assert_eq!(rule_at_crossings(rule, &[(19_000.0, 30_000.0)]), SpeedAdvisory::Hold);
+    }
+    // The ownship is the earlier one, 10 km ahead: it keeps its speed, or
+    // under shared sequencing speeds up.
+    assert_eq!(rule_at_crossings(later_slows, &[(19_000.0, 29_000.0)]), SpeedAdvisory::Hold);
+    assert_eq!(rule_at_crossings(shared, &[(19_000.0, 29_000.0)]), SpeedAdvisory::Accelerate);
+    // Earlier of one short pair and later of another: slowing wins, in either order.
+    for pairs in [[(19_000.0, 25_000.0), (30_000.0, 25_000.0)], [(30_000.0, 25_000.0), (19_000.0, 25_000.0)]]
+    {
+        assert_eq!(rule_at_crossings(shared, &pairs), SpeedAdvisory::Decelerate);
+    }
+    assert_eq!(Resolver::name(&shared), "rule-shared");
 }
 
 /// A 90° crossing at the nominal speed: the ownship north-bound `own_out`

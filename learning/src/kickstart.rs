@@ -65,6 +65,11 @@ pub enum Teacher {
     /// five real sectors where MVP alone beats the rule, it beats both
     /// (`docs/real-airspace.md`).
     ShieldedRule,
+    /// [`agents::RulePolicy::shared`]: the rule where the earlier aircraft
+    /// of a short pair speeds up as the later slows.
+    RuleShared,
+    /// That rule under the MVP shield, as [`Teacher::ShieldedRule`].
+    ShieldedRuleShared,
 }
 
 impl Teacher {
@@ -93,9 +98,14 @@ impl Teaching {
         let policy: Box<dyn Policy> = match kickstart.teacher {
             Teacher::Rule => Box::new(RulePolicy::new(nominal)),
             Teacher::Mvp => Box::new(MvpPolicy::new(nominal)),
+            Teacher::RuleShared => Box::new(RulePolicy::shared(nominal)),
             Teacher::ShieldedRule => {
                 Box::new(Shield::new(Box::new(RulePolicy::new(nominal)), Box::new(MvpPolicy::new(nominal))))
             }
+            Teacher::ShieldedRuleShared => Box::new(Shield::new(
+                Box::new(RulePolicy::shared(nominal)),
+                Box::new(MvpPolicy::new(nominal)),
+            )),
             // One planner for every model's agents: each episode is planned once.
             Teacher::Planner => {
                 Box::new(PlannerPolicy::new(Arc::new(scenario.clone()), PlanCache::default()))

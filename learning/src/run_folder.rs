@@ -40,7 +40,7 @@ pub const LOG: &str = "episodes.csv";
 /// The baselines' names: a name here is the baseline, even where a file or
 /// folder of that name exists. `planner` is the centralised reference
 /// (`agents::planner`), privileged: it knows the episode's whole traffic.
-pub const BASELINES: [&str; 5] = ["random", "hold", "rule", "mvp", "planner"];
+pub const BASELINES: [&str; 6] = ["random", "hold", "rule", "rule-shared", "mvp", "planner"];
 
 /// Makes one policy per model.
 pub type Factory = Box<dyn Fn(usize) -> Box<dyn Policy> + Sync>;
@@ -50,7 +50,7 @@ pub type Factory = Box<dyn Fn(usize) -> Box<dyn Policy> + Sync>;
 pub enum PolicyError {
     /// Neither a baseline nor an existing file or folder.
     #[error(
-        "unknown policy `{0}`: expected random, hold, rule, mvp, planner, a training run folder or a checkpoint file"
+        "unknown policy `{0}`: expected random, hold, rule, rule-shared, mvp, planner, a training run folder or a checkpoint file"
     )]
     Unknown(String),
     /// The checkpoint cannot be read.
@@ -109,6 +109,7 @@ pub fn policies(
         "random" => Box::new(|_| Box::new(RandomPolicy)),
         "hold" => Box::new(|_| Box::new(HoldPolicy)),
         "rule" => Box::new(move |_| Box::new(RulePolicy::new(nominal))),
+        "rule-shared" => Box::new(move |_| Box::new(RulePolicy::shared(nominal))),
         "mvp" => Box::new(move |_| Box::new(MvpPolicy::new(nominal))),
         "planner" => {
             let (scenario, plans) = (Arc::new(scenario.clone()), PlanCache::default());

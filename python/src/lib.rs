@@ -635,7 +635,7 @@ impl VecEnv {
 
 /// Test episodes of a policy, as `cargo xtask eval --json` flies and
 /// reports them (the same episodes, figures and JSON): `policy` is a
-/// baseline name (random, hold, rule, mvp), a run folder of `cargo xtask
+/// baseline name (random, hold, rule, rule-shared, mvp), a run folder of `cargo xtask
 /// train` (its best weights, tested with the sight it was trained with), a
 /// checkpoint file, or a Python callable ([`Callable`]). Returns the JSON
 /// text; the GIL is released but while a callable runs.

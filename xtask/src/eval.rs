@@ -13,7 +13,7 @@ pub struct EvalArgs {
     /// A built-in name (a, b, c, d) or a sector file.
     #[arg(long)]
     scenario: String,
-    /// random, hold, rule, mvp, planner (the centralised speed planner that
+    /// random, hold, rule, rule-shared, mvp, planner (the centralised speed planner that
     /// knows the episode's traffic: `agents::planner`), a run folder of
     /// `cargo xtask train` (its best weights; its latest when none were
     /// kept) or a checkpoint file.

@@ -86,8 +86,10 @@ pub struct TrainArgs {
     pub attention: Option<String>,
     #[command(flatten)]
     pub sight: crate::sight::SightFlags,
-    /// Kickstart from a teacher (rule, mvp, shielded-rule: the rule under the
-    /// MVP shield, or planner: privileged, it knows the episode's traffic):
+    /// Kickstart from a teacher (rule, rule-shared: the rule where the
+    /// earlier aircraft also speeds up, mvp, shielded-rule and
+    /// shielded-rule-shared: those rules under the MVP shield, or planner:
+    /// privileged, it knows the episode's traffic):
     /// the loss gains a
     /// cross-entropy towards its advisories, weighted --kickstart-coef at the
     /// start and falling linearly to --kickstart-floor at --kickstart-episodes.

@@ -590,7 +590,7 @@ fn hostile_command_lines_are_clear_errors() {
         (&["--aircraft", "1000000000"], "aircraft"),
         (
             &["--kickstart", "oracle"],
-            "unknown --kickstart `oracle`: expected rule, mvp, planner, shielded-rule",
+            "unknown --kickstart `oracle`: expected rule, mvp, planner, shielded-rule, rule-shared, shielded-rule-shared",
         ),
         (&["--kickstart", "rule", "--kickstart-coef", "0"], "--kickstart-coef must be a positive number"),
         (&["--kickstart", "rule", "--kickstart-coef", "NaN"], "--kickstart-coef must be a positive number"),

@@ -3,8 +3,9 @@
 //! checked (`xtask/tests/docs.rs` fails when the document and the records
 //! disagree).
 //!
-//! The records are `eval --json` outputs: `real-baselines/S-{random,rule}.json`
-//! (and `S-rule-shield-mvp.json`, the rule under the MVP shield),
+//! The records are `eval --json` outputs: `real-baselines/S-{random,rule,rule-shared}.json`
+//! (and `S-rule-shield-mvp.json`, `S-rule-shared-shield-mvp.json`, the two
+//! rules under the MVP shield),
 //! `real-warnings/S-{hold,mvp}-{paper,reachable,zones}.json` (S under the
 //! three intruder rules), `real-planner/S-planner.json`, and one folder per
 //! training run in `real-learning/` (`config.json`, `best.json`,
@@ -77,8 +78,8 @@ fn get<'a>(records: &'a BTreeMap<String, Record>, dir: &Path, stem: &str) -> Res
     records.get(stem).with_context(|| format!("{} has no {stem}.json", dir.display()))
 }
 
-/// The five tables, as Markdown: baselines, warnings, training runs,
-/// kickstarting, and the recipe a table a teacher.
+/// The six tables, as Markdown: baselines, the two rules' sequencings,
+/// warnings, training runs, kickstarting, and the recipe a table a teacher.
 pub fn tables(records: &Path) -> Result<String> {
     let (base_dir, warn_dir, plan_dir) =
         (records.join("real-baselines"), records.join("real-warnings"), records.join("real-planner"));
@@ -97,6 +98,7 @@ pub fn tables(records: &Path) -> Result<String> {
         .collect::<Result<Vec<_>>>()?;
     Ok([
         baselines_table(&sectors, &b)?,
+        sequencing_table(&sectors, &b)?,
         warnings_table(&sectors, &b)?,
         runs_table(&runs)?,
         kickstart_table(&runs, &b)?,
@@ -143,6 +145,46 @@ fn baselines_table(sectors: &[String], b: &Baselines<'_>) -> Result<String> {
             planner[2],
         );
     }
+    Ok(md)
+}
+
+/// The rule's two sequencings ([`agents::Sequencing`]), alone and under the
+/// MVP shield, beside MVP: score, aircraft lost and delay, with a summary
+/// line counted from the rows.
+fn sequencing_table(sectors: &[String], b: &Baselines<'_>) -> Result<String> {
+    let ((base, base_dir), (warn, warn_dir)) = (b.base, b.warn);
+    let mut md = String::from(
+        "| sector | rule: score, lost, delay s | shared | rule under the MVP shield | shared under the MVP shield | MVP |\n\
+         |---|---|---|---|---|---|\n",
+    );
+    let (mut better, mut sooner, mut better_shielded, mut sooner_shielded) = (0, 0, 0, 0);
+    for s in sectors {
+        let record = |stem: &str| get(base, base_dir, &format!("{s}-{stem}"));
+        let (rule, shared) = (record("rule")?, record("rule-shared")?);
+        let (rule_shielded, shared_shielded) =
+            (record("rule-shield-mvp")?, record("rule-shared-shield-mvp")?);
+        let mvp = get(warn, warn_dir, &format!("{s}-mvp-reachable"))?;
+        let at_least = |a: &Record, b: &Record, p: &str| -> Result<bool> { Ok(a.num(p)? >= b.num(p)?) };
+        better += usize::from(at_least(shared, rule, "/mean_score")?);
+        sooner += usize::from(at_least(rule, shared, "/mean_delay_s")?);
+        better_shielded += usize::from(at_least(shared_shielded, rule_shielded, "/mean_score")?);
+        sooner_shielded += usize::from(at_least(rule_shielded, shared_shielded, "/mean_delay_s")?);
+        let _ = writeln!(
+            md,
+            "| {s} | {} | {} | {} | {} | {} |",
+            test_cell(rule)?,
+            test_cell(shared)?,
+            test_cell(rule_shielded)?,
+            test_cell(shared_shielded)?,
+            test_cell(mvp)?,
+        );
+    }
+    let n = sectors.len();
+    let _ = writeln!(
+        md,
+        "\nOver the {n} sectors, the shared rule scores at least the rule's on {better}, with a mean delay no longer on {sooner}; \
+         under the MVP shield, at least on {better_shielded}, no longer on {sooner_shielded}."
+    );
     Ok(md)
 }
 
@@ -252,7 +294,7 @@ fn kickstart_table(runs: &[Run], b: &Baselines<'_>) -> Result<String> {
 }
 
 /// The teachers whose runs get a recipe table, in the document's order.
-const RECIPE_TEACHERS: [&str; 2] = ["rule", "shielded-rule"];
+const RECIPE_TEACHERS: [&str; 3] = ["rule", "shielded-rule", "shielded-rule-shared"];
 
 /// The baselines' record folders (each with its path, for the messages).
 struct Baselines<'a> {
@@ -282,6 +324,10 @@ struct Standing {
     episodes: u64,
     minus_mvp: f64,
     minus_rule: f64,
+    /// − the rule with shared sequencing (NaN without its record).
+    minus_shared_rule: f64,
+    /// MVP's mean delay − the run's: at least 0 where it is no worse.
+    mvp_minus_delay: f64,
     of_planner: f64,
     minus_shielded_rule: f64,
     /// The run under the MVP shield − the rule under the MVP shield.
@@ -304,8 +350,13 @@ fn recipe_table(runs: &[&Run], b: &Baselines<'_>) -> Result<String> {
         let Some(test) = &run.test else { continue };
         let s = run.sector.as_str();
         let learned = test.num("/mean_score")?;
-        let mvp = get(warn, warn_dir, &format!("{s}-mvp-reachable"))?.num("/mean_score")?;
+        let mvp_record = get(warn, warn_dir, &format!("{s}-mvp-reachable"))?;
+        let mvp = mvp_record.num("/mean_score")?;
         let rule = get(base, base_dir, &format!("{s}-rule"))?.num("/mean_score")?;
+        let shared_rule = match base.get(&format!("{s}-rule-shared")) {
+            Some(r) => r.num("/mean_score")?,
+            None => f64::NAN,
+        };
         let planner = get(plan, plan_dir, &format!("{s}-planner"))?;
         let ceiling = planner.num("/mean_score")?;
         let score_lost = |r: Option<&Record>| -> Result<String> {
@@ -326,6 +377,8 @@ fn recipe_table(runs: &[&Run], b: &Baselines<'_>) -> Result<String> {
             episodes: run.episodes,
             minus_mvp: learned - mvp,
             minus_rule: learned - rule,
+            minus_shared_rule: learned - shared_rule,
+            mvp_minus_delay: mvp_record.num("/mean_delay_s")? - test.num("/mean_delay_s")?,
             of_planner: learned / ceiling,
             minus_shielded_rule: learned - shielded_rule,
             shielded_minus_shielded_rule: learned_shielded - shielded_rule,
@@ -450,14 +503,16 @@ fn summary(by_sector: &BTreeMap<&str, Vec<Standing>>, budget: Budget) -> Option<
         format!("one seed a sector, at its {at} budget")
     };
     Some(format!(
-        "Over the {} sectors ({which}): MAASA ≥ MVP on {}, ≥ the rule on {}, \
+        "Over the {} sectors ({which}): MAASA ≥ MVP on {}, ≥ the rule on {}, ≥ the shared rule on {}, \
          ≥ the rule under the MVP shield on {}; under the MVP shield itself, ≥ the rule under it on {}; \
-         median MAASA / planner {:.0} %.",
+         mean delay no longer than MVP's on {}; median MAASA / planner {:.0} %.",
         by_sector.len(),
         at_least(|r| r.minus_mvp),
         at_least(|r| r.minus_rule),
+        at_least(|r| r.minus_shared_rule),
         at_least(|r| r.minus_shielded_rule),
         at_least(|r| r.shielded_minus_shielded_rule),
+        at_least(|r| r.mvp_minus_delay),
         100.0 * median(of(|r| r.of_planner, false))
     ))
 }
@@ -568,6 +623,10 @@ mod tests {
             c.kickstart.as_mut().unwrap().teacher = learning::kickstart::Teacher::Rule;
         };
         assert_eq!(teacher(&config(&by_rule)).as_deref(), Some("rule"));
+        let by_shared_rule = |c: &mut learning::TrainConfig| {
+            c.kickstart.as_mut().unwrap().teacher = learning::kickstart::Teacher::ShieldedRuleShared;
+        };
+        assert_eq!(teacher(&config(&by_shared_rule)).as_deref(), Some("shielded-rule-shared"));
         let not_the_recipe: [&dyn Fn(&mut learning::TrainConfig); 5] = [
             &|c| c.env.intruders = agents::IntruderRule::Zones,
             &|c| c.framework = learning::Framework::D2mavA,
@@ -585,6 +644,8 @@ mod tests {
             episodes: 1000,
             minus_mvp,
             minus_rule,
+            minus_shared_rule: minus_rule - 2.0,
+            mvp_minus_delay: -minus_rule,
             of_planner,
             minus_shielded_rule: minus_rule - 1.0,
             shielded_minus_shielded_rule: shielded,
@@ -596,8 +657,10 @@ mod tests {
     /// standing missing on one seed, so NaN: not measured), its worst seed
     /// the lower (−1.5, +0.5); a third run of a, on a longer budget, is
     /// left out at the shortest budgets; b's one run is level with MVP (≥ counts a tie) and below
-    /// the rule; c is above everything. Medians of planner shares 0.93,
-    /// 0.97, 1.0: 97 %.
+    /// the rule; c is above everything but its delay. The shared rule is
+    /// 2 above the rule (only c beats it), each delay above MVP's by the
+    /// standing against the rule (only b's is shorter). Medians of planner
+    /// shares 0.93, 0.97, 1.0: 97 %.
     #[test]
     fn the_summary_counts_each_sectors_median_and_worst_seed() {
         let mut by_sector = BTreeMap::new();
@@ -609,25 +672,25 @@ mod tests {
         assert_eq!(
             summary(&by_sector, Budget::Shortest).unwrap(),
             "Over the 3 sectors (each sector's median seed, up to 2 a sector, at its shortest budget): \
-             MAASA ≥ MVP on 2 (worst seed: 2), ≥ the rule on 2 (worst seed: 2), \
+             MAASA ≥ MVP on 2 (worst seed: 2), ≥ the rule on 2 (worst seed: 2), ≥ the shared rule on 1 (worst seed: 1), \
              ≥ the rule under the MVP shield on 2 (worst seed: 1); \
              under the MVP shield itself, ≥ the rule under it on 1 of the 2 measured (worst seed: 1 of the 2 measured); \
-             median MAASA / planner 97 %."
+             mean delay no longer than MVP's on 1 (worst seed: 1); median MAASA / planner 97 %."
         );
         // At the longest budgets a stands by its one 2,000-episode run (+9
         // everywhere, 9.0 of the planner): planner shares 0.97, 1.0, 9.0.
         assert_eq!(
             summary(&by_sector, Budget::Longest).unwrap(),
             "Over the 3 sectors (one seed a sector, at its longest budget): MAASA ≥ MVP on 3, ≥ the rule on 2, \
-             ≥ the rule under the MVP shield on 2; under the MVP shield itself, ≥ the rule under it on 2; \
-             median MAASA / planner 100 %."
+             ≥ the shared rule on 2, ≥ the rule under the MVP shield on 2; under the MVP shield itself, ≥ the rule under it on 2; \
+             mean delay no longer than MVP's on 1; median MAASA / planner 100 %."
         );
         by_sector.remove("a");
         assert_eq!(
             summary(&by_sector, Budget::Shortest).unwrap(),
             "Over the 2 sectors (one seed a sector, at its shortest budget): MAASA ≥ MVP on 2, ≥ the rule on 1, \
-             ≥ the rule under the MVP shield on 1; under the MVP shield itself, ≥ the rule under it on 1; \
-             median MAASA / planner 98 %."
+             ≥ the shared rule on 1, ≥ the rule under the MVP shield on 1; under the MVP shield itself, ≥ the rule under it on 1; \
+             mean delay no longer than MVP's on 1; median MAASA / planner 98 %."
         );
         assert_eq!(summary(&BTreeMap::new(), Budget::Shortest), None);
     }
