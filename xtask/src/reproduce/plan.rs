@@ -163,10 +163,12 @@ impl Budget {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub struct Sector(pub &'static str);
 
-/// The teacher of the real-airspace recipe: the rule under the MVP shield,
-/// the better teacher on six of the seven sectors both were tried on
-/// (`docs/real-airspace.md`, "The recipe on every sector").
-pub const REAL_TEACHER: learning::kickstart::Teacher = learning::kickstart::Teacher::ShieldedRule;
+/// The teacher of the real-airspace recipe: the rule with shared
+/// sequencing under the MVP shield, a learner taught by it scoring at least
+/// what one taught by the first rule under the shield scored, with about
+/// half the delay, on every sector tried (`docs/real-airspace.md`, "Taught
+/// by the shared rule").
+pub const REAL_TEACHER: learning::kickstart::Teacher = learning::kickstart::Teacher::ShieldedRuleShared;
 
 /// The recipe of the real-airspace runs (`docs/real-airspace.md`, `c10f1`):
 /// MAASA, preset `ours`, the `reachable` intruder rule, kickstarted from
@@ -182,8 +184,14 @@ pub fn real_recipe(episodes: u64, seed: u64) -> learning::TrainConfig {
 }
 
 /// What the real-airspace table flies on every sector.
-pub const REAL_TESTED: [Tested; 5] =
-    [Tested::Hold, Tested::Rule, Tested::Mvp, Tested::Planner, Tested::Learned(Framework::Maasa)];
+pub const REAL_TESTED: [Tested; 6] = [
+    Tested::Hold,
+    Tested::Rule,
+    Tested::RuleShared,
+    Tested::Mvp,
+    Tested::Planner,
+    Tested::Learned(Framework::Maasa),
+];
 
 /// A case study of the paper.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -250,6 +258,8 @@ pub enum Tested {
     Random,
     Hold,
     Rule,
+    /// The rule with shared sequencing (`agents::Sequencing::Shared`).
+    RuleShared,
     Mvp,
     /// The centralised planner that knows the episode's traffic
     /// (`agents::planner`): the real-airspace table's ceiling.
@@ -265,6 +275,7 @@ impl Tested {
             Tested::Random => "random",
             Tested::Hold => "hold",
             Tested::Rule => "rule",
+            Tested::RuleShared => "rule-shared",
             Tested::Mvp => "mvp",
             Tested::Planner => "planner",
         }

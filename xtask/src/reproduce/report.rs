@@ -410,7 +410,8 @@ fn intent_tables(md: &mut String, r: &Results<'_>) {
 }
 
 /// The real-airspace table: each sector's learned MAASA beside Hold, the
-/// rule policy, MVP and the planner's ceiling, on the same test episodes.
+/// rule policy in its two sequencings, MVP and the planner's ceiling, on
+/// the same test episodes.
 fn real_table(md: &mut String, r: &Results<'_>) {
     let b = r.budget;
     let _ = writeln!(md, "\n## Real airspace — learned against the classical resolver and the planner's ceiling (exact detection)\n");
@@ -418,7 +419,7 @@ fn real_table(md: &mut String, r: &Results<'_>) {
                      Cells: score mean ± std, aircraft lost, mean delay of the aircraft at their goal. \
                      The planner knows the whole episode's traffic in advance: a reference ceiling for speed-only control, not a policy an aircraft could fly.\n",
         b.real_episodes, b.preset.name(), super::plan::REAL_TEACHER.name(), b.test_episodes);
-    let _ = writeln!(md, "| sector | Hold | rule | MVP | planner (arrivals unresolved) | MAASA | MAASA's best rolling mean (episode) | MAASA − MVP | MAASA / planner |\n|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(md, "| sector | Hold | rule | shared rule | MVP | planner (arrivals unresolved) | MAASA | MAASA's best rolling mean (episode) | MAASA − MVP | MAASA / planner |\n|---|---|---|---|---|---|---|---|---|---|");
     for &sector in &b.real {
         let find =
             |t: Tested| r.real_cells.iter().find(|c| c.sector == sector && c.tested == t).map(|c| &c.result);

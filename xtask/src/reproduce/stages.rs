@@ -536,14 +536,16 @@ mod tests {
     }
 
     /// A real-airspace training cached before the recipe named its teacher
-    /// (the rule's, then) is refused now that the teacher is the shielded
-    /// rule, and a file with the same teacher is read.
+    /// (the rule's, then), or with an earlier teacher, is refused now that
+    /// the teacher is the shared rule under the shield, and a file with the
+    /// same teacher is read.
     #[test]
     fn a_real_stage_of_another_teacher_is_refused() {
         use learning::kickstart::Teacher;
         let now = StageSettings { teacher: Some(super::super::plan::REAL_TEACHER), ..settings(1_000) };
-        assert_eq!(now.teacher, Some(Teacher::ShieldedRule));
-        for before in [settings(1_000), StageSettings { teacher: Some(Teacher::Rule), ..settings(1_000) }] {
+        assert_eq!(now.teacher, Some(Teacher::ShieldedRuleShared));
+        let earlier = |t| StageSettings { teacher: Some(t), ..settings(1_000) };
+        for before in [settings(1_000), earlier(Teacher::Rule), earlier(Teacher::ShieldedRule)] {
             let file = StageFile::Timed { result: true, seconds: 1.0, settings: Some(before), machine: None };
             let e = file.checked(Path::new("train-real-jp-central.json"), &now).unwrap_err().to_string();
             assert!(e.contains("teacher"), "{e}");

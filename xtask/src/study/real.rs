@@ -618,15 +618,15 @@ mod tests {
             Record { path: PathBuf::from("config.json"), value }
         };
         let teacher = |c: &Record| recipe_teacher(c).unwrap();
-        assert_eq!(teacher(&config(&|_| {})).as_deref(), Some("shielded-rule"));
+        assert_eq!(teacher(&config(&|_| {})).as_deref(), Some("shielded-rule-shared"));
         let by_rule = |c: &mut learning::TrainConfig| {
             c.kickstart.as_mut().unwrap().teacher = learning::kickstart::Teacher::Rule;
         };
         assert_eq!(teacher(&config(&by_rule)).as_deref(), Some("rule"));
-        let by_shared_rule = |c: &mut learning::TrainConfig| {
-            c.kickstart.as_mut().unwrap().teacher = learning::kickstart::Teacher::ShieldedRuleShared;
+        let by_first_shielded_rule = |c: &mut learning::TrainConfig| {
+            c.kickstart.as_mut().unwrap().teacher = learning::kickstart::Teacher::ShieldedRule;
         };
-        assert_eq!(teacher(&config(&by_shared_rule)).as_deref(), Some("shielded-rule-shared"));
+        assert_eq!(teacher(&config(&by_first_shielded_rule)).as_deref(), Some("shielded-rule"));
         let not_the_recipe: [&dyn Fn(&mut learning::TrainConfig); 5] = [
             &|c| c.env.intruders = agents::IntruderRule::Zones,
             &|c| c.framework = learning::Framework::D2mavA,
