@@ -332,6 +332,11 @@ struct Standing {
     minus_shielded_rule: f64,
     /// The run under the MVP shield − the rule under the MVP shield.
     shielded_minus_shielded_rule: f64,
+    /// Aircraft lost: the fewer of the run alone and MVP alone − the run
+    /// under the MVP shield (at least 0 where the shield made neither part worse).
+    shield_no_worse: f64,
+    /// Aircraft lost: the planner − the run under the MVP shield.
+    planner_minus_shielded_lost: f64,
 }
 
 /// The recipe on every sector it was tested on, against the baselines and
@@ -369,10 +374,11 @@ fn recipe_table(runs: &[&Run], b: &Baselines<'_>) -> Result<String> {
             Some(r) => r.num("/mean_score")?,
             None => f64::NAN,
         };
-        let learned_shielded = match run.shielded.get("mvp") {
-            Some(r) => r.num("/mean_score")?,
-            None => f64::NAN,
+        let (learned_shielded, shielded_lost) = match run.shielded.get("mvp") {
+            Some(r) => (r.num("/mean_score")?, r.count("/aircraft_lost")? as f64),
+            None => (f64::NAN, f64::NAN),
         };
+        let lost = |r: &Record| -> Result<f64> { Ok(r.count("/aircraft_lost")? as f64) };
         by_sector.entry(s).or_default().push(Standing {
             episodes: run.episodes,
             minus_mvp: learned - mvp,
@@ -382,6 +388,8 @@ fn recipe_table(runs: &[&Run], b: &Baselines<'_>) -> Result<String> {
             of_planner: learned / ceiling,
             minus_shielded_rule: learned - shielded_rule,
             shielded_minus_shielded_rule: learned_shielded - shielded_rule,
+            shield_no_worse: lost(test)?.min(lost(mvp_record)?) - shielded_lost,
+            planner_minus_shielded_lost: lost(planner)? - shielded_lost,
         });
         let _ = writeln!(
             md,
@@ -504,7 +512,8 @@ fn summary(by_sector: &BTreeMap<&str, Vec<Standing>>, budget: Budget) -> Option<
     };
     Some(format!(
         "Over the {} sectors ({which}): MAASA ≥ MVP on {}, ≥ the rule on {}, ≥ the shared rule on {}, \
-         ≥ the rule under the MVP shield on {}; under the MVP shield itself, ≥ the rule under it on {}; \
+         ≥ the rule under the MVP shield on {}; under the MVP shield itself, ≥ the rule under it on {}, \
+         losing no more aircraft than alone and than MVP alone on {} and no more than the planner on {}; \
          mean delay no longer than MVP's on {}; median MAASA / planner {:.0} %.",
         by_sector.len(),
         at_least(|r| r.minus_mvp),
@@ -512,6 +521,8 @@ fn summary(by_sector: &BTreeMap<&str, Vec<Standing>>, budget: Budget) -> Option<
         at_least(|r| r.minus_shared_rule),
         at_least(|r| r.minus_shielded_rule),
         at_least(|r| r.shielded_minus_shielded_rule),
+        at_least(|r| r.shield_no_worse),
+        at_least(|r| r.planner_minus_shielded_lost),
         at_least(|r| r.mvp_minus_delay),
         100.0 * median(of(|r| r.of_planner, false))
     ))
@@ -649,6 +660,8 @@ mod tests {
             of_planner,
             minus_shielded_rule: minus_rule - 1.0,
             shielded_minus_shielded_rule: shielded,
+            shield_no_worse: shielded,
+            planner_minus_shielded_lost: -shielded,
         }
     }
 
@@ -659,8 +672,10 @@ mod tests {
     /// left out at the shortest budgets; b's one run is level with MVP (≥ counts a tie) and below
     /// the rule; c is above everything but its delay. The shared rule is
     /// 2 above the rule (only c beats it), each delay above MVP's by the
-    /// standing against the rule (only b's is shorter). Medians of planner
-    /// shares 0.93, 0.97, 1.0: 97 %.
+    /// standing against the rule (only b's is shorter). The shielded
+    /// aircraft counts follow the shielded standing: no worse than either
+    /// part where it is ≥ 0 (c), no worse than the planner where it is ≤ 0
+    /// (b). Medians of planner shares 0.93, 0.97, 1.0: 97 %.
     #[test]
     fn the_summary_counts_each_sectors_median_and_worst_seed() {
         let mut by_sector = BTreeMap::new();
@@ -674,7 +689,9 @@ mod tests {
             "Over the 3 sectors (each sector's median seed, up to 2 a sector, at its shortest budget): \
              MAASA ≥ MVP on 2 (worst seed: 2), ≥ the rule on 2 (worst seed: 2), ≥ the shared rule on 1 (worst seed: 1), \
              ≥ the rule under the MVP shield on 2 (worst seed: 1); \
-             under the MVP shield itself, ≥ the rule under it on 1 of the 2 measured (worst seed: 1 of the 2 measured); \
+             under the MVP shield itself, ≥ the rule under it on 1 of the 2 measured (worst seed: 1 of the 2 measured), \
+             losing no more aircraft than alone and than MVP alone on 1 of the 2 measured (worst seed: 1 of the 2 measured) \
+             and no more than the planner on 1 of the 2 measured (worst seed: 1 of the 2 measured); \
              mean delay no longer than MVP's on 1 (worst seed: 1); median MAASA / planner 97 %."
         );
         // At the longest budgets a stands by its one 2,000-episode run (+9
@@ -682,14 +699,16 @@ mod tests {
         assert_eq!(
             summary(&by_sector, Budget::Longest).unwrap(),
             "Over the 3 sectors (one seed a sector, at its longest budget): MAASA ≥ MVP on 3, ≥ the rule on 2, \
-             ≥ the shared rule on 2, ≥ the rule under the MVP shield on 2; under the MVP shield itself, ≥ the rule under it on 2; \
+             ≥ the shared rule on 2, ≥ the rule under the MVP shield on 2; under the MVP shield itself, ≥ the rule under it on 2, \
+             losing no more aircraft than alone and than MVP alone on 2 and no more than the planner on 1; \
              mean delay no longer than MVP's on 1; median MAASA / planner 100 %."
         );
         by_sector.remove("a");
         assert_eq!(
             summary(&by_sector, Budget::Shortest).unwrap(),
             "Over the 2 sectors (one seed a sector, at its shortest budget): MAASA ≥ MVP on 2, ≥ the rule on 1, \
-             ≥ the shared rule on 1, ≥ the rule under the MVP shield on 1; under the MVP shield itself, ≥ the rule under it on 1; \
+             ≥ the shared rule on 1, ≥ the rule under the MVP shield on 1; under the MVP shield itself, ≥ the rule under it on 1, \
+             losing no more aircraft than alone and than MVP alone on 1 and no more than the planner on 1; \
              mean delay no longer than MVP's on 1; median MAASA / planner 98 %."
         );
         assert_eq!(summary(&BTreeMap::new(), Budget::Shortest), None);
