@@ -311,6 +311,12 @@ fn the_converge_profile_trains_each_case_on_its_own_budget() {
         .all(|s| s.get("episodes").is_none()));
 }
 
+/// The smoke profile's stages (`reproduce --profile smoke --list-stages`):
+/// 8 conditions × 2 trainings, + tests under 2 detections: 4 main
+/// conditions × (6 policies alone + 5 shielded) and 4 sweeps × 2
+/// frameworks; + a real sector's training and its 6 tests.
+const SMOKE_STAGES: usize = 16 + 2 * (4 * 11 + 4 * 2) + 7;
+
 #[test]
 fn reproduce_smoke_every_table_and_one_report_apart_or_killed() {
     let dir = std::env::temp_dir().join(format!("xtask-smoke-{}", std::process::id()));
@@ -342,7 +348,7 @@ fn reproduce_smoke_every_table_and_one_report_apart_or_killed() {
     assert_eq!(summary["budget"]["profile"], "Smoke");
     // Every stage keeps its time, so budgets are sized from measured runs.
     let times = summary["stage_seconds"].as_array().expect("summary has stage times");
-    assert_eq!(times.len(), 126);
+    assert_eq!(times.len(), SMOKE_STAGES);
     assert!(times.iter().all(|t| t[1].as_f64().is_some_and(|s| s >= 0.0)), "{times:?}");
     assert!(report.contains("| train-a-m3-i6-maasa | 2 |"), "{report}");
     assert!(report.contains("| train-real-jp-central-maasa | 2 |"), "{report}");
@@ -353,10 +359,7 @@ fn reproduce_smoke_every_table_and_one_report_apart_or_killed() {
     let machine = machines[0][1].as_str().expect("a stage names its machine");
     assert!(machines.iter().all(|m| m[1] == machine), "{machines:?}");
     assert!(report.contains(&format!("Computed on {machine} (a seeded run")), "{report}");
-    // 8 conditions × 2 trainings, + tests under 2 detections: 4 main
-    // conditions × (6 policies alone + 5 shielded) and 4 sweeps × 2
-    // frameworks; + a real sector's training and its 5 tests.
-    assert_eq!(std::fs::read_dir(dir.join("stages")).unwrap().count(), 16 + 2 * (4 * 11 + 4 * 2) + 6);
+    assert_eq!(std::fs::read_dir(dir.join("stages")).unwrap().count(), SMOKE_STAGES);
     assert!(report.contains("What the paper's check misses") && report.contains("## Conventions"));
     let shield = report.split("## Runtime assurance").nth(1).and_then(|s| s.split("\n## ").next());
     let shield = shield.expect("report has the runtime-assurance table");
@@ -375,9 +378,10 @@ fn reproduce_smoke_every_table_and_one_report_apart_or_killed() {
     let (ok, list, err) = xtask(&["reproduce", "--profile", "smoke", "--list-stages", "--json"]);
     assert!(ok, "{err}");
     let list: Vec<serde_json::Value> = serde_json::from_str(&list).unwrap();
-    assert_eq!(list.len(), 126);
+    assert_eq!(list.len(), SMOKE_STAGES);
     let (ok, _, err) = xtask(&["reproduce", "--profile", "smoke", "--out", out, "--collect", "--quiet"]);
-    assert!(!ok && err.contains("126 of 126 stages are not finished"), "{err}");
+    let unfinished = format!("{SMOKE_STAGES} of {SMOKE_STAGES} stages are not finished");
+    assert!(!ok && err.contains(&unfinished), "{err}");
     for wave in 0..=1 {
         let mut indices: Vec<String> =
             list.iter().filter(|s| s["wave"] == wave).map(|s| s["index"].to_string()).collect();
