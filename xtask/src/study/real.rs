@@ -358,10 +358,11 @@ fn recipe_table(runs: &[&Run], b: &Baselines<'_>) -> Result<String> {
         let mvp_record = get(warn, warn_dir, &format!("{s}-mvp-reachable"))?;
         let mvp = mvp_record.num("/mean_score")?;
         let rule = get(base, base_dir, &format!("{s}-rule"))?.num("/mean_score")?;
-        let shared_rule = match base.get(&format!("{s}-rule-shared")) {
-            Some(r) => r.num("/mean_score")?,
-            None => f64::NAN,
+        // A baseline's score, NaN without its record (it then counts for no side).
+        let score_or_nan = |stem: &str| -> Result<f64> {
+            base.get(&format!("{s}-{stem}")).map_or(Ok(f64::NAN), |r| r.num("/mean_score"))
         };
+        let shared_rule = score_or_nan("rule-shared")?;
         let planner = get(plan, plan_dir, &format!("{s}-planner"))?;
         let ceiling = planner.num("/mean_score")?;
         let score_lost = |r: Option<&Record>| -> Result<String> {
@@ -370,10 +371,7 @@ fn recipe_table(runs: &[&Run], b: &Baselines<'_>) -> Result<String> {
             })
         };
         let shielded = |fallback: &str| score_lost(run.shielded.get(fallback));
-        let shielded_rule = match base.get(&format!("{s}-rule-shield-mvp")) {
-            Some(r) => r.num("/mean_score")?,
-            None => f64::NAN,
-        };
+        let shielded_rule = score_or_nan("rule-shield-mvp")?;
         let (learned_shielded, shielded_lost) = match run.shielded.get("mvp") {
             Some(r) => (r.num("/mean_score")?, r.count("/aircraft_lost")? as f64),
             None => (f64::NAN, f64::NAN),
