@@ -16,6 +16,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+mod baseline;
 mod env;
 mod mvp;
 pub mod obs;
@@ -26,6 +27,7 @@ pub mod reward;
 pub mod rows;
 mod shield;
 
+pub use baseline::{Baseline, Baselines};
 pub use env::{
     episode_seed, Decisions, Env, EnvConfig, EnvError, Outcome, Transition, LOS_REWARD_ABSORBING,
     LOS_REWARD_OURS, LOS_REWARD_PAPER,
@@ -40,4 +42,4 @@ pub use record::{
 };
 pub use reward::RewardParams;
 pub use rows::{ObsRows, INTRUDER_FEATURES, OWNSHIP_FEATURES};
-pub use shield::{Fallback, Override, Shield, ShieldSpec, Shields, Substitution};
+pub use shield::{Override, Shield, ShieldSpec, Shields, Substitution};

@@ -25,16 +25,14 @@
 //! Every override is recorded (aircraft, decision, proposed, substituted);
 //! [`Policy::take_shield_counts`] gives the decisions and overrides so far.
 
+use crate::baseline::{Baseline, Baselines};
 use crate::obs::{Kinematics, ModelBatch, Normalisation};
-use crate::planner::{PlanCache, PlannerPolicy};
-use crate::policy::{Policy, RulePolicy};
-use crate::MvpPolicy;
+use crate::policy::Policy;
 use airspace::separation::{encounter, Motion};
 use airspace::{AircraftId, SpeedAdvisory};
 use glam::DVec2;
 use rand::RngCore;
 use scenarios::Scenario;
-use std::sync::Arc;
 
 /// One substituted advisory.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -98,29 +96,18 @@ impl std::str::FromStr for Substitution {
     }
 }
 
-/// The fallback a shield flies: a non-learned resolver.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Fallback {
-    /// [`MvpPolicy`], BlueSky's defaults.
-    Mvp,
-    /// [`RulePolicy`].
-    Rule,
-    /// [`PlannerPolicy`]: the centralised plan of the episode's whole
-    /// traffic (privileged: a reference, not an onboard fallback).
-    Planner,
-}
-
 /// A shield by name, as command lines and the Python binding take it:
-/// `FALLBACK[:RULE[:HOLD]]`, the fallback `mvp`, `rule` or `planner`, the
+/// `FALLBACK[:RULE[:HOLD]]`, the fallback a [`Baseline`] by its name, the
 /// [`Substitution`] by its name (default `later-loss`) and the hold after
 /// an override in whole seconds (default 0).
 ///
 /// ```
-/// use agents::{Fallback, ShieldSpec, Substitution};
+/// use agents::{Baseline, ShieldSpec, Substitution};
 /// let spec: ShieldSpec = "mvp:always".parse().unwrap();
-/// assert_eq!(spec, ShieldSpec { fallback: Fallback::Mvp, substitution: Substitution::Always, hold_s: 0 });
+/// assert_eq!(spec, ShieldSpec { fallback: Baseline::Mvp, substitution: Substitution::Always, hold_s: 0 });
 /// assert_eq!("rule".parse::<ShieldSpec>().unwrap().substitution, Substitution::LaterLoss);
-/// assert_eq!("planner".parse::<ShieldSpec>().unwrap().fallback, Fallback::Planner);
+/// assert_eq!("planner".parse::<ShieldSpec>().unwrap().fallback, Baseline::Planner);
+/// assert_eq!("rule-shared".parse::<ShieldSpec>().unwrap().fallback, Baseline::RuleShared);
 /// assert_eq!("mvp:later-loss:120".parse::<ShieldSpec>().unwrap().hold_s, 120);
 /// assert!("mvp:sometimes".parse::<ShieldSpec>().is_err());
 /// assert!("mvp:always:-5".parse::<ShieldSpec>().is_err());
@@ -128,7 +115,7 @@ pub enum Fallback {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ShieldSpec {
     /// What flies where the proposal is predicted unsafe.
-    pub fallback: Fallback,
+    pub fallback: Baseline,
     /// When it does.
     pub substitution: Substitution,
     /// How long an aircraft keeps flying the fallback after an override, s.
@@ -139,44 +126,25 @@ impl ShieldSpec {
     /// This shield for the policies flying `scenario` (a planner fallback
     /// plans each episode once for all of them).
     pub fn for_scenario(self, scenario: &Scenario) -> Shields {
-        let nominal = scenario.performance.speed_initial;
-        let fallback = match self.fallback {
-            Fallback::Mvp => Fallbacks::Mvp(nominal),
-            Fallback::Rule => Fallbacks::Rule(nominal),
-            Fallback::Planner => Fallbacks::Planner(Arc::new(scenario.clone()), PlanCache::default()),
-        };
-        Shields { fallback, substitution: self.substitution, hold_s: self.hold_s }
+        Shields {
+            fallback: self.fallback.for_scenario(scenario),
+            substitution: self.substitution,
+            hold_s: self.hold_s,
+        }
     }
 }
 
 /// A [`ShieldSpec`] for one scenario's policies ([`ShieldSpec::for_scenario`]).
 pub struct Shields {
-    fallback: Fallbacks,
+    fallback: Baselines,
     substitution: Substitution,
     hold_s: u32,
-}
-
-/// What makes each shield's fallback.
-enum Fallbacks {
-    /// MVP returning to this speed, m/s.
-    Mvp(f64),
-    /// The rule returning to this speed, m/s.
-    Rule(f64),
-    /// The planner of this scenario, its plans shared.
-    Planner(Arc<Scenario>, PlanCache),
 }
 
 impl Shields {
     /// `inner` under the shield.
     pub fn wrap(&self, inner: Box<dyn Policy>) -> Shield {
-        let fallback: Box<dyn Policy> = match &self.fallback {
-            Fallbacks::Mvp(nominal) => Box::new(MvpPolicy::new(*nominal)),
-            Fallbacks::Rule(nominal) => Box::new(RulePolicy::new(*nominal)),
-            Fallbacks::Planner(scenario, plans) => {
-                Box::new(PlannerPolicy::new(scenario.clone(), plans.clone()))
-            }
-        };
-        let mut shield = Shield::new(inner, fallback).with_substitution(self.substitution);
+        let mut shield = Shield::new(inner, self.fallback.make()).with_substitution(self.substitution);
         shield.hold_s = f64::from(self.hold_s);
         shield
     }
@@ -197,16 +165,12 @@ impl std::str::FromStr for ShieldSpec {
                 )
             })?,
         };
-        let fallback = match fallback {
-            "mvp" => Fallback::Mvp,
-            "rule" => Fallback::Rule,
-            "planner" => Fallback::Planner,
-            other => {
-                return Err(format!(
-                    "unknown shield `{s}`: expected FALLBACK[:RULE[:HOLD]], the fallback mvp, rule or planner (not `{other}`)"
-                ))
-            }
-        };
+        let fallback = fallback.parse::<Baseline>().map_err(|_| {
+            format!(
+                "unknown shield `{s}`: expected FALLBACK[:RULE[:HOLD]], the fallback one of {} (not `{fallback}`)",
+                Baseline::names()
+            )
+        })?;
         Ok(Self { fallback, substitution: rule.parse()?, hold_s })
     }
 }

@@ -3,8 +3,8 @@
 //! *Kickstarting deep reinforcement learning*, 2018).
 //!
 //! The learner plays every episode itself; at every state it visits, the
-//! teacher ([`Teacher`], a deterministic controller) names the advisory it
-//! would take, `a*`. The rule, MVP and shielded-rule teachers see what the learner sees;
+//! teacher ([`Teacher`], a non-learned controller) names the advisory it
+//! would take, `a*`. The rule, MVP and shielded teachers see what the learner sees;
 //! the planner teacher is privileged: it knows the episode's whole traffic
 //! ([`agents::planner`]) and names the advisory towards its planned speed
 //! for the aircraft. An update's loss gains
@@ -29,7 +29,7 @@
 //!
 //! ```
 //! use learning::kickstart::{Kickstart, Teacher};
-//! let k = Kickstart { teacher: Teacher::Rule, coef: 1.0, episodes: 400, floor: 0.0, critical: 1.0 };
+//! let k = Kickstart { teacher: Teacher::alone(agents::Baseline::Rule), coef: 1.0, episodes: 400, floor: 0.0, critical: 1.0 };
 //! assert_eq!(k.coef_at(0), 1.0);
 //! assert_eq!(k.coef_at(100), 0.75);
 //! assert_eq!(k.coef_at(400), 0.0);
@@ -39,43 +39,101 @@
 //! assert_eq!(kept.coef_at(1_000), 0.2);
 //! ```
 
-use agents::{Env, MvpPolicy, PlanCache, PlannerPolicy, Policy, RulePolicy, Shield};
+use agents::{Baseline, Env, Policy, ShieldSpec, Substitution};
 use airspace::SpeedAdvisory;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use scenarios::Scenario;
 use serde::{Deserialize, Serialize};
-use std::sync::Arc;
 
-/// The controller whose advisories a kickstarted learner is pulled towards.
-#[derive(strum::IntoStaticStr, strum::EnumString, strum::VariantArray)]
-#[strum(serialize_all = "kebab-case")]
+/// The controller whose advisories a kickstarted learner is pulled towards:
+/// a [`Baseline`] alone (named by its name) or under the MVP shield with its
+/// default settings (`shielded-NAME`, as `--policy NAME --shield mvp`: the
+/// baseline's advisory, MVP's where the shield predicts a loss under it).
+/// The shielded rule beats both its parts on four of the five real sectors
+/// where MVP alone beats the rule (`docs/real-airspace.md`).
+///
+/// ```
+/// use agents::Baseline;
+/// use learning::kickstart::Teacher;
+/// let t: Teacher = "shielded-rule-shared".parse().unwrap();
+/// assert_eq!(t, Teacher { baseline: Baseline::RuleShared, shielded: true });
+/// assert_eq!(Teacher::alone(Baseline::Mvp).to_string(), "mvp");
+/// assert_eq!(serde_json::to_string(&t).unwrap(), "\"shielded-rule-shared\"");
+/// assert!("shielded-tcas".parse::<Teacher>().is_err());
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Teacher {
-    /// [`agents::RulePolicy`]: sequencing at meeting points, speed matching in trail.
-    Rule,
-    /// [`agents::MvpPolicy`]: the speed-only MVP resolver.
-    Mvp,
-    /// [`agents::planner`]: the centralised plan of the episode's traffic.
-    Planner,
-    /// The rule under the MVP shield ([`agents::Shield`], its default
-    /// settings: `--policy rule --shield mvp`): the rule's advisory, MVP's
-    /// where the shield predicts a loss under the rule's. On four of the
-    /// five real sectors where MVP alone beats the rule, it beats both
-    /// (`docs/real-airspace.md`).
-    ShieldedRule,
-    /// [`agents::RulePolicy::shared`]: the rule where the earlier aircraft
-    /// of a short pair speeds up as the later slows.
-    RuleShared,
-    /// That rule under the MVP shield, as [`Teacher::ShieldedRule`].
-    ShieldedRuleShared,
+#[serde(try_from = "String", into = "String")]
+pub struct Teacher {
+    /// Whose advisories.
+    pub baseline: Baseline,
+    /// Whether under the MVP shield.
+    pub shielded: bool,
 }
 
 impl Teacher {
-    /// The name used in flags and files.
-    pub fn name(self) -> &'static str {
-        self.into()
+    /// The prefix of a shielded teacher's name.
+    const SHIELDED: &'static str = "shielded-";
+
+    /// `baseline` alone.
+    pub const fn alone(baseline: Baseline) -> Self {
+        Self { baseline, shielded: false }
+    }
+
+    /// `baseline` under the MVP shield.
+    pub const fn shielded(baseline: Baseline) -> Self {
+        Self { baseline, shielded: true }
+    }
+
+    /// Every teacher, each baseline alone then shielded.
+    pub fn all() -> impl Iterator<Item = Self> {
+        <Baseline as strum::VariantArray>::VARIANTS.iter().flat_map(|&b| [Self::alone(b), Self::shielded(b)])
+    }
+
+    /// The controller it runs for the agents of `scenario`.
+    fn policy(self, scenario: &Scenario) -> Box<dyn Policy> {
+        let made = self.baseline.for_scenario(scenario);
+        if !self.shielded {
+            return made.make();
+        }
+        let shield = ShieldSpec { fallback: Baseline::Mvp, substitution: Substitution::default(), hold_s: 0 };
+        Box::new(shield.for_scenario(scenario).wrap(made.make()))
+    }
+}
+
+impl std::fmt::Display for Teacher {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let prefix = if self.shielded { Self::SHIELDED } else { "" };
+        write!(f, "{prefix}{}", self.baseline.name())
+    }
+}
+
+impl std::str::FromStr for Teacher {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (shielded, name) = s.strip_prefix(Self::SHIELDED).map_or((false, s), |n| (true, n));
+        let baseline = name.parse::<Baseline>().map_err(|_| {
+            format!(
+                "unknown teacher `{s}`: expected a baseline ({}), alone or as shielded-NAME",
+                Baseline::names()
+            )
+        })?;
+        Ok(Self { baseline, shielded })
+    }
+}
+
+impl TryFrom<String> for Teacher {
+    type Error = String;
+
+    fn try_from(s: String) -> Result<Self, String> {
+        s.parse()
+    }
+}
+
+impl From<Teacher> for String {
+    fn from(t: Teacher) -> Self {
+        t.to_string()
     }
 }
 
@@ -87,30 +145,14 @@ pub struct Teaching {
     critical: f32,
     weights: Vec<f32>,
     overridden: Vec<bool>,
-    // The rule, MVP and the planner draw nothing from it: they are deterministic.
+    // Only a random teacher draws from it: the others are deterministic.
     rng: ChaCha8Rng,
 }
 
 impl Teaching {
     /// `kickstart`'s teacher for episodes of `scenario`.
     pub fn new(kickstart: &Kickstart, scenario: &Scenario) -> Self {
-        let nominal = scenario.performance.speed_initial;
-        let policy: Box<dyn Policy> = match kickstart.teacher {
-            Teacher::Rule => Box::new(RulePolicy::new(nominal)),
-            Teacher::Mvp => Box::new(MvpPolicy::new(nominal)),
-            Teacher::RuleShared => Box::new(RulePolicy::shared(nominal)),
-            Teacher::ShieldedRule => {
-                Box::new(Shield::new(Box::new(RulePolicy::new(nominal)), Box::new(MvpPolicy::new(nominal))))
-            }
-            Teacher::ShieldedRuleShared => Box::new(Shield::new(
-                Box::new(RulePolicy::shared(nominal)),
-                Box::new(MvpPolicy::new(nominal)),
-            )),
-            // One planner for every model's agents: each episode is planned once.
-            Teacher::Planner => {
-                Box::new(PlannerPolicy::new(Arc::new(scenario.clone()), PlanCache::default()))
-            }
-        };
+        let policy = kickstart.teacher.policy(scenario);
         Self {
             policy,
             advice: Vec::new(),
@@ -194,7 +236,7 @@ impl Kickstart {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use agents::{Decisions, EnvConfig};
+    use agents::{Decisions, EnvConfig, MvpPolicy, RulePolicy, Shield};
 
     /// Flown by the shielded-rule teacher's own advice over a real sector's
     /// episode, its label at every decision is MVP's advisory exactly where
@@ -206,8 +248,13 @@ mod tests {
         let scenario = Scenario::suite("de-south").unwrap();
         let nominal = scenario.performance.speed_initial;
         let mut env = Env::new(scenario.clone(), EnvConfig::default()).unwrap();
-        let kickstart =
-            Kickstart { teacher: Teacher::ShieldedRule, coef: 1.0, episodes: 1, floor: 0.0, critical: 4.0 };
+        let kickstart = Kickstart {
+            teacher: Teacher::shielded(Baseline::Rule),
+            coef: 1.0,
+            episodes: 1,
+            floor: 0.0,
+            critical: 4.0,
+        };
         let mut teaching = Teaching::new(&kickstart, &scenario);
         let mut shield = Shield::new(Box::new(RulePolicy::new(nominal)), Box::new(MvpPolicy::new(nominal)));
         let (mut rule, mut mvp) = (RulePolicy::new(nominal), MvpPolicy::new(nominal));

@@ -9,21 +9,19 @@
 //! `episodes.csv` (one row per episode).
 //!
 //! ```
-//! use learning::run_folder::{policies, BASELINES};
+//! use learning::run_folder::policies;
 //! let a = scenarios::Scenario::builtin("a")?;
 //! let make = policies("mvp", &a, 3, false, learning::Precision::F32)?;
 //! assert_eq!(make(0).name(), "mvp");
-//! assert!(BASELINES.contains(&"hold"));
 //! assert!(policies("nowhere/run", &a, 3, false, learning::Precision::F32).is_err());
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
 use crate::{CheckpointError, LearnedPolicy, Precision, PrecisionUnavailable};
-use agents::{EnvConfig, HoldPolicy, MvpPolicy, PlanCache, PlannerPolicy, Policy, RandomPolicy, RulePolicy};
+use agents::{Baseline, EnvConfig, Policy};
 use scenarios::Scenario;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 use thiserror::Error;
 
 /// The checkpoint's file name inside a run folder.
@@ -37,11 +35,6 @@ pub const CONFIG: &str = "config.json";
 /// The per-episode log's file name inside a run folder.
 pub const LOG: &str = "episodes.csv";
 
-/// The baselines' names: a name here is the baseline, even where a file or
-/// folder of that name exists. `planner` is the centralised reference
-/// (`agents::planner`), privileged: it knows the episode's whole traffic.
-pub const BASELINES: [&str; 6] = ["random", "hold", "rule", "rule-shared", "mvp", "planner"];
-
 /// Makes one policy per model.
 pub type Factory = Box<dyn Fn(usize) -> Box<dyn Policy> + Sync>;
 
@@ -49,9 +42,7 @@ pub type Factory = Box<dyn Fn(usize) -> Box<dyn Policy> + Sync>;
 #[derive(Debug, Error)]
 pub enum PolicyError {
     /// Neither a baseline nor an existing file or folder.
-    #[error(
-        "unknown policy `{0}`: expected random, hold, rule, rule-shared, mvp, planner, a training run folder or a checkpoint file"
-    )]
+    #[error("unknown policy `{0}`: expected {names}, a training run folder or a checkpoint file", names = Baseline::names())]
     Unknown(String),
     /// The checkpoint cannot be read.
     #[error(transparent)]
@@ -92,7 +83,8 @@ pub fn weights_file(path: &Path) -> PathBuf {
     }
 }
 
-/// The policies `name` names: a baseline, a run folder (its best weights,
+/// The policies `name` names: a [`Baseline`] (by that name even where a
+/// file or folder of that name exists), a run folder (its best weights,
 /// as the paper tests, or its latest when it has no best yet) or a
 /// checkpoint file. A learned policy's model count must be `models`; it
 /// samples its advisories unless `greedy` (the most likely one), its
@@ -104,17 +96,11 @@ pub fn policies(
     greedy: bool,
     precision: Precision,
 ) -> Result<Factory, PolicyError> {
-    let nominal = scenario.performance.speed_initial;
+    if let Ok(baseline) = name.parse::<Baseline>() {
+        let made = baseline.for_scenario(scenario);
+        return Ok(Box::new(move |_| made.make()));
+    }
     Ok(match name {
-        "random" => Box::new(|_| Box::new(RandomPolicy)),
-        "hold" => Box::new(|_| Box::new(HoldPolicy)),
-        "rule" => Box::new(move |_| Box::new(RulePolicy::new(nominal))),
-        "rule-shared" => Box::new(move |_| Box::new(RulePolicy::shared(nominal))),
-        "mvp" => Box::new(move |_| Box::new(MvpPolicy::new(nominal))),
-        "planner" => {
-            let (scenario, plans) = (Arc::new(scenario.clone()), PlanCache::default());
-            Box::new(move |_| Box::new(PlannerPolicy::new(scenario.clone(), plans.clone())))
-        }
         path if Path::new(path).exists() => {
             let file = weights_file(Path::new(path));
             let mut learned = LearnedPolicy::load_all(&file)?

@@ -697,7 +697,7 @@ fn evaluate(
             Box::new(move |m| Box::new(shields.wrap(make(m))))
         }
     };
-    let baseline = learning::run_folder::BASELINES.contains(&policy) || policy == "python";
+    let baseline = policy.parse::<agents::Baseline>().is_ok() || policy == "python";
     let path = std::path::Path::new(policy);
     if !baseline {
         if let Some(trained) = learning::run_folder::trained_env(path).map_err(value_error)? {

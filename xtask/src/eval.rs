@@ -30,7 +30,7 @@ pub struct EvalArgs {
     #[arg(long)]
     greedy: bool,
     /// Fly the policy under a runtime-assurance shield, `FALLBACK[:RULE[:HOLD]]`:
-    /// the fallback mvp, rule or planner; where a loss of separation is
+    /// the fallback a baseline (mvp, rule, rule-shared, planner, ...); where a loss of separation is
     /// predicted under the proposed advisory, the fallback's is flown if the
     /// rule agrees: later-loss (the default: where the fallback's advisory
     /// is predicted to keep separation or to lose it later), fallback-safe
@@ -94,7 +94,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
             crate::write::atomic(&path, serde_json::to_string(&record)?.as_bytes())?;
         }
     }
-    let weights = (!crate::policies::BASELINES.contains(&args.policy.as_str())
+    let weights = (!crate::policies::is_baseline(&args.policy)
         && std::path::Path::new(&args.policy).exists())
     .then(|| crate::policies::weights_file(std::path::Path::new(&args.policy)).display().to_string());
     let out = eval::Summary::of(&e, &scenario, (&args.policy, args.shield.as_deref()), weights, &config);

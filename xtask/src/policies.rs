@@ -18,9 +18,14 @@ pub fn reward_functions(models: usize) -> Result<Vec<agents::RewardParams>> {
     Ok(agents::RewardParams::first(models))
 }
 
-pub use learning::run_folder::{weights_file, Factory, BASELINES};
+pub use learning::run_folder::{weights_file, Factory};
 
-/// `random`, `hold`, `rule`, `mvp`, `planner`, a folder written by `cargo xtask train`
+/// Whether `name` is a baseline's ([`agents::Baseline`]), not a path.
+pub fn is_baseline(name: &str) -> bool {
+    name.parse::<agents::Baseline>().is_ok()
+}
+
+/// A baseline ([`agents::Baseline`]), a folder written by `cargo xtask train`
 /// or a checkpoint file (`learning::run_folder::policies`).
 pub fn factory(
     name: &str,
@@ -73,7 +78,7 @@ impl Choice<'_> {
             Some(spec) => shielded(make, spec, scenario)?,
         };
         let mut env = EnvConfig { reward_functions: reward_functions(self.models)?, ..EnvConfig::default() };
-        if BASELINES.contains(&self.policy) {
+        if is_baseline(self.policy) {
             sight.apply(&mut env)?;
         } else {
             sight.apply_for(&mut env, Path::new(self.policy))?;

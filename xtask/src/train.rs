@@ -86,10 +86,10 @@ pub struct TrainArgs {
     pub attention: Option<String>,
     #[command(flatten)]
     pub sight: crate::sight::SightFlags,
-    /// Kickstart from a teacher (rule, rule-shared: the rule where the
-    /// earlier aircraft also speeds up, mvp, shielded-rule and
-    /// shielded-rule-shared: those rules under the MVP shield, or planner:
-    /// privileged, it knows the episode's traffic):
+    /// Kickstart from a teacher: a baseline (rule, rule-shared: the rule
+    /// where the earlier aircraft also speeds up, mvp, planner: privileged,
+    /// it knows the episode's traffic, hold, random), alone or under the
+    /// MVP shield as shielded-NAME (shielded-rule-shared, ...):
     /// the loss gains a
     /// cross-entropy towards its advisories, weighted --kickstart-coef at the
     /// start and falling linearly to --kickstart-floor at --kickstart-episodes.
@@ -186,11 +186,7 @@ pub fn settings(args: &TrainArgs) -> Result<(Scenario, TrainConfig)> {
         c.ppo.minibatch_size = n;
     }
     if let Some(name) = &args.kickstart {
-        let teacher = name.parse::<Teacher>().ok().with_context(|| {
-            let names: Vec<&str> =
-                <Teacher as strum::VariantArray>::VARIANTS.iter().map(|t| t.name()).collect();
-            format!("unknown --kickstart `{name}`: expected {}", names.join(", "))
-        })?;
+        let teacher = name.parse::<Teacher>().map_err(|e| anyhow::anyhow!("--kickstart: {e}"))?;
         let (coef, episodes) = (args.kickstart_coef, args.kickstart_episodes);
         if !(coef.is_finite() && coef > 0.0) {
             bail!("--kickstart-coef must be a positive number, got {coef}");

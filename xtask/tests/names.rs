@@ -24,7 +24,11 @@ fn flag_names_are_file_names_and_parse_back() {
     agree::<learning::Framework>();
     agree::<learning::Preset>();
     agree::<learning::Precision>();
-    agree::<learning::kickstart::Teacher>();
+    for t in learning::kickstart::Teacher::all() {
+        let name = t.to_string();
+        assert_eq!(serde_json::to_string(&t).unwrap(), format!("\"{name}\""), "{t:?}");
+        assert_eq!(name.parse(), Ok(t), "{name}");
+    }
     assert_eq!(learning::Framework::D2mavA.name(), "d2mav-a");
     assert_eq!(airspace::LosDetection::IntrudersAtSteps.name(), "intruders-at-steps");
     assert!("Paper".parse::<agents::IntruderRule>().is_err());

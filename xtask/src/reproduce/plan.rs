@@ -1,6 +1,7 @@
 //! The experiment plan: profiles and their budgets, conditions, and the
 //! stages (training runs and test cells) a profile runs.
 
+use agents::Baseline;
 use airspace::LosDetection;
 use clap::ValueEnum;
 use learning::{Framework, Precision, Preset};
@@ -168,7 +169,8 @@ pub struct Sector(pub &'static str);
 /// what one taught by the first rule under the shield scored, with about
 /// half the delay, on every sector tried (`docs/real-airspace.md`, "Taught
 /// by the shared rule").
-pub const REAL_TEACHER: learning::kickstart::Teacher = learning::kickstart::Teacher::ShieldedRuleShared;
+pub const REAL_TEACHER: learning::kickstart::Teacher =
+    learning::kickstart::Teacher::shielded(Baseline::RuleShared);
 
 /// The recipe of the real-airspace runs (`docs/real-airspace.md`, `c10f1`):
 /// MAASA, preset `ours`, the `reachable` intruder rule, kickstarted from
@@ -185,11 +187,11 @@ pub fn real_recipe(episodes: u64, seed: u64) -> learning::TrainConfig {
 
 /// What the real-airspace table flies on every sector.
 pub const REAL_TESTED: [Tested; 6] = [
-    Tested::Hold,
-    Tested::Rule,
-    Tested::RuleShared,
-    Tested::Mvp,
-    Tested::Planner,
+    Tested::Baseline(Baseline::Hold),
+    Tested::Baseline(Baseline::Rule),
+    Tested::Baseline(Baseline::RuleShared),
+    Tested::Baseline(Baseline::Mvp),
+    Tested::Baseline(Baseline::Planner),
     Tested::Learned(Framework::Maasa),
 ];
 
@@ -251,33 +253,26 @@ impl Condition {
     }
 }
 
-/// What a test cell flies.
+/// What a test cell flies: a learned framework, or a baseline (the
+/// planner the real-airspace table's ceiling).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Tested {
     Learned(Framework),
-    Random,
-    Hold,
-    Rule,
-    /// The rule with shared sequencing (`agents::Sequencing::Shared`).
-    RuleShared,
-    Mvp,
-    /// The centralised planner that knows the episode's traffic
-    /// (`agents::planner`): the real-airspace table's ceiling.
-    Planner,
+    Baseline(Baseline),
 }
 
 impl Tested {
-    pub const BASELINES: [Tested; 4] = [Tested::Random, Tested::Hold, Tested::Rule, Tested::Mvp];
+    pub const BASELINES: [Tested; 4] = [
+        Tested::Baseline(Baseline::Random),
+        Tested::Baseline(Baseline::Hold),
+        Tested::Baseline(Baseline::Rule),
+        Tested::Baseline(Baseline::Mvp),
+    ];
 
     pub fn key(self) -> &'static str {
         match self {
             Tested::Learned(f) => f.name(),
-            Tested::Random => "random",
-            Tested::Hold => "hold",
-            Tested::Rule => "rule",
-            Tested::RuleShared => "rule-shared",
-            Tested::Mvp => "mvp",
-            Tested::Planner => "planner",
+            Tested::Baseline(b) => b.name(),
         }
     }
 }
@@ -336,7 +331,9 @@ pub fn tested(c: &Condition) -> Vec<(Tested, Guard)> {
     }
     let mut out: Vec<(Tested, Guard)> = bare.iter().map(|&t| (t, Guard::Bare)).collect();
     if c.is_main() {
-        out.extend(bare.iter().filter(|&&t| t != Tested::Mvp).map(|&t| (t, Guard::Shielded)));
+        out.extend(
+            bare.iter().filter(|&&t| t != Tested::Baseline(Baseline::Mvp)).map(|&t| (t, Guard::Shielded)),
+        );
     }
     out
 }
@@ -514,7 +511,7 @@ mod tests {
         let c = Condition::main(Case::B);
         let train = Stage::Train(c, Framework::Maasa);
         let learned = Stage::Test(c, Tested::Learned(Framework::Maasa), LosDetection::Exact, Guard::Bare);
-        let rule = Stage::Test(c, Tested::Rule, LosDetection::Exact, Guard::Bare);
+        let rule = Stage::Test(c, Tested::Baseline(Baseline::Rule), LosDetection::Exact, Guard::Bare);
         let s = b.settings(&learned);
         assert_eq!(
             (s.train_episodes, s.test_episodes, s.preset),

@@ -7,6 +7,7 @@ use super::plan::{Budget, Case, Condition, Guard, Sector, Stage, Tested, FRAMEWO
 use super::stages::{
     FinishedStage, RealResult, StageCost, StageOutput, TestResult, UnfinishedStage, TRAIN_SEED,
 };
+use agents::Baseline;
 use airspace::LosDetection;
 use eval::curves::{first_convergence, rolling_mean, PERFECT_SCORE, ROLLING_WINDOW};
 use eval::TEST_SEED_BASE;
@@ -418,7 +419,7 @@ fn real_table(md: &mut String, r: &Results<'_>) {
     let _ = writeln!(md, "Sectors of the real-airspace suite (`scenarios/data/real/`). MAASA trained {} episodes on each, seed {TRAIN_SEED}, with the `c10f1` recipe (preset `{}`, intruder rule `reachable`, kickstarted from the teacher `{}`: weight 10 falling linearly to 1 at episode 1,000, then kept), its best weights tested; every policy flies the same {} test episodes with the `reachable` rule. \
                      Cells: score mean ± std, aircraft lost, mean delay of the aircraft at their goal. \
                      The planner knows the whole episode's traffic in advance: a reference ceiling for speed-only control, not a policy an aircraft could fly.\n",
-        b.real_episodes, b.preset.name(), super::plan::REAL_TEACHER.name(), b.test_episodes);
+        b.real_episodes, b.preset.name(), super::plan::REAL_TEACHER, b.test_episodes);
     let _ = writeln!(md, "| sector | Hold | rule | shared rule | MVP | planner (arrivals unresolved) | MAASA | MAASA's best rolling mean (episode) | MAASA − MVP | MAASA / planner |\n|---|---|---|---|---|---|---|---|---|---|");
     for &sector in &b.real {
         let find =
@@ -430,7 +431,9 @@ fn real_table(md: &mut String, r: &Results<'_>) {
             .iter()
             .map(|&t| match (find(t), t) {
                 (None, _) => "not run".into(),
-                (Some(x), Tested::Planner) => format!("{} ({})", cell(x), x.unresolved.unwrap_or(0)),
+                (Some(x), Tested::Baseline(Baseline::Planner)) => {
+                    format!("{} ({})", cell(x), x.unresolved.unwrap_or(0))
+                }
                 (Some(x), _) => cell(x),
             })
             .collect();
@@ -441,8 +444,11 @@ fn real_table(md: &mut String, r: &Results<'_>) {
             means.into_iter().enumerate().skip(skip).max_by(|x, y| x.1.total_cmp(&y.1))
         });
         row.push(best.map_or("not run".into(), |(i, m)| format!("{m:.2} ({})", i + 1)));
-        let (learned, mvp, planner) =
-            (find(Tested::Learned(Framework::Maasa)), find(Tested::Mvp), find(Tested::Planner));
+        let (learned, mvp, planner) = (
+            find(Tested::Learned(Framework::Maasa)),
+            find(Tested::Baseline(Baseline::Mvp)),
+            find(Tested::Baseline(Baseline::Planner)),
+        );
         row.push(learned.zip(mvp).map_or("—".into(), |(l, m)| format!("{:+.2}", l.mean - m.mean)));
         row.push(
             learned.zip(planner).map_or("—".into(), |(l, p)| format!("{:.0} %", 100.0 * l.mean / p.mean)),

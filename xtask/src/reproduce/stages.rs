@@ -7,7 +7,7 @@ use super::plan::{real_recipe, Budget, Case, Condition, Guard, Sector, Stage, St
 use crate::progress::Progress;
 use crate::train::{self, RunOptions};
 use crate::write;
-use agents::{EnvConfig, Policy, RewardParams};
+use agents::{Baseline, EnvConfig, Policy, RewardParams};
 use airspace::LosDetection;
 use anyhow::{bail, Context, Result};
 use eval::{evaluate, Evaluation, Stats, TEST_SEED_BASE};
@@ -369,7 +369,7 @@ impl Stages<'_> {
         self.cached(&stage, || {
             let scenario = self.real_scenario(s)?;
             let episodes = self.budget.test_episodes;
-            if tested == Tested::Planner {
+            if tested == Tested::Baseline(Baseline::Planner) {
                 let t = crate::eval::planner_test(&scenario, episodes, TEST_SEED_BASE);
                 return Ok(RealResult {
                     mean: t.score.mean,
@@ -543,9 +543,13 @@ mod tests {
     fn a_real_stage_of_another_teacher_is_refused() {
         use learning::kickstart::Teacher;
         let now = StageSettings { teacher: Some(super::super::plan::REAL_TEACHER), ..settings(1_000) };
-        assert_eq!(now.teacher, Some(Teacher::ShieldedRuleShared));
+        assert_eq!(now.teacher, Some(Teacher::shielded(agents::Baseline::RuleShared)));
         let earlier = |t| StageSettings { teacher: Some(t), ..settings(1_000) };
-        for before in [settings(1_000), earlier(Teacher::Rule), earlier(Teacher::ShieldedRule)] {
+        for before in [
+            settings(1_000),
+            earlier(Teacher::alone(agents::Baseline::Rule)),
+            earlier(Teacher::shielded(agents::Baseline::Rule)),
+        ] {
             let file = StageFile::Timed { result: true, seconds: 1.0, settings: Some(before), machine: None };
             let e = file.checked(Path::new("train-real-jp-central.json"), &now).unwrap_err().to_string();
             assert!(e.contains("teacher"), "{e}");
