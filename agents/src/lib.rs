@@ -27,7 +27,7 @@ pub mod reward;
 pub mod rows;
 mod shield;
 
-pub use baseline::{Baseline, Baselines};
+pub use baseline::{Baseline, Baselines, Controller, Controllers};
 pub use env::{
     episode_seed, Decisions, Env, EnvConfig, EnvError, Outcome, Transition, LOS_REWARD_ABSORBING,
     LOS_REWARD_OURS, LOS_REWARD_PAPER,

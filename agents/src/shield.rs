@@ -25,7 +25,7 @@
 //! Every override is recorded (aircraft, decision, proposed, substituted);
 //! [`Policy::take_shield_counts`] gives the decisions and overrides so far.
 
-use crate::baseline::{Baseline, Baselines};
+use crate::baseline::{Controller, Controllers};
 use crate::obs::{Kinematics, ModelBatch, Normalisation};
 use crate::policy::Policy;
 use airspace::separation::{encounter, Motion};
@@ -97,17 +97,20 @@ impl std::str::FromStr for Substitution {
 }
 
 /// A shield by name, as command lines and the Python binding take it:
-/// `FALLBACK[:RULE[:HOLD]]`, the fallback a [`Baseline`] by its name, the
+/// `FALLBACK[:RULE[:HOLD]]`, the fallback a [`Controller`] by its name (a
+/// baseline, or one under the MVP shield: `shielded-rule-shared`), the
 /// [`Substitution`] by its name (default `later-loss`) and the hold after
 /// an override in whole seconds (default 0).
 ///
 /// ```
-/// use agents::{Baseline, ShieldSpec, Substitution};
+/// use agents::{Baseline, Controller, ShieldSpec, Substitution};
 /// let spec: ShieldSpec = "mvp:always".parse().unwrap();
-/// assert_eq!(spec, ShieldSpec { fallback: Baseline::Mvp, substitution: Substitution::Always, hold_s: 0 });
+/// let mvp = Controller::alone(Baseline::Mvp);
+/// assert_eq!(spec, ShieldSpec { fallback: mvp, substitution: Substitution::Always, hold_s: 0 });
 /// assert_eq!("rule".parse::<ShieldSpec>().unwrap().substitution, Substitution::LaterLoss);
-/// assert_eq!("planner".parse::<ShieldSpec>().unwrap().fallback, Baseline::Planner);
-/// assert_eq!("rule-shared".parse::<ShieldSpec>().unwrap().fallback, Baseline::RuleShared);
+/// assert_eq!("planner".parse::<ShieldSpec>().unwrap().fallback, Controller::alone(Baseline::Planner));
+/// let taught = "shielded-rule-shared".parse::<ShieldSpec>().unwrap().fallback;
+/// assert_eq!(taught, Controller::shielded(Baseline::RuleShared));
 /// assert_eq!("mvp:later-loss:120".parse::<ShieldSpec>().unwrap().hold_s, 120);
 /// assert!("mvp:sometimes".parse::<ShieldSpec>().is_err());
 /// assert!("mvp:always:-5".parse::<ShieldSpec>().is_err());
@@ -115,7 +118,7 @@ impl std::str::FromStr for Substitution {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ShieldSpec {
     /// What flies where the proposal is predicted unsafe.
-    pub fallback: Baseline,
+    pub fallback: Controller,
     /// When it does.
     pub substitution: Substitution,
     /// How long an aircraft keeps flying the fallback after an override, s.
@@ -136,7 +139,7 @@ impl ShieldSpec {
 
 /// A [`ShieldSpec`] for one scenario's policies ([`ShieldSpec::for_scenario`]).
 pub struct Shields {
-    fallback: Baselines,
+    fallback: Controllers,
     substitution: Substitution,
     hold_s: u32,
 }
@@ -165,12 +168,9 @@ impl std::str::FromStr for ShieldSpec {
                 )
             })?,
         };
-        let fallback = fallback.parse::<Baseline>().map_err(|_| {
-            format!(
-                "unknown shield `{s}`: expected FALLBACK[:RULE[:HOLD]], the fallback one of {} (not `{fallback}`)",
-                Baseline::names()
-            )
-        })?;
+        let fallback = fallback
+            .parse::<Controller>()
+            .map_err(|e| format!("unknown shield `{s}`: expected FALLBACK[:RULE[:HOLD]]; {e}"))?;
         Ok(Self { fallback, substitution: rule.parse()?, hold_s })
     }
 }

@@ -3,7 +3,8 @@
 //! *Kickstarting deep reinforcement learning*, 2018).
 //!
 //! The learner plays every episode itself; at every state it visits, the
-//! teacher ([`Teacher`], a non-learned controller) names the advisory it
+//! teacher (an [`agents::Controller`]: a baseline alone or under the MVP
+//! shield, `--kickstart shielded-rule-shared`) names the advisory it
 //! would take, `a*`. The rule, MVP and shielded teachers see what the learner sees;
 //! the planner teacher is privileged: it knows the episode's whole traffic
 //! ([`agents::planner`]) and names the advisory towards its planned speed
@@ -28,8 +29,9 @@
 //! (`docs/real-airspace.md`).
 //!
 //! ```
-//! use learning::kickstart::{Kickstart, Teacher};
-//! let k = Kickstart { teacher: Teacher::alone(agents::Baseline::Rule), coef: 1.0, episodes: 400, floor: 0.0, critical: 1.0 };
+//! use agents::{Baseline, Controller};
+//! use learning::kickstart::Kickstart;
+//! let k = Kickstart { teacher: Controller::alone(Baseline::Rule), coef: 1.0, episodes: 400, floor: 0.0, critical: 1.0 };
 //! assert_eq!(k.coef_at(0), 1.0);
 //! assert_eq!(k.coef_at(100), 0.75);
 //! assert_eq!(k.coef_at(400), 0.0);
@@ -39,103 +41,12 @@
 //! assert_eq!(kept.coef_at(1_000), 0.2);
 //! ```
 
-use agents::{Baseline, Env, Policy, ShieldSpec, Substitution};
+use agents::{Controller, Env, Policy};
 use airspace::SpeedAdvisory;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use scenarios::Scenario;
 use serde::{Deserialize, Serialize};
-
-/// The controller whose advisories a kickstarted learner is pulled towards:
-/// a [`Baseline`] alone (named by its name) or under the MVP shield with its
-/// default settings (`shielded-NAME`, as `--policy NAME --shield mvp`: the
-/// baseline's advisory, MVP's where the shield predicts a loss under it).
-/// The shielded rule beats both its parts on four of the five real sectors
-/// where MVP alone beats the rule (`docs/real-airspace.md`).
-///
-/// ```
-/// use agents::Baseline;
-/// use learning::kickstart::Teacher;
-/// let t: Teacher = "shielded-rule-shared".parse().unwrap();
-/// assert_eq!(t, Teacher { baseline: Baseline::RuleShared, shielded: true });
-/// assert_eq!(Teacher::alone(Baseline::Mvp).to_string(), "mvp");
-/// assert_eq!(serde_json::to_string(&t).unwrap(), "\"shielded-rule-shared\"");
-/// assert!("shielded-tcas".parse::<Teacher>().is_err());
-/// ```
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(try_from = "String", into = "String")]
-pub struct Teacher {
-    /// Whose advisories.
-    pub baseline: Baseline,
-    /// Whether under the MVP shield.
-    pub shielded: bool,
-}
-
-impl Teacher {
-    /// The prefix of a shielded teacher's name.
-    const SHIELDED: &'static str = "shielded-";
-
-    /// `baseline` alone.
-    pub const fn alone(baseline: Baseline) -> Self {
-        Self { baseline, shielded: false }
-    }
-
-    /// `baseline` under the MVP shield.
-    pub const fn shielded(baseline: Baseline) -> Self {
-        Self { baseline, shielded: true }
-    }
-
-    /// Every teacher, each baseline alone then shielded.
-    pub fn all() -> impl Iterator<Item = Self> {
-        <Baseline as strum::VariantArray>::VARIANTS.iter().flat_map(|&b| [Self::alone(b), Self::shielded(b)])
-    }
-
-    /// The controller it runs for the agents of `scenario`.
-    fn policy(self, scenario: &Scenario) -> Box<dyn Policy> {
-        let made = self.baseline.for_scenario(scenario);
-        if !self.shielded {
-            return made.make();
-        }
-        let shield = ShieldSpec { fallback: Baseline::Mvp, substitution: Substitution::default(), hold_s: 0 };
-        Box::new(shield.for_scenario(scenario).wrap(made.make()))
-    }
-}
-
-impl std::fmt::Display for Teacher {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let prefix = if self.shielded { Self::SHIELDED } else { "" };
-        write!(f, "{prefix}{}", self.baseline.name())
-    }
-}
-
-impl std::str::FromStr for Teacher {
-    type Err = String;
-
-    fn from_str(s: &str) -> Result<Self, String> {
-        let (shielded, name) = s.strip_prefix(Self::SHIELDED).map_or((false, s), |n| (true, n));
-        let baseline = name.parse::<Baseline>().map_err(|_| {
-            format!(
-                "unknown teacher `{s}`: expected a baseline ({}), alone or as shielded-NAME",
-                Baseline::names()
-            )
-        })?;
-        Ok(Self { baseline, shielded })
-    }
-}
-
-impl TryFrom<String> for Teacher {
-    type Error = String;
-
-    fn try_from(s: String) -> Result<Self, String> {
-        s.parse()
-    }
-}
-
-impl From<Teacher> for String {
-    fn from(t: Teacher) -> Self {
-        t.to_string()
-    }
-}
 
 /// A teacher at work in one environment: the policy it runs.
 pub struct Teaching {
@@ -152,7 +63,7 @@ pub struct Teaching {
 impl Teaching {
     /// `kickstart`'s teacher for episodes of `scenario`.
     pub fn new(kickstart: &Kickstart, scenario: &Scenario) -> Self {
-        let policy = kickstart.teacher.policy(scenario);
+        let policy = kickstart.teacher.for_scenario(scenario).make();
         Self {
             policy,
             advice: Vec::new(),
@@ -192,8 +103,8 @@ impl Teaching {
 /// Kickstarting settings (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Kickstart {
-    /// Whose advisories.
-    pub teacher: Teacher,
+    /// Whose advisories: the teacher.
+    pub teacher: Controller,
     /// The weight of the teacher's cross-entropy at the first update.
     pub coef: f32,
     /// Training episodes over which the weight falls linearly to `floor`.
@@ -249,7 +160,7 @@ mod tests {
         let nominal = scenario.performance.speed_initial;
         let mut env = Env::new(scenario.clone(), EnvConfig::default()).unwrap();
         let kickstart = Kickstart {
-            teacher: Teacher::shielded(Baseline::Rule),
+            teacher: Controller::shielded(agents::Baseline::Rule),
             coef: 1.0,
             episodes: 1,
             floor: 0.0,

@@ -18,7 +18,7 @@
 //! ```
 
 use crate::{CheckpointError, LearnedPolicy, Precision, PrecisionUnavailable};
-use agents::{Baseline, EnvConfig, Policy};
+use agents::{Controller, EnvConfig, Policy};
 use scenarios::Scenario;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -42,7 +42,10 @@ pub type Factory = Box<dyn Fn(usize) -> Box<dyn Policy> + Sync>;
 #[derive(Debug, Error)]
 pub enum PolicyError {
     /// Neither a baseline nor an existing file or folder.
-    #[error("unknown policy `{0}`: expected {names}, a training run folder or a checkpoint file", names = Baseline::names())]
+    #[error(
+        "unknown policy `{0}`: expected {names} (or shielded-NAME), a training run folder or a checkpoint file",
+        names = agents::Baseline::names()
+    )]
     Unknown(String),
     /// The checkpoint cannot be read.
     #[error(transparent)]
@@ -83,7 +86,8 @@ pub fn weights_file(path: &Path) -> PathBuf {
     }
 }
 
-/// The policies `name` names: a [`Baseline`] (by that name even where a
+/// The policies `name` names: a [`Controller`] (a baseline, or
+/// `shielded-NAME`: one under the MVP shield; by that name even where a
 /// file or folder of that name exists), a run folder (its best weights,
 /// as the paper tests, or its latest when it has no best yet) or a
 /// checkpoint file. A learned policy's model count must be `models`; it
@@ -96,8 +100,8 @@ pub fn policies(
     greedy: bool,
     precision: Precision,
 ) -> Result<Factory, PolicyError> {
-    if let Ok(baseline) = name.parse::<Baseline>() {
-        let made = baseline.for_scenario(scenario);
+    if let Ok(controller) = name.parse::<Controller>() {
+        let made = controller.for_scenario(scenario);
         return Ok(Box::new(move |_| made.make()));
     }
     Ok(match name {

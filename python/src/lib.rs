@@ -635,7 +635,7 @@ impl VecEnv {
 
 /// Test episodes of a policy, as `cargo xtask eval --json` flies and
 /// reports them (the same episodes, figures and JSON): `policy` is a
-/// baseline name (random, hold, rule, rule-shared, mvp), a run folder of `cargo xtask
+/// non-learned controller's name (random, hold, rule, rule-shared, mvp, planner, shielded-NAME), a run folder of `cargo xtask
 /// train` (its best weights, tested with the sight it was trained with), a
 /// checkpoint file, or a Python callable ([`Callable`]). Returns the JSON
 /// text; the GIL is released but while a callable runs.
@@ -697,7 +697,7 @@ fn evaluate(
             Box::new(move |m| Box::new(shields.wrap(make(m))))
         }
     };
-    let baseline = policy.parse::<agents::Baseline>().is_ok() || policy == "python";
+    let baseline = policy.parse::<agents::Controller>().is_ok() || policy == "python";
     let path = std::path::Path::new(policy);
     if !baseline {
         if let Some(trained) = learning::run_folder::trained_env(path).map_err(value_error)? {

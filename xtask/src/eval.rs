@@ -13,11 +13,7 @@ pub struct EvalArgs {
     /// A built-in name (a, b, c, d) or a sector file.
     #[arg(long)]
     scenario: String,
-    /// random, hold, rule, rule-shared, mvp, planner (the centralised speed planner that
-    /// knows the episode's traffic: `agents::planner`), a run folder of
-    /// `cargo xtask train` (its best weights; its latest when none were
-    /// kept) or a checkpoint file.
-    #[arg(long)]
+    #[arg(long, help = crate::policies::POLICY_HELP)]
     policy: String,
     /// Which losses of separation count: exact (ours) or intruders-at-steps
     /// (the paper's check), instead of the sector file's.
@@ -30,7 +26,7 @@ pub struct EvalArgs {
     #[arg(long)]
     greedy: bool,
     /// Fly the policy under a runtime-assurance shield, `FALLBACK[:RULE[:HOLD]]`:
-    /// the fallback a baseline (mvp, rule, rule-shared, planner, ...); where a loss of separation is
+    /// the fallback a non-learned controller as --policy names one (mvp, rule-shared, shielded-rule-shared, ...); where a loss of separation is
     /// predicted under the proposed advisory, the fallback's is flown if the
     /// rule agrees: later-loss (the default: where the fallback's advisory
     /// is predicted to keep separation or to lose it later), fallback-safe
@@ -94,7 +90,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
             crate::write::atomic(&path, serde_json::to_string(&record)?.as_bytes())?;
         }
     }
-    let weights = (!crate::policies::is_baseline(&args.policy)
+    let weights = (!crate::policies::is_controller(&args.policy)
         && std::path::Path::new(&args.policy).exists())
     .then(|| crate::policies::weights_file(std::path::Path::new(&args.policy)).display().to_string());
     let out = eval::Summary::of(&e, &scenario, (&args.policy, args.shield.as_deref()), weights, &config);

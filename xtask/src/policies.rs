@@ -20,12 +20,17 @@ pub fn reward_functions(models: usize) -> Result<Vec<agents::RewardParams>> {
 
 pub use learning::run_folder::{weights_file, Factory};
 
-/// Whether `name` is a baseline's ([`agents::Baseline`]), not a path.
-pub fn is_baseline(name: &str) -> bool {
-    name.parse::<agents::Baseline>().is_ok()
+/// What `--policy` takes, for every command's help.
+pub const POLICY_HELP: &str = "A non-learned controller (random, hold, rule, rule-shared, mvp, planner: the centralised \
+     speed planner that knows the episode's traffic; shielded-NAME: one under the MVP shield), a run folder of \
+     `cargo xtask train` (its best weights; its latest when none were kept) or a checkpoint file";
+
+/// Whether `name` names a non-learned controller ([`agents::Controller`]), not a path.
+pub fn is_controller(name: &str) -> bool {
+    name.parse::<agents::Controller>().is_ok()
 }
 
-/// A baseline ([`agents::Baseline`]), a folder written by `cargo xtask train`
+/// A non-learned controller ([`agents::Controller`]), a folder written by `cargo xtask train`
 /// or a checkpoint file (`learning::run_folder::policies`).
 pub fn factory(
     name: &str,
@@ -78,11 +83,21 @@ impl Choice<'_> {
             Some(spec) => shielded(make, spec, scenario)?,
         };
         let mut env = EnvConfig { reward_functions: reward_functions(self.models)?, ..EnvConfig::default() };
-        if is_baseline(self.policy) {
+        if is_controller(self.policy) {
             sight.apply(&mut env)?;
         } else {
             sight.apply_for(&mut env, Path::new(self.policy))?;
         }
         Ok(Flight { make, env })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_policy_help_names_every_baseline() {
+        for &b in <agents::Baseline as strum::VariantArray>::VARIANTS {
+            assert!(super::POLICY_HELP.contains(b.name()), "{}", b.name());
+        }
     }
 }

@@ -14,8 +14,7 @@ pub struct ReplayArgs {
     /// A built-in name (a, b, c, d) or a sector file.
     #[arg(long)]
     scenario: String,
-    /// random, hold, rule, rule-shared, mvp, or a run folder of `cargo xtask train`.
-    #[arg(long, default_value = "rule")]
+    #[arg(long, default_value = "rule", help = crate::policies::POLICY_HELP)]
     policy: String,
     /// Fly the policy under this shield (`FALLBACK[:RULE[:HOLD]]`, as `eval --shield`); its overrides are drawn.
     #[arg(long)]

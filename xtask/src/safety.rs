@@ -22,8 +22,7 @@ pub struct SafetyArgs {
     /// A built-in name (a, b, c, d) or a sector file.
     #[arg(long)]
     scenario: String,
-    /// random, hold, rule, rule-shared, mvp, a run folder of `cargo xtask train` or a checkpoint file.
-    #[arg(long)]
+    #[arg(long, help = crate::policies::POLICY_HELP)]
     policy: String,
     /// Fly the policy under this shield (`FALLBACK[:RULE[:HOLD]]`, as `eval --shield`).
     #[arg(long)]

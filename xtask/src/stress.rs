@@ -18,7 +18,7 @@ pub struct StressArgs {
     /// A built-in name (a, b, c, d) or a sector file.
     #[arg(long, default_value = "c")]
     scenario: String,
-    /// Policies, comma-separated: random, hold, rule, rule-shared, mvp, or a training run folder.
+    /// Policies, comma-separated, each as `eval --policy` names one.
     #[arg(long, value_delimiter = ',', default_value = "random,hold,rule,mvp")]
     policy: Vec<String>,
     /// Also test each policy under this shield (`FALLBACK[:RULE[:HOLD]]`, as `eval --shield`).

@@ -4,10 +4,11 @@
 //! 150-episode rolling mean of the training score, the weights the paper
 //! tests; `best.json` says which episode).
 
+use agents::Controller;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use eval::curves::{RollingBest, ROLLING_WINDOW};
-use learning::kickstart::{Kickstart, Teacher};
+use learning::kickstart::Kickstart;
 use learning::{Attention, Framework, Preset, TrainConfig, Trainer, UpdateReport};
 use scenarios::Scenario;
 use std::path::{Path, PathBuf};
@@ -186,7 +187,7 @@ pub fn settings(args: &TrainArgs) -> Result<(Scenario, TrainConfig)> {
         c.ppo.minibatch_size = n;
     }
     if let Some(name) = &args.kickstart {
-        let teacher = name.parse::<Teacher>().map_err(|e| anyhow::anyhow!("--kickstart: {e}"))?;
+        let teacher = name.parse::<Controller>().map_err(|e| anyhow::anyhow!("--kickstart: {e}"))?;
         let (coef, episodes) = (args.kickstart_coef, args.kickstart_episodes);
         if !(coef.is_finite() && coef > 0.0) {
             bail!("--kickstart-coef must be a positive number, got {coef}");

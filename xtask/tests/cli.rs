@@ -594,7 +594,7 @@ fn hostile_command_lines_are_clear_errors() {
         (&["--aircraft", "1000000000"], "aircraft"),
         (
             &["--kickstart", "oracle"],
-            "--kickstart: unknown teacher `oracle`: expected a baseline (random, hold, rule, rule-shared, mvp, planner), alone or as shielded-NAME",
+            "--kickstart: unknown controller `oracle`: expected a baseline (random, hold, rule, rule-shared, mvp, planner), alone or as shielded-NAME",
         ),
         (&["--kickstart", "rule", "--kickstart-coef", "0"], "--kickstart-coef must be a positive number"),
         (&["--kickstart", "rule", "--kickstart-coef", "NaN"], "--kickstart-coef must be a positive number"),
@@ -635,7 +635,7 @@ fn hostile_command_lines_are_clear_errors() {
     let (ok, _, err) = xtask(&["reproduce", "--profile", "smoke", "--jobs", "0", "--out", o]);
     assert!(!ok && err.contains("--jobs must be 1 to 1024, got 0"), "{err}");
     for (shield, says) in [
-        ("tcas", "unknown shield `tcas`: expected FALLBACK[:RULE[:HOLD]], the fallback one of random, hold, rule, rule-shared, mvp, planner"),
+        ("tcas", "unknown shield `tcas`: expected FALLBACK[:RULE[:HOLD]]; unknown controller `tcas`"),
         (
             "mvp:sometimes",
             "unknown shield substitution `sometimes`: expected always, fallback-safe, later-loss",

@@ -24,7 +24,7 @@ fn flag_names_are_file_names_and_parse_back() {
     agree::<learning::Framework>();
     agree::<learning::Preset>();
     agree::<learning::Precision>();
-    for t in learning::kickstart::Teacher::all() {
+    for t in agents::Controller::all() {
         let name = t.to_string();
         assert_eq!(serde_json::to_string(&t).unwrap(), format!("\"{name}\""), "{t:?}");
         assert_eq!(name.parse(), Ok(t), "{name}");

@@ -169,8 +169,7 @@ pub struct Sector(pub &'static str);
 /// what one taught by the first rule under the shield scored, with about
 /// half the delay, on every sector tried (`docs/real-airspace.md`, "Taught
 /// by the shared rule").
-pub const REAL_TEACHER: learning::kickstart::Teacher =
-    learning::kickstart::Teacher::shielded(Baseline::RuleShared);
+pub const REAL_TEACHER: agents::Controller = agents::Controller::shielded(Baseline::RuleShared);
 
 /// The recipe of the real-airspace runs (`docs/real-airspace.md`, `c10f1`):
 /// MAASA, preset `ours`, the `reachable` intruder rule, kickstarted from
@@ -396,7 +395,7 @@ pub struct StageSettings {
     /// policy's test); left out elsewhere, so the paper's stage files of
     /// before it stay valid, and a real stage of another teacher is refused.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub teacher: Option<learning::kickstart::Teacher>,
+    pub teacher: Option<agents::Controller>,
 }
 
 impl Budget {

@@ -541,14 +541,14 @@ mod tests {
     /// same teacher is read.
     #[test]
     fn a_real_stage_of_another_teacher_is_refused() {
-        use learning::kickstart::Teacher;
+        use agents::Controller;
         let now = StageSettings { teacher: Some(super::super::plan::REAL_TEACHER), ..settings(1_000) };
-        assert_eq!(now.teacher, Some(Teacher::shielded(agents::Baseline::RuleShared)));
+        assert_eq!(now.teacher, Some(Controller::shielded(agents::Baseline::RuleShared)));
         let earlier = |t| StageSettings { teacher: Some(t), ..settings(1_000) };
         for before in [
             settings(1_000),
-            earlier(Teacher::alone(agents::Baseline::Rule)),
-            earlier(Teacher::shielded(agents::Baseline::Rule)),
+            earlier(Controller::alone(agents::Baseline::Rule)),
+            earlier(Controller::shielded(agents::Baseline::Rule)),
         ] {
             let file = StageFile::Timed { result: true, seconds: 1.0, settings: Some(before), machine: None };
             let e = file.checked(Path::new("train-real-jp-central.json"), &now).unwrap_err().to_string();

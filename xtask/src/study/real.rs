@@ -629,13 +629,11 @@ mod tests {
         let teacher = |c: &Record| recipe_teacher(c).unwrap();
         assert_eq!(teacher(&config(&|_| {})).as_deref(), Some("shielded-rule-shared"));
         let by_rule = |c: &mut learning::TrainConfig| {
-            c.kickstart.as_mut().unwrap().teacher =
-                learning::kickstart::Teacher::alone(agents::Baseline::Rule);
+            c.kickstart.as_mut().unwrap().teacher = agents::Controller::alone(agents::Baseline::Rule);
         };
         assert_eq!(teacher(&config(&by_rule)).as_deref(), Some("rule"));
         let by_first_shielded_rule = |c: &mut learning::TrainConfig| {
-            c.kickstart.as_mut().unwrap().teacher =
-                learning::kickstart::Teacher::shielded(agents::Baseline::Rule);
+            c.kickstart.as_mut().unwrap().teacher = agents::Controller::shielded(agents::Baseline::Rule);
         };
         assert_eq!(teacher(&config(&by_first_shielded_rule)).as_deref(), Some("shielded-rule"));
         let not_the_recipe: [&dyn Fn(&mut learning::TrainConfig); 5] = [
