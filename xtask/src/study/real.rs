@@ -330,6 +330,8 @@ struct Standing {
     mvp_minus_delay: f64,
     of_planner: f64,
     minus_shielded_rule: f64,
+    /// − the shared rule under the MVP shield (NaN without its record).
+    minus_shielded_shared_rule: f64,
     /// The run under the MVP shield − the rule under the MVP shield.
     shielded_minus_shielded_rule: f64,
     /// Aircraft lost: the fewer of the run alone and MVP alone − the run
@@ -346,8 +348,8 @@ struct Standing {
 fn recipe_table(runs: &[&Run], b: &Baselines<'_>) -> Result<String> {
     let ((base, base_dir), (warn, warn_dir), (plan, plan_dir)) = (b.base, b.warn, b.plan);
     let mut md = String::from(
-        "| sector | seed | episodes | MAASA: score, lost, delay s | − MVP | − rule | − rule under the MVP shield | / planner | greedy: score, lost | shielded by MVP: score, lost | shielded by the rule: score, lost | planner lost |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| sector | seed | episodes | MAASA: score, lost, delay s | − MVP | − rule | − rule under the MVP shield | − shared rule under the MVP shield | / planner | greedy: score, lost | shielded by MVP: score, lost | shielded by the rule: score, lost | planner lost |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     // NaN where a record is missing: it then counts for no side.
     let mut by_sector: BTreeMap<&str, Vec<Standing>> = BTreeMap::new();
@@ -372,6 +374,7 @@ fn recipe_table(runs: &[&Run], b: &Baselines<'_>) -> Result<String> {
         };
         let shielded = |fallback: &str| score_lost(run.shielded.get(fallback));
         let shielded_rule = score_or_nan("rule-shield-mvp")?;
+        let shielded_shared_rule = score_or_nan("rule-shared-shield-mvp")?;
         let (learned_shielded, shielded_lost) = match run.shielded.get("mvp") {
             Some(r) => (r.num("/mean_score")?, r.count("/aircraft_lost")? as f64),
             None => (f64::NAN, f64::NAN),
@@ -385,19 +388,21 @@ fn recipe_table(runs: &[&Run], b: &Baselines<'_>) -> Result<String> {
             mvp_minus_delay: mvp_record.num("/mean_delay_s")? - test.num("/mean_delay_s")?,
             of_planner: learned / ceiling,
             minus_shielded_rule: learned - shielded_rule,
+            minus_shielded_shared_rule: learned - shielded_shared_rule,
             shielded_minus_shielded_rule: learned_shielded - shielded_rule,
             shield_no_worse: lost(test)?.min(lost(mvp_record)?) - shielded_lost,
             planner_minus_shielded_lost: lost(planner)? - shielded_lost,
         });
         let _ = writeln!(
             md,
-            "| {s} | {} | {} | {} | {:+.2} | {:+.2} | {:+.2} | {:.0} % | {} | {} | {} | {} |",
+            "| {s} | {} | {} | {} | {:+.2} | {:+.2} | {:+.2} | {} | {:.0} % | {} | {} | {} | {} |",
             run.seed,
             run.episodes,
             test_cell(test)?,
             learned - mvp,
             learned - rule,
             learned - shielded_rule,
+            signed(learned - shielded_shared_rule),
             100.0 * learned / ceiling,
             score_lost(run.greedy.as_ref())?,
             shielded("mvp")?,
@@ -510,7 +515,7 @@ fn summary(by_sector: &BTreeMap<&str, Vec<Standing>>, budget: Budget) -> Option<
     };
     Some(format!(
         "Over the {} sectors ({which}): MAASA ≥ MVP on {}, ≥ the rule on {}, ≥ the shared rule on {}, \
-         ≥ the rule under the MVP shield on {}; under the MVP shield itself, ≥ the rule under it on {}, \
+         ≥ the rule under the MVP shield on {}, ≥ the shared rule under it on {}; under the MVP shield itself, ≥ the rule under it on {}, \
          losing no more aircraft than alone and than MVP alone on {} and no more than the planner on {}; \
          mean delay no longer than MVP's on {}; median MAASA / planner {:.0} %.",
         by_sector.len(),
@@ -518,12 +523,22 @@ fn summary(by_sector: &BTreeMap<&str, Vec<Standing>>, budget: Budget) -> Option<
         at_least(|r| r.minus_rule),
         at_least(|r| r.minus_shared_rule),
         at_least(|r| r.minus_shielded_rule),
+        at_least(|r| r.minus_shielded_shared_rule),
         at_least(|r| r.shielded_minus_shielded_rule),
         at_least(|r| r.shield_no_worse),
         at_least(|r| r.planner_minus_shielded_lost),
         at_least(|r| r.mvp_minus_delay),
         100.0 * median(of(|r| r.of_planner, false))
     ))
+}
+
+/// A difference with its sign, `—` where a record was missing (NaN).
+fn signed(x: f64) -> String {
+    if x.is_nan() {
+        "—".into()
+    } else {
+        format!("{x:+.2}")
+    }
 }
 
 fn test_cell(t: &Record) -> Result<String> {
@@ -657,6 +672,7 @@ mod tests {
             mvp_minus_delay: -minus_rule,
             of_planner,
             minus_shielded_rule: minus_rule - 1.0,
+            minus_shielded_shared_rule: minus_rule - 1.5,
             shielded_minus_shielded_rule: shielded,
             shield_no_worse: shielded,
             planner_minus_shielded_lost: -shielded,
@@ -669,7 +685,8 @@ mod tests {
     /// the lower (−1.5, +0.5); a third run of a, on a longer budget, is
     /// left out at the shortest budgets; b's one run is level with MVP (≥ counts a tie) and below
     /// the rule; c is above everything but its delay. The shared rule is
-    /// 2 above the rule (only c beats it), each delay above MVP's by the
+    /// 2 above the rule (only c beats it), 1.5 under the MVP shield (only
+    /// c, and a's longer run, beat it), each delay above MVP's by the
     /// standing against the rule (only b's is shorter). The shielded
     /// aircraft counts follow the shielded standing: no worse than either
     /// part where it is ≥ 0 (c), no worse than the planner where it is ≤ 0
@@ -686,7 +703,7 @@ mod tests {
             summary(&by_sector, Budget::Shortest).unwrap(),
             "Over the 3 sectors (each sector's median seed, up to 2 a sector, at its shortest budget): \
              MAASA ≥ MVP on 2 (worst seed: 2), ≥ the rule on 2 (worst seed: 2), ≥ the shared rule on 1 (worst seed: 1), \
-             ≥ the rule under the MVP shield on 2 (worst seed: 1); \
+             ≥ the rule under the MVP shield on 2 (worst seed: 1), ≥ the shared rule under it on 1 (worst seed: 1); \
              under the MVP shield itself, ≥ the rule under it on 1 of the 2 measured (worst seed: 1 of the 2 measured), \
              losing no more aircraft than alone and than MVP alone on 1 of the 2 measured (worst seed: 1 of the 2 measured) \
              and no more than the planner on 1 of the 2 measured (worst seed: 1 of the 2 measured); \
@@ -697,7 +714,7 @@ mod tests {
         assert_eq!(
             summary(&by_sector, Budget::Longest).unwrap(),
             "Over the 3 sectors (one seed a sector, at its longest budget): MAASA ≥ MVP on 3, ≥ the rule on 2, \
-             ≥ the shared rule on 2, ≥ the rule under the MVP shield on 2; under the MVP shield itself, ≥ the rule under it on 2, \
+             ≥ the shared rule on 2, ≥ the rule under the MVP shield on 2, ≥ the shared rule under it on 2; under the MVP shield itself, ≥ the rule under it on 2, \
              losing no more aircraft than alone and than MVP alone on 2 and no more than the planner on 1; \
              mean delay no longer than MVP's on 1; median MAASA / planner 100 %."
         );
@@ -705,7 +722,7 @@ mod tests {
         assert_eq!(
             summary(&by_sector, Budget::Shortest).unwrap(),
             "Over the 2 sectors (one seed a sector, at its shortest budget): MAASA ≥ MVP on 2, ≥ the rule on 1, \
-             ≥ the shared rule on 1, ≥ the rule under the MVP shield on 1; under the MVP shield itself, ≥ the rule under it on 1, \
+             ≥ the shared rule on 1, ≥ the rule under the MVP shield on 1, ≥ the shared rule under it on 1; under the MVP shield itself, ≥ the rule under it on 1, \
              losing no more aircraft than alone and than MVP alone on 1 and no more than the planner on 1; \
              mean delay no longer than MVP's on 1; median MAASA / planner 98 %."
         );
