@@ -102,6 +102,29 @@ fn eval_prints_json_scores() {
     assert!(!ok && err.contains("unknown policy"), "{err}");
 }
 
+/// `shielded-NAME` names the baseline under the MVP shield: as a policy it
+/// flies what `--policy NAME --shield mvp` flies, and it can be a shield's
+/// fallback.
+#[test]
+fn a_shielded_controller_flies_as_its_baseline_under_the_mvp_shield() {
+    let flown = |args: &[&str]| -> serde_json::Value {
+        let mut all = vec!["eval", "--scenario", "a", "--episodes", "2", "--seed", "4", "--json"];
+        all.extend_from_slice(args);
+        let (ok, out, err) = xtask(&all);
+        assert!(ok, "{err}");
+        serde_json::from_str(&out).unwrap()
+    };
+    let alone = flown(&["--policy", "hold"]);
+    let named = flown(&["--policy", "shielded-hold"]);
+    let spelled = flown(&["--policy", "hold", "--shield", "mvp"]);
+    for field in ["mean_score", "aircraft_lost", "mean_delay_s", "min_separation_nmi"] {
+        assert_eq!(named[field], spelled[field], "{field}");
+    }
+    assert!(named["mean_score"].as_f64() > alone["mean_score"].as_f64(), "the shield acts on Hold in case A");
+    let caught = flown(&["--policy", "hold", "--shield", "shielded-rule"]);
+    assert!(caught["mean_score"].as_f64() > alone["mean_score"].as_f64());
+}
+
 #[test]
 fn train_resume_and_evaluate_a_run() {
     let dir = std::env::temp_dir().join(format!("xtask-train-{}", std::process::id()));
