@@ -301,8 +301,9 @@ def parallel_env(scenario: str = "a", **kwargs: Any) -> ParallelEnv:
 def evaluate(scenario: str, policy: Any, **kwargs: Any) -> dict[str, Any]:
     """Test episodes of ``policy`` on ``scenario``, as ``cargo xtask eval --json``.
 
-    ``policy`` is ``"random"``, ``"hold"``, ``"rule"``, ``"mvp"``, a run
-    folder written by ``cargo xtask train`` (its best weights, tested with
+    ``policy`` is a non-learned controller's name (``"random"``, ``"hold"``,
+    ``"rule"``, ``"rule-shared"``, ``"mvp"``, ``"planner"``, or
+    ``"shielded-NAME"``: one under the MVP shield), a run folder written by ``cargo xtask train`` (its best weights, tested with
     the sight it was trained with), a checkpoint file, a :class:`Policy`
     (its greedy advisories, as ``eval --greedy``), or your own policy: a
     callable ``policy(model, own, intruders, mask)`` called for each model's
@@ -311,7 +312,8 @@ def evaluate(scenario: str, policy: Any, **kwargs: Any) -> dict[str, Any]:
     returning ``B`` actions 0-2; it flies the same episodes and is measured
     by the same code as ours. Keyword arguments:
     ``episodes`` (200), ``seed`` (:data:`TEST_SEED_BASE`), ``models`` (3),
-    ``shield`` (e.g. ``"mvp"``), ``los_detection`` (``"exact"`` or
+    ``shield`` (e.g. ``"mvp"``, ``"rule-shared"``, any controller's name as
+    the fallback), ``los_detection`` (``"exact"`` or
     ``"intruders-at-steps"``), ``greedy`` (False), and for a baseline or a
     callable the sight it is given, ``intruders`` (``"reachable"``,
     ``"zones"`` or ``"paper"``) and ``max_intruders`` (a :class:`Policy`'s

@@ -24,7 +24,8 @@
 //! | `done`, `seed`, `score`, `los_pairs`, `steps` | `(E,)` | per environment: over, its episode seed, goals and LOS pairs so far, decision steps |
 //! | `overrides` | `(E,)` u64 | with `shield=`: the advisories the shield substituted so far this episode |
 //!
-//! With `shield="mvp"` (or `"rule"`, or either with a substitution rule:
+//! With `shield="mvp"` (or any non-learned controller as the fallback,
+//! `"rule-shared"`, `"shielded-rule-shared"`, with a substitution rule:
 //! `"mvp:always"`, [`agents::ShieldSpec`]) the actions given are flown under
 //! [`agents::Shield`]: where the shield predicts a loss of separation under
 //! an action, it flies its fallback's instead (the replay draws each
