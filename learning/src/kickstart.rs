@@ -41,11 +41,10 @@
 //! assert_eq!(kept.coef_at(1_000), 0.2);
 //! ```
 
-use agents::{Controller, Env, Policy};
+use agents::{Controller, Controllers, Env, Policy};
 use airspace::SpeedAdvisory;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use scenarios::Scenario;
 use serde::{Deserialize, Serialize};
 
 /// A teacher at work in one environment: the policy it runs.
@@ -61,9 +60,10 @@ pub struct Teaching {
 }
 
 impl Teaching {
-    /// `kickstart`'s teacher for episodes of `scenario`.
-    pub fn new(kickstart: &Kickstart, scenario: &Scenario) -> Self {
-        let policy = kickstart.teacher.for_scenario(scenario).make();
+    /// `kickstart`'s teacher, made by `teacher` (its
+    /// [`Controller::for_scenario`], built once for every environment).
+    pub fn new(kickstart: &Kickstart, teacher: &Controllers) -> Self {
+        let policy = teacher.make();
         Self {
             policy,
             advice: Vec::new(),
@@ -148,6 +148,7 @@ impl Kickstart {
 mod tests {
     use super::*;
     use agents::{Decisions, EnvConfig, MvpPolicy, RulePolicy, Shield};
+    use scenarios::Scenario;
 
     /// Flown by the shielded-rule teacher's own advice over a real sector's
     /// episode, its label at every decision is MVP's advisory exactly where
@@ -166,7 +167,7 @@ mod tests {
             floor: 0.0,
             critical: 4.0,
         };
-        let mut teaching = Teaching::new(&kickstart, &scenario);
+        let mut teaching = Teaching::new(&kickstart, &kickstart.teacher.for_scenario(&scenario));
         let mut shield = Shield::new(Box::new(RulePolicy::new(nominal)), Box::new(MvpPolicy::new(nominal)));
         let (mut rule, mut mvp) = (RulePolicy::new(nominal), MvpPolicy::new(nominal));
         let mut rng = ChaCha8Rng::seed_from_u64(0);

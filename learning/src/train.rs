@@ -386,7 +386,9 @@ impl Trainer {
         // Past its schedule's end the teacher is not consulted (nor, for the
         // planner, planned).
         let kickstart = self.config.kickstart.filter(|k| k.coef_at(first) > 0.0);
-        let scenario = &self.scenario;
+        // One maker for every environment's teacher: the scenario is copied once.
+        let teacher = kickstart.map(|k| k.teacher.for_scenario(&self.scenario));
+        let teacher = teacher.as_ref();
         let lockstep = self.config.lockstep.max(1);
         let groups: Vec<std::ops::Range<usize>> =
             (0..count).step_by(lockstep).map(|g| g..(g + lockstep).min(count)).collect();
@@ -403,7 +405,8 @@ impl Trainer {
                     scope.spawn(move || {
                         let mut played = Vec::new();
                         let mut teachers: Vec<Teaching> = kickstart
-                            .map(|k| (0..lockstep).map(|_| Teaching::new(&k, scenario)).collect())
+                            .zip(teacher)
+                            .map(|(k, t)| (0..lockstep).map(|_| Teaching::new(&k, t)).collect())
                             .unwrap_or_default();
                         for g in groups.iter().skip(w).step_by(workers) {
                             let seeds: Vec<u64> =
