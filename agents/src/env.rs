@@ -5,7 +5,7 @@
 //! their goal or at a loss of separation.
 
 use crate::obs::{to_f32, Encoder, IntruderRule, Normalisation, Observation, Visibility, INTRUDER_RADIUS};
-use crate::reward::RewardParams;
+use crate::reward::{schedule_lag, RewardParams};
 use airspace::{AircraftId, Simulator, SpeedAdvisory};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -38,6 +38,17 @@ pub struct EnvConfig {
     /// would have stayed lost ([`LOS_REWARD_ABSORBING`]).
     #[serde(default = "paper_los_reward")]
     pub los_reward: f64,
+    /// Reward per minute of delay an agent adds over a step (≤ 0; 0, the
+    /// paper's, pays nothing and is left out of saved files): the
+    /// step's [`schedule_lag`](crate::reward::schedule_lag) × this / 60 s,
+    /// so a flight's sum is this × its delay in minutes. Not paid on the
+    /// step of a loss (its reward is `los_reward`).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub delay_reward: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 /// The paper's state reward at a loss of separation.
@@ -67,6 +78,7 @@ impl Default for EnvConfig {
             max_steps: 3_000,
             intruders: IntruderRule::Reachable,
             los_reward: LOS_REWARD_PAPER,
+            delay_reward: 0.0,
         }
     }
 }
@@ -175,6 +187,11 @@ pub struct Env {
     transition: Transition,
     /// Scratch: the advisory and distribution each aircraft took, by simulator index.
     taken: Vec<(SpeedAdvisory, Option<[f32; 3]>)>,
+    /// Each aircraft's distance to its goal (m) and initial speed (m/s) at
+    /// the last observation, by id: the delay reward's lag over a step.
+    to_go: Vec<(f64, f64)>,
+    /// Simulator time of the last observation, s.
+    observed_at: f64,
     done: bool,
     /// The episode's seed.
     seed: u64,
@@ -211,6 +228,8 @@ impl Env {
             prev: Observation::default(),
             transition: Transition::default(),
             taken: Vec::new(),
+            to_go: Vec::new(),
+            observed_at: 0.0,
             done: true,
             seed: 0,
         })
@@ -282,7 +301,26 @@ impl Env {
         assign(&mut self.model_of, &mut self.rng, self.config.reward_functions.len(), entered);
         self.done = self.sim.is_done();
         self.encode();
+        self.note_progress();
         &self.obs
+    }
+
+    /// Records each flying aircraft's distance to its goal, for the next
+    /// step's delay reward (skipped when that reward is off).
+    fn note_progress(&mut self) {
+        if self.config.delay_reward == 0.0 {
+            return;
+        }
+        self.observed_at = self.sim.time();
+        let goal = self.sim.config().goal_distance;
+        for a in self.sim.aircraft() {
+            let i = a.id.0 as usize;
+            if self.to_go.len() <= i {
+                self.to_go.resize(i + 1, (0.0, 1.0));
+            }
+            let to_go = self.sim.sector().route(a.route).length() - goal - a.along;
+            self.to_go[i] = (to_go, a.performance.speed_initial);
+        }
     }
 
     fn encode(&mut self) {
@@ -358,16 +396,28 @@ impl Env {
                     outcomes.push(Outcome::Los);
                     continue;
                 }
-                let (outcome, closest) = if events.goals.iter().any(|gl| gl.id == id) {
-                    (Outcome::Goal, None)
+                // Its time and distance to go since the last observation.
+                let (outcome, closest, (elapsed, to_go)) = if let Some(gl) =
+                    events.goals.iter().find(|gl| gl.id == id)
+                {
+                    (Outcome::Goal, None, (gl.time - self.observed_at, 0.0))
                 } else {
                     let now = aircraft
                         .binary_search_by_key(&id, |a| a.id)
                         .expect("an aircraft that did not end flies on");
                     let outcome = if truncated { Outcome::Truncated } else { Outcome::Flying };
-                    (outcome, obs.closest[now])
+                    let a = &aircraft[now];
+                    let to_go =
+                        self.sim.sector().route(a.route).length() - self.sim.config().goal_distance - a.along;
+                    (outcome, obs.closest[now], (self.sim.time() - self.observed_at, to_go))
                 };
-                rewards.push(to_f32(params.reward(closest, self.norm.separation, action)));
+                let mut reward = params.reward(closest, self.norm.separation, action);
+                if self.config.delay_reward != 0.0 {
+                    let (before, free_speed) = self.to_go[id.0 as usize];
+                    reward +=
+                        self.config.delay_reward * schedule_lag(elapsed, before - to_go, free_speed) / 60.0;
+                }
+                rewards.push(to_f32(reward));
                 outcomes.push(outcome);
             }
             let (ia, ip) = (&mut t.intruder_actions[model], &mut t.intruder_probs[model]);
@@ -383,6 +433,7 @@ impl Env {
             }
         }
         t.done = self.done;
+        self.note_progress();
         Ok(&self.transition)
     }
 }

@@ -10,6 +10,14 @@
 //! - `R(s, a) = R(s) + R(a) − ν`, `ν` a per-step penalty.
 //!
 //! So every reward lies in `[−1 − ψ − ν, 0]`.
+//!
+//! Not in the paper: an optional **delay reward** `w` per minute of
+//! [`schedule_lag`] over the step (`EnvConfig::delay_reward`, 0 by
+//! default). The lag of a step is `Δt − Δs / v₀`, the time it took beyond
+//! flying its along-route distance `Δs` at the aircraft's initial speed
+//! `v₀`; summed over a flight it is the delay `eval` reports, so the term
+//! adds `w × delay / 60 s` to an aircraft's return (a reward for time
+//! gained where it flies faster than `v₀`).
 
 use airspace::units::to_nmi;
 use airspace::SpeedAdvisory;
@@ -74,6 +82,19 @@ impl RewardParams {
     pub fn min_reward(&self) -> f64 {
         -1.0 - self.psi - self.nu
     }
+}
+
+/// Time lost against the free-flight schedule over a stretch, s: the
+/// `elapsed` s it took, less the time its `flown` m take at `free_speed`
+/// m/s. Negative when the aircraft flew faster.
+///
+/// ```
+/// // 12 s at 90 % of 230 m/s: 1.2 s behind the schedule.
+/// let lag = agents::reward::schedule_lag(12.0, 0.9 * 230.0 * 12.0, 230.0);
+/// approx::assert_relative_eq!(lag, 1.2, epsilon = 1e-12);
+/// ```
+pub fn schedule_lag(elapsed: f64, flown: f64, free_speed: f64) -> f64 {
+    elapsed - flown / free_speed
 }
 
 #[cfg(test)]

@@ -80,6 +80,11 @@ pub struct TrainArgs {
     /// would have stayed lost, at γ = 0.99).
     #[arg(long, allow_hyphen_values = true)]
     pub los_reward: Option<f64>,
+    /// Reward per minute of delay (≤ 0; not in the paper, whose rewards
+    /// have no delay term; default 0): each step pays this × the time it
+    /// took beyond flying its distance at the initial speed, / 60 s.
+    #[arg(long, allow_hyphen_values = true)]
+    pub delay_reward: Option<f64>,
     /// Attention form, instead of the preset's: scaled (ours: masked scaled
     /// dot-product) or authors (the authors' code: unscaled, no query
     /// projection, tanh output).
@@ -152,6 +157,12 @@ pub fn settings(args: &TrainArgs) -> Result<(Scenario, TrainConfig)> {
             bail!("--los-reward must be a number <= 0, got {r}");
         }
         c.env.los_reward = r;
+    }
+    if let Some(w) = args.delay_reward {
+        if !(w.is_finite() && w <= 0.0) {
+            bail!("--delay-reward must be a number <= 0, got {w}");
+        }
+        c.env.delay_reward = w;
     }
     if let Some(w) = args.workers {
         if w == 0 || w > 1024 {

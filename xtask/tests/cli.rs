@@ -635,6 +635,8 @@ fn hostile_command_lines_are_clear_errors() {
             &["--kickstart", "rule", "--kickstart-critical", "NaN"],
             "--kickstart-critical must be a positive number",
         ),
+        (&["--delay-reward", "0.5"], "--delay-reward must be a number <= 0, got 0.5"),
+        (&["--delay-reward", "NaN"], "--delay-reward must be a number <= 0"),
     ] {
         let (ok, _, err) = train(extra);
         assert!(
