@@ -1,24 +1,22 @@
 //! The non-learned controllers by name: one list for every place that
 //! flies one (`--policy NAME`, a shield's fallback, a kickstart teacher).
-//! A [`Baseline`] flies alone; a [`Controller`] is a baseline alone or
-//! under the MVP shield (`shielded-NAME`).
+//! A [`Baseline`] flies alone; a [`Controller`](crate::Controller) is one
+//! alone or under the MVP shield.
 //!
 //! ```
-//! use agents::{Baseline, Controller};
+//! use agents::Baseline;
 //! let a = scenarios::Scenario::builtin("a")?;
 //! let mvp: Baseline = "mvp".parse()?;
 //! assert_eq!(mvp.for_scenario(&a).make().name(), "mvp");
 //! assert_eq!(Baseline::RuleShared.name(), "rule-shared");
 //! assert!("tcas".parse::<Baseline>().is_err());
-//! let taught: Controller = "shielded-rule-shared".parse()?;
-//! assert_eq!(taught, Controller::shielded(Baseline::RuleShared));
-//! assert_eq!(taught.for_scenario(&a).make().name(), "rule-shared+shield(mvp)");
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-use crate::{HoldPolicy, MvpPolicy, PlanCache, PlannerPolicy, Policy, RandomPolicy, RulePolicy, Shield};
+use crate::mvp::MvpPolicy;
+use crate::planner::{PlanCache, PlannerPolicy};
+use crate::policy::{HoldPolicy, Policy, RandomPolicy, RulePolicy};
 use scenarios::Scenario;
-use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
 /// A non-learned controller. Its name is its [`Policy::name`].
@@ -86,101 +84,6 @@ impl Baselines {
     }
 }
 
-/// A baseline alone, or under the MVP shield with its default settings
-/// ([`Shield::new`]: the baseline's advisory, MVP's where the shield
-/// predicts a loss under it; `--policy NAME --shield mvp`). Named as the
-/// baseline, or `shielded-NAME`, in flags and files.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(try_from = "String", into = "String")]
-pub struct Controller {
-    /// Whose advisories.
-    pub baseline: Baseline,
-    /// Whether under the MVP shield.
-    pub shielded: bool,
-}
-
-impl Controller {
-    /// The prefix of a shielded controller's name.
-    const SHIELDED: &'static str = "shielded-";
-
-    /// `baseline` alone.
-    pub const fn alone(baseline: Baseline) -> Self {
-        Self { baseline, shielded: false }
-    }
-
-    /// `baseline` under the MVP shield.
-    pub const fn shielded(baseline: Baseline) -> Self {
-        Self { baseline, shielded: true }
-    }
-
-    /// Every controller, each baseline alone then shielded.
-    pub fn all() -> impl Iterator<Item = Self> {
-        <Baseline as strum::VariantArray>::VARIANTS.iter().flat_map(|&b| [Self::alone(b), Self::shielded(b)])
-    }
-
-    /// This controller for the policies flying `scenario`.
-    pub fn for_scenario(self, scenario: &Scenario) -> Controllers {
-        Controllers {
-            baseline: self.baseline.for_scenario(scenario),
-            shield: self.shielded.then(|| Baseline::Mvp.for_scenario(scenario)),
-        }
-    }
-}
-
-impl std::fmt::Display for Controller {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let prefix = if self.shielded { Self::SHIELDED } else { "" };
-        write!(f, "{prefix}{}", self.baseline.name())
-    }
-}
-
-impl std::str::FromStr for Controller {
-    type Err = String;
-
-    fn from_str(s: &str) -> Result<Self, String> {
-        let (shielded, name) = s.strip_prefix(Self::SHIELDED).map_or((false, s), |n| (true, n));
-        let baseline = name.parse::<Baseline>().map_err(|_| {
-            format!(
-                "unknown controller `{s}`: expected a baseline ({}), alone or as shielded-NAME",
-                Baseline::names()
-            )
-        })?;
-        Ok(Self { baseline, shielded })
-    }
-}
-
-impl TryFrom<String> for Controller {
-    type Error = String;
-
-    fn try_from(s: String) -> Result<Self, String> {
-        s.parse()
-    }
-}
-
-impl From<Controller> for String {
-    fn from(c: Controller) -> Self {
-        c.to_string()
-    }
-}
-
-/// A [`Controller`] for one scenario's policies ([`Controller::for_scenario`]).
-#[derive(Clone)]
-pub struct Controllers {
-    baseline: Baselines,
-    /// The MVP fallback, if shielded.
-    shield: Option<Baselines>,
-}
-
-impl Controllers {
-    /// One more policy of this controller.
-    pub fn make(&self) -> Box<dyn Policy> {
-        match &self.shield {
-            None => self.baseline.make(),
-            Some(fallback) => Box::new(Shield::new(self.baseline.make(), fallback.make())),
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -194,9 +97,5 @@ mod tests {
             assert_eq!(b.name().parse::<Baseline>(), Ok(b));
         }
         assert_eq!(Baseline::names(), "random, hold, rule, rule-shared, mvp, planner");
-        for c in Controller::all() {
-            let name = c.to_string();
-            assert_eq!(name.parse(), Ok(c), "{name}");
-        }
     }
 }

@@ -17,6 +17,7 @@
 //! ```
 
 mod baseline;
+mod controller;
 mod env;
 mod mvp;
 pub mod obs;
@@ -27,7 +28,8 @@ pub mod reward;
 pub mod rows;
 mod shield;
 
-pub use baseline::{Baseline, Baselines, Controller, Controllers};
+pub use baseline::{Baseline, Baselines};
+pub use controller::{Controller, Controllers, ShieldSpec, Shields};
 pub use env::{
     episode_seed, Decisions, Env, EnvConfig, EnvError, Outcome, Transition, LOS_REWARD_ABSORBING,
     LOS_REWARD_OURS, LOS_REWARD_PAPER,
@@ -42,4 +44,4 @@ pub use record::{
 };
 pub use reward::RewardParams;
 pub use rows::{ObsRows, INTRUDER_FEATURES, OWNSHIP_FEATURES};
-pub use shield::{Override, Shield, ShieldSpec, Shields, Substitution};
+pub use shield::{Override, Shield, Substitution};

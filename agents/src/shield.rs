@@ -25,14 +25,12 @@
 //! Every override is recorded (aircraft, decision, proposed, substituted);
 //! [`Policy::take_shield_counts`] gives the decisions and overrides so far.
 
-use crate::baseline::{Controller, Controllers};
 use crate::obs::{Kinematics, ModelBatch, Normalisation};
 use crate::policy::Policy;
 use airspace::separation::{encounter, Motion};
 use airspace::{AircraftId, SpeedAdvisory};
 use glam::DVec2;
 use rand::RngCore;
-use scenarios::Scenario;
 
 /// One substituted advisory.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -93,85 +91,6 @@ impl std::str::FromStr for Substitution {
             let names: Vec<_> = Self::ALL.iter().map(|(n, _)| *n).collect();
             format!("unknown shield substitution `{s}`: expected {}", names.join(", "))
         })
-    }
-}
-
-/// A shield by name, as command lines and the Python binding take it:
-/// `FALLBACK[:RULE[:HOLD]]`, the fallback a [`Controller`] by its name (a
-/// baseline, or one under the MVP shield: `shielded-rule-shared`), the
-/// [`Substitution`] by its name (default `later-loss`) and the hold after
-/// an override in whole seconds (default 0).
-///
-/// ```
-/// use agents::{Baseline, Controller, ShieldSpec, Substitution};
-/// let spec: ShieldSpec = "mvp:always".parse().unwrap();
-/// let mvp = Controller::alone(Baseline::Mvp);
-/// assert_eq!(spec, ShieldSpec { fallback: mvp, substitution: Substitution::Always, hold_s: 0 });
-/// assert_eq!("rule".parse::<ShieldSpec>().unwrap().substitution, Substitution::LaterLoss);
-/// assert_eq!("planner".parse::<ShieldSpec>().unwrap().fallback, Controller::alone(Baseline::Planner));
-/// let taught = "shielded-rule-shared".parse::<ShieldSpec>().unwrap().fallback;
-/// assert_eq!(taught, Controller::shielded(Baseline::RuleShared));
-/// assert_eq!("mvp:later-loss:120".parse::<ShieldSpec>().unwrap().hold_s, 120);
-/// assert!("mvp:sometimes".parse::<ShieldSpec>().is_err());
-/// assert!("mvp:always:-5".parse::<ShieldSpec>().is_err());
-/// ```
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct ShieldSpec {
-    /// What flies where the proposal is predicted unsafe.
-    pub fallback: Controller,
-    /// When it does.
-    pub substitution: Substitution,
-    /// How long an aircraft keeps flying the fallback after an override, s.
-    pub hold_s: u32,
-}
-
-impl ShieldSpec {
-    /// This shield for the policies flying `scenario` (a planner fallback
-    /// plans each episode once for all of them).
-    pub fn for_scenario(self, scenario: &Scenario) -> Shields {
-        Shields {
-            fallback: self.fallback.for_scenario(scenario),
-            substitution: self.substitution,
-            hold_s: self.hold_s,
-        }
-    }
-}
-
-/// A [`ShieldSpec`] for one scenario's policies ([`ShieldSpec::for_scenario`]).
-pub struct Shields {
-    fallback: Controllers,
-    substitution: Substitution,
-    hold_s: u32,
-}
-
-impl Shields {
-    /// `inner` under the shield.
-    pub fn wrap(&self, inner: Box<dyn Policy>) -> Shield {
-        let mut shield = Shield::new(inner, self.fallback.make()).with_substitution(self.substitution);
-        shield.hold_s = f64::from(self.hold_s);
-        shield
-    }
-}
-
-impl std::str::FromStr for ShieldSpec {
-    type Err = String;
-
-    fn from_str(s: &str) -> Result<Self, String> {
-        let mut parts = s.splitn(3, ':');
-        let fallback = parts.next().unwrap_or_default();
-        let rule = parts.next().unwrap_or(Substitution::default().name());
-        let hold_s = match parts.next() {
-            None => 0,
-            Some(h) => h.parse::<u32>().map_err(|_| {
-                format!(
-                    "shield `{s}`: the hold after an override must be whole seconds, 0 or more (not `{h}`)"
-                )
-            })?,
-        };
-        let fallback = fallback
-            .parse::<Controller>()
-            .map_err(|e| format!("unknown shield `{s}`: expected FALLBACK[:RULE[:HOLD]]; {e}"))?;
-        Ok(Self { fallback, substitution: rule.parse()?, hold_s })
     }
 }
 
