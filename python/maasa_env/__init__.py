@@ -189,7 +189,8 @@ class ParallelEnv(_ParallelEnv):
     Keyword arguments are :class:`VecEnv`'s: ``models`` (1-5, default 3),
     ``max_intruders`` (default the Rust default), ``intruders``
     (``"reachable"`` or ``"paper"``), ``los_detection`` (``"exact"`` or
-    ``"intruders-at-steps"``), ``los_reward``, ``max_steps``.
+    ``"intruders-at-steps"``), ``los_reward``, ``delay_reward`` (reward per
+    minute of delay, <= 0; default 0, as the paper), ``max_steps``.
     """
 
     metadata = {"name": "maasa_v0", "render_modes": ["html"], "is_parallelizable": True}

@@ -428,7 +428,7 @@ fn value_error(e: impl std::fmt::Display) -> PyErr {
 impl VecEnv {
     /// `num_envs` environments over `scenario` (a built-in name or a sector file).
     #[new]
-    #[pyo3(signature = (scenario, num_envs=1, models=3, max_intruders=None, seed=0, intruders="reachable", los_detection=None, los_reward=None, max_steps=None, autoreset=false, record=false, shield=None))]
+    #[pyo3(signature = (scenario, num_envs=1, models=3, max_intruders=None, seed=0, intruders="reachable", los_detection=None, los_reward=None, max_steps=None, autoreset=false, record=false, shield=None, delay_reward=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         scenario: &str,
@@ -443,6 +443,7 @@ impl VecEnv {
         autoreset: bool,
         record: bool,
         shield: Option<&str>,
+        delay_reward: Option<f64>,
     ) -> PyResult<Self> {
         let scenario = load_scenario(scenario, los_detection)?;
         let reward_functions = reward_functions(models)?;
@@ -456,12 +457,19 @@ impl VecEnv {
             max_intruders: max_intruders.unwrap_or(defaults.max_intruders),
             intruders: intruder_rule(intruders)?,
             los_reward: los_reward.unwrap_or(defaults.los_reward),
+            delay_reward: delay_reward.unwrap_or(defaults.delay_reward),
             max_steps: max_steps.unwrap_or(defaults.max_steps),
             ..defaults
         };
         checked_max_intruders(config.max_intruders)?;
         if !config.los_reward.is_finite() {
             return Err(value_error(format!("los_reward must be finite, got {}", config.los_reward)));
+        }
+        if !(config.delay_reward.is_finite() && config.delay_reward <= 0.0) {
+            return Err(value_error(format!(
+                "delay_reward must be a number <= 0, got {}",
+                config.delay_reward
+            )));
         }
         let (n, k) = (scenario.traffic.aircraft, config.max_intruders);
         let spec = shield.map(str::parse::<ShieldSpec>).transpose().map_err(value_error)?;

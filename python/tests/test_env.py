@@ -140,6 +140,7 @@ def test_render_html():
         ({"scenario": "a", "intruders": "all"}, "unknown intruders `all`"),
         ({"scenario": "a", "los_detection": "sometimes"}, "unknown los_detection"),
         ({"scenario": "a", "los_reward": float("nan")}, "los_reward"),
+        ({"scenario": "a", "delay_reward": 0.5}, "delay_reward must be a number <= 0"),
         ({"scenario": "a", "render_mode": "human"}, "render_mode"),
         ({"scenario": "a", "shield": "tcas"}, "unknown shield `tcas`"),
         ({"scenario": "a", "shield": "mvp:sometimes"}, "unknown shield substitution `sometimes`"),
