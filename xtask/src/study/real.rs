@@ -303,14 +303,25 @@ struct Baselines<'a> {
     plan: (&'a BTreeMap<String, Record>, &'a Path),
 }
 
-/// The recipe taught by each of [`RECIPE_TEACHERS`], a table each.
+/// The recipe taught by each of [`RECIPE_TEACHERS`], a table each, and one
+/// more for each delay reward its runs were also trained with (after the
+/// paper's rewards alone, weakest first).
 fn recipe_tables(runs: &[Run], b: &Baselines<'_>) -> Result<String> {
     let mut md = String::new();
     for teacher in RECIPE_TEACHERS {
         let taught: Vec<&Run> = runs.iter().filter(|r| r.recipe.as_deref() == Some(teacher)).collect();
-        if !taught.is_empty() {
-            let _ = writeln!(md, "Taught by `{teacher}`:\n");
-            md.push_str(&recipe_table(&taught, b)?);
+        let mut delays: Vec<f64> = taught.iter().map(|r| r.delay_reward).collect();
+        delays.sort_by(|a, b| b.total_cmp(a));
+        delays.dedup();
+        for delay in delays {
+            let these: Vec<&Run> = taught.iter().copied().filter(|r| r.delay_reward == delay).collect();
+            if delay == 0.0 {
+                let _ = writeln!(md, "Taught by `{teacher}`:\n");
+            } else {
+                let w = delay.to_string().replace('-', "−");
+                let _ = writeln!(md, "Taught by `{teacher}`, with a delay reward of {w} a minute:\n");
+            }
+            md.push_str(&recipe_table(&these, b)?);
             md.push('\n');
         }
     }
@@ -581,6 +592,8 @@ struct Run {
     /// (`reproduce::plan::real_recipe`: MAASA kickstarted with weight 10
     /// falling to a floor of 1 at episode 1,000) by any teacher.
     recipe: Option<String>,
+    /// `config.env.delay_reward`: 0, the paper's rewards alone, where absent.
+    delay_reward: f64,
     /// `test-shield-F.json`: the best weights under the shield with fallback F.
     shielded: BTreeMap<String, Record>,
     /// `test-greedy.json`: the best weights flown greedily (`eval --greedy`).
@@ -618,6 +631,10 @@ impl Run {
             intruders: text("/config/env/intruders")?,
             kickstarted: config.value.pointer("/config/kickstart").is_some_and(|k| !k.is_null()),
             recipe,
+            delay_reward: match config.value.pointer("/config/env/delay_reward") {
+                None => 0.0,
+                Some(_) => config.num("/config/env/delay_reward")?,
+            },
             shielded,
             greedy,
             scores: crate::train::scores_in(GzDecoder::new(file), &log)?,
