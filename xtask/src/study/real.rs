@@ -525,11 +525,11 @@ fn summary(by_sector: &BTreeMap<&str, Vec<Standing>>, budget: Budget) -> Option<
         format!("one seed a sector, at its {at} budget")
     };
     Some(format!(
-        "Over the {} sectors ({which}): MAASA ≥ MVP on {}, ≥ the rule on {}, ≥ the shared rule on {}, \
+        "Over the {} ({which}): MAASA ≥ MVP on {}, ≥ the rule on {}, ≥ the shared rule on {}, \
          ≥ the rule under the MVP shield on {}, ≥ the shared rule under it on {}; under the MVP shield itself, ≥ the rule under it on {}, \
          losing no more aircraft than alone and than MVP alone on {} and no more than the planner on {}; \
          mean delay no longer than MVP's on {}; median MAASA / planner {:.0} %.",
-        by_sector.len(),
+        if by_sector.len() == 1 { "one sector".to_string() } else { format!("{} sectors", by_sector.len()) },
         at_least(|r| r.minus_mvp),
         at_least(|r| r.minus_rule),
         at_least(|r| r.minus_shared_rule),
