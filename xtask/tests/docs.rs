@@ -52,9 +52,11 @@ fn every_cited_path_exists() {
     assert!(missing.is_empty(), "paths cited but not in the repository:\n{}", missing.join("\n"));
 }
 
-/// `docs/real-airspace.md` carries every line `cargo xtask study tables`
-/// regenerates from the committed records: a figure there that the records
-/// do not give, or a record the document has not caught up with, fails.
+/// `docs/real-airspace.md` carries every block (table, summary line,
+/// heading) `cargo xtask study tables` regenerates from the committed
+/// records, each whole, in one piece and between blank lines: a figure
+/// there that the records do not give, a row in another table than its
+/// own, or a record the document has not caught up with, fails.
 #[test]
 fn real_airspace_tables_match_their_records() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
@@ -66,12 +68,16 @@ fn real_airspace_tables_match_their_records() {
     assert!(out.status.success(), "study tables failed: {}", String::from_utf8_lossy(&out.stderr));
     let tables = String::from_utf8(out.stdout).unwrap();
     let doc = std::fs::read_to_string(root.join("docs/real-airspace.md")).unwrap();
-    let lines: std::collections::HashSet<&str> = doc.lines().collect();
-    let missing: Vec<&str> = tables.lines().filter(|l| !l.is_empty() && !lines.contains(l)).collect();
+    let blocks: Vec<&str> =
+        tables.split("\n\n").map(|b| b.trim_matches('\n')).filter(|b| !b.is_empty()).collect();
+    // Between blank lines: no row of another table's before or after it.
+    let padded = format!("\n\n{doc}\n\n");
+    let missing: Vec<&str> =
+        blocks.iter().copied().filter(|b| !padded.contains(&format!("\n\n{b}\n\n"))).collect();
     assert!(tables.lines().count() > 40, "the tables came out nearly empty:\n{tables}");
     assert!(
         missing.is_empty(),
-        "docs/real-airspace.md lacks these lines of `study tables`:\n{}",
-        missing.join("\n")
+        "docs/real-airspace.md lacks these blocks of `study tables`, whole and in one piece:\n{}",
+        missing.join("\n\n")
     );
 }
