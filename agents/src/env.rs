@@ -57,13 +57,13 @@ pub const LOS_REWARD_PAPER: f64 = -1.0;
 /// Measured: learning collapses (the value loss at that scale swamps the
 /// clipped gradient; `docs/convergence.md`).
 pub const LOS_REWARD_ABSORBING: f64 = -100.0;
-/// The training preset `ours`: large enough that a loss always costs more
+/// The training preset `tuned`: large enough that a loss always costs more
 /// than the buffer zone's −α + δ·d over any flight left (at most
 /// 0.085 × 40 steps ≈ −3.4 discounted), small enough that the value loss
 /// stays the policy loss's size. Measured on case A: the 150-episode
 /// rolling mean reaches 50 (`docs/convergence.md`), where −1 plateaus
 /// at 46–49 in 1,000 episodes.
-pub const LOS_REWARD_OURS: f64 = -5.0;
+pub const LOS_REWARD_TUNED: f64 = -5.0;
 
 fn paper_los_reward() -> f64 {
     LOS_REWARD_PAPER

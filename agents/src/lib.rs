@@ -32,7 +32,7 @@ pub use baseline::{Baseline, Baselines};
 pub use controller::{Controller, Controllers, ShieldSpec, Shields};
 pub use env::{
     episode_seed, Decisions, Env, EnvConfig, EnvError, Outcome, Transition, LOS_REWARD_ABSORBING,
-    LOS_REWARD_OURS, LOS_REWARD_PAPER,
+    LOS_REWARD_PAPER, LOS_REWARD_TUNED,
 };
 pub use mvp::MvpPolicy;
 pub use obs::{feature, IntruderRule, Kinematics, ModelBatch, Normalisation, Observation, Visibility};

@@ -61,9 +61,9 @@ pub struct TrainConfig {
 }
 
 impl TrainConfig {
-    /// Our preset ([`Preset::Ours`]) with 3 models for `framework`.
+    /// The tuned preset ([`Preset::Tuned`]) with 3 models for `framework`.
     pub fn new(framework: Framework, episodes: u64, seed: u64) -> Self {
-        Self::preset(Preset::Ours, framework, episodes, seed)
+        Self::preset(Preset::Tuned, framework, episodes, seed)
     }
 
     /// A named preset with 3 models for `framework`.
@@ -92,14 +92,17 @@ impl TrainConfig {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Preset {
-    /// Ours: 4 episodes per update, 2 epochs of minibatch 256,
+    /// Tuned on 2 cores (`docs/convergence.md` measures it against its
+    /// variants): 4 episodes per update, 2 epochs of minibatch 256,
     /// gradient-norm clip 0.5, orthogonal initialisation, learning rate 1e-3
     /// annealed to 0 over the budget, and a loss of separation paid
-    /// [`agents::LOS_REWARD_OURS`] = −5 in training (the paper: −1; tests
-    /// count aircraft, whatever the training reward). Measured against its
-    /// variants in `docs/convergence.md`.
+    /// [`agents::LOS_REWARD_TUNED`] = −5 in training (the paper: −1; tests
+    /// count aircraft, whatever the training reward). Named `ours` before
+    /// 2026-12-21, which `--preset` and files still read.
     #[default]
-    Ours,
+    #[strum(to_string = "tuned", serialize = "ours")]
+    #[serde(alias = "ours")]
+    Tuned,
     /// The paper's authors' code: one episode from each of 75 workers per
     /// update, 8 epochs of minibatch 512, no gradient clipping, Glorot
     /// initialisation, Table I's learning rate 1e-4, their attention
@@ -116,7 +119,7 @@ impl Preset {
     /// The form of the networks' attention.
     pub fn attention(self) -> Attention {
         match self {
-            Preset::Ours => Attention::Scaled,
+            Preset::Tuned => Attention::Scaled,
             Preset::Paper => Attention::Authors,
         }
     }
@@ -124,7 +127,7 @@ impl Preset {
     /// The state reward of the step that ends in a loss of separation, in training.
     pub fn los_reward(self) -> f64 {
         match self {
-            Preset::Ours => agents::LOS_REWARD_OURS,
+            Preset::Tuned => agents::LOS_REWARD_TUNED,
             Preset::Paper => agents::LOS_REWARD_PAPER,
         }
     }
@@ -136,7 +139,7 @@ impl Preset {
             // gradient steps; on A it reached a rolling mean of 45 / 48 / 49.5
             // in 237 / 413 / 520 episodes against 644 / 697 / 833 (seed 1,
             // docs/convergence.md).
-            Preset::Ours => (
+            Preset::Tuned => (
                 PpoConfig {
                     learning_rate: 1e-3,
                     anneal_lr: true,

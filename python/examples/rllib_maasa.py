@@ -29,7 +29,7 @@ policy ``R{m+1}``. RLlib needs an agent's policy when the agent first
 appears, before any info, so this wrapper names each agent after its model
 (``aircraft_7_m2``): the mapping reads the id.
 
-Settings are the Rust preset ``ours`` (``learning::Preset::Ours``): learning
+Settings are the Rust preset ``tuned`` (``learning::Preset::Tuned``): learning
 rate 1e-3 annealed linearly to 0, γ 0.99, λ 0.95, clip 0.4, entropy 1e-4,
 value coefficient 1 and no value clipping, 2 epochs of minibatch 256, about
 4 episodes an update, the LOS reward −5, gradient norm 0.5, orthogonal
@@ -253,7 +253,7 @@ def main() -> None:
     p.add_argument("--env-runners", type=int, default=0, help="Ray workers playing episodes (0: this process)")
     p.add_argument("--address", default=None, help="Ray cluster address (`auto` inside a cluster); default: local")
     p.add_argument("--envs", type=int, default=4, help="environments a runner steps together: episodes an update")
-    p.add_argument("--los-reward", type=float, default=-5.0, help="reward of a loss of separation (preset ours: -5)")
+    p.add_argument("--los-reward", type=float, default=-5.0, help="reward of a loss of separation (preset tuned: -5)")
     p.add_argument("--threads", type=int, default=1, help="PyTorch threads (small batches: 1 is fastest)")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--out", default=None, help="write one JSON line per update here")

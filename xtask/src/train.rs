@@ -54,8 +54,8 @@ pub struct TrainArgs {
     /// Aircraft per episode, instead of the sector file's.
     #[arg(long)]
     pub aircraft: Option<usize>,
-    /// PPO preset: ours (measured best) or paper (the authors' code).
-    #[arg(long, default_value = "ours")]
+    /// PPO preset: tuned (measured best on 2 cores; `ours` is its old name) or paper (the authors' code).
+    #[arg(long, default_value = "tuned")]
     pub preset: String,
     /// Adam learning rate, instead of the preset's.
     #[arg(long)]
@@ -76,7 +76,7 @@ pub struct TrainArgs {
     #[arg(long)]
     pub ent_coef: Option<f32>,
     /// State reward of a step that ends in a loss of separation, instead of
-    /// the preset's (ours: −5; the paper: −1; −100 = −1 for every step it
+    /// the preset's (tuned: −5; the paper: −1; −100 = −1 for every step it
     /// would have stayed lost, at γ = 0.99).
     #[arg(long, allow_hyphen_values = true)]
     pub los_reward: Option<f64>,
@@ -85,7 +85,7 @@ pub struct TrainArgs {
     /// took beyond flying its distance at the initial speed, / 60 s.
     #[arg(long, allow_hyphen_values = true)]
     pub delay_reward: Option<f64>,
-    /// Attention form, instead of the preset's: scaled (ours: masked scaled
+    /// Attention form, instead of the preset's: scaled (tuned: masked scaled
     /// dot-product) or authors (the authors' code: unscaled, no query
     /// projection, tanh output).
     #[arg(long)]
@@ -141,7 +141,7 @@ pub fn settings(args: &TrainArgs) -> Result<(Scenario, TrainConfig)> {
         .preset
         .parse::<Preset>()
         .ok()
-        .with_context(|| format!("unknown --preset `{}`: expected ours or paper", args.preset))?;
+        .with_context(|| format!("unknown --preset `{}`: expected tuned or paper", args.preset))?;
     let mut c = TrainConfig::preset(preset, framework(&args.framework)?, args.episodes, args.seed);
     c.env.reward_functions = crate::policies::reward_functions(args.models)?;
     args.sight.apply(&mut c.env)?;

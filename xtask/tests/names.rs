@@ -32,6 +32,10 @@ fn flag_names_are_file_names_and_parse_back() {
     assert_eq!(learning::Framework::D2mavA.name(), "d2mav-a");
     assert_eq!(airspace::LosDetection::IntrudersAtSteps.name(), "intruders-at-steps");
     assert!("Paper".parse::<agents::IntruderRule>().is_err());
+    // The tuned preset's old name still reads, from flags and files.
+    assert_eq!(learning::Preset::Tuned.name(), "tuned");
+    assert_eq!("ours".parse(), Ok(learning::Preset::Tuned));
+    assert_eq!(serde_json::from_str::<learning::Preset>("\"ours\"").unwrap(), learning::Preset::Tuned);
 }
 
 #[test]

@@ -82,14 +82,14 @@ impl Budget {
                 aircraft: Some(6),
                 real: vec![Sector("jp-central")],
                 real_episodes: 2,
-                ..budget(2, 2, all, true, Preset::Ours)
+                ..budget(2, 2, all, true, Preset::Tuned)
             },
             // Measured (docs/convergence.md, "The budget is the schedule"): the
             // learning rate anneals to 0 over the budget, and on a budget of
             // 500 MAASA's and D2MAV-A's seed 1 reach rolling means of 49.80
             // and 49.96 and their best weights test at 50.00, 0 aircraft
             // lost (200 episodes); on 600, all three MAASA seeds ≥ 49.96.
-            Profile::Quick => budget(500, 100, vec![Case::A], false, Preset::Ours),
+            Profile::Quick => budget(500, 100, vec![Case::A], false, Preset::Tuned),
             // Sized from measured runs (docs/convergence.md, "The budget is
             // the schedule"; the learning rate anneals to 0 over the
             // budget): MAASA's seed 1 reaches rolling means of 49.96 on A's
@@ -103,14 +103,14 @@ impl Budget {
             Profile::Default => Budget {
                 per_case: Some([600, 1_500, 1_000, 1_500]),
                 sweep_episodes: Some(700),
-                ..budget(1_000, 40, all, true, Preset::Ours)
+                ..budget(1_000, 40, all, true, Preset::Tuned)
             },
             // The study: A converges inside 1,000 (four runs of the two
             // frameworks, at 913–991), B inside 3,000 (2,675 and 2,609), C
             // nearly inside 1,500 (49.93); 3,000 leaves C and D room.
             Profile::Converge => Budget {
                 per_case: Some([1_000, 3_000, 3_000, 3_000]),
-                ..budget(3_000, 200, all, false, Preset::Ours)
+                ..budget(3_000, 200, all, false, Preset::Tuned)
             },
             Profile::Paper => budget(150_000, 200, all, true, Preset::Paper),
             // docs/real-airspace.md, "Kickstarting from the rule policy": on
@@ -121,7 +121,7 @@ impl Budget {
             Profile::Real => Budget {
                 real: ["jp-central", "de-south"].map(Sector).to_vec(),
                 real_episodes: 1_000,
-                ..budget(0, 100, Vec::new(), false, Preset::Ours)
+                ..budget(0, 100, Vec::new(), false, Preset::Tuned)
             },
         }
     }
@@ -177,7 +177,7 @@ pub const REAL_TEACHER: agents::Controller = agents::Controller::shielded(Baseli
 /// episode 1,000. Seed-for-seed the runs of the study's records.
 pub fn real_recipe(episodes: u64, seed: u64) -> learning::TrainConfig {
     use learning::kickstart::Kickstart;
-    let mut c = learning::TrainConfig::preset(Preset::Ours, Framework::Maasa, episodes, seed);
+    let mut c = learning::TrainConfig::preset(Preset::Tuned, Framework::Maasa, episodes, seed);
     c.env.intruders = agents::IntruderRule::Reachable;
     c.kickstart =
         Some(Kickstart { teacher: REAL_TEACHER, coef: 10.0, episodes: 1_000, floor: 1.0, critical: 1.0 });
@@ -514,7 +514,7 @@ mod tests {
         let s = b.settings(&learned);
         assert_eq!(
             (s.train_episodes, s.test_episodes, s.preset),
-            (Some(1_500), Some(40), Some(Preset::Ours))
+            (Some(1_500), Some(40), Some(Preset::Tuned))
         );
         assert_eq!(b.settings(&train).test_episodes, None);
         let baseline = b.settings(&rule);

@@ -496,7 +496,7 @@ mod tests {
             train_episodes: Some(train_episodes),
             test_episodes: None,
             aircraft: None,
-            preset: Some(Preset::Ours),
+            preset: Some(Preset::Tuned),
             precision: None,
             teacher: None,
         }
