@@ -103,6 +103,7 @@ pub fn tables(records: &Path) -> Result<String> {
         runs_table(&runs)?,
         kickstart_table(&runs, &b)?,
         recipe_tables(&runs, &b)?,
+        delay_table(&runs, &b)?,
     ]
     .join("\n"))
 }
@@ -303,27 +304,66 @@ struct Baselines<'a> {
     plan: (&'a BTreeMap<String, Record>, &'a Path),
 }
 
-/// The recipe taught by each of [`RECIPE_TEACHERS`], a table each, and one
-/// more for each delay reward its runs were also trained with (after the
-/// paper's rewards alone, weakest first).
+/// The recipe taught by each of [`RECIPE_TEACHERS`], a table each (the
+/// paper's rewards alone: runs with a delay reward are [`delay_table`]'s).
 fn recipe_tables(runs: &[Run], b: &Baselines<'_>) -> Result<String> {
     let mut md = String::new();
     for teacher in RECIPE_TEACHERS {
-        let taught: Vec<&Run> = runs.iter().filter(|r| r.recipe.as_deref() == Some(teacher)).collect();
-        let mut delays: Vec<f64> = taught.iter().map(|r| r.delay_reward).collect();
-        delays.sort_by(|a, b| b.total_cmp(a));
-        delays.dedup();
-        for delay in delays {
-            let these: Vec<&Run> = taught.iter().copied().filter(|r| r.delay_reward == delay).collect();
-            if delay == 0.0 {
-                let _ = writeln!(md, "Taught by `{teacher}`:\n");
-            } else {
-                let w = delay.to_string().replace('-', "−");
-                let _ = writeln!(md, "Taught by `{teacher}`, with a delay reward of {w} a minute:\n");
-            }
-            md.push_str(&recipe_table(&these, b)?);
+        let taught: Vec<&Run> =
+            runs.iter().filter(|r| r.recipe.as_deref() == Some(teacher) && r.delay_reward == 0.0).collect();
+        if !taught.is_empty() {
+            let _ = writeln!(md, "Taught by `{teacher}`:\n");
+            md.push_str(&recipe_table(&taught, b)?);
             md.push('\n');
         }
+    }
+    Ok(md)
+}
+
+/// The recipe with a delay reward against the same recipe, seed and budget
+/// without one: score, aircraft lost and mean delay for each delay reward
+/// tried (a column each, weakest first), beside MVP's.
+fn delay_table(runs: &[Run], b: &Baselines<'_>) -> Result<String> {
+    let (warn, warn_dir) = b.warn;
+    let recipe = |r: &&Run| r.recipe.is_some() && r.test.is_some();
+    let mut weights: Vec<f64> =
+        runs.iter().filter(recipe).map(|r| r.delay_reward).filter(|&w| w != 0.0).collect();
+    if weights.is_empty() {
+        return Ok(String::new());
+    }
+    weights.sort_by(|a, b| b.total_cmp(a));
+    weights.dedup();
+    let minus = |w: f64| w.to_string().replace('-', "−");
+    let mut md =
+        String::from("| sector | teacher | seed | episodes | MVP: score, lost, delay s | no delay reward |");
+    for &w in &weights {
+        let _ = write!(md, " delay reward {} a minute |", minus(w));
+    }
+    let _ = writeln!(md, "\n|{}", "---|".repeat(6 + weights.len()));
+    // Each (sector, teacher, seed, budget) with a delay-reward run.
+    let mut keys: Vec<(&str, &str, u64, u64)> = runs
+        .iter()
+        .filter(recipe)
+        .filter(|r| r.delay_reward != 0.0)
+        .map(|r| (r.sector.as_str(), r.recipe.as_deref().unwrap_or_default(), r.seed, r.episodes))
+        .collect();
+    keys.sort_unstable();
+    keys.dedup();
+    for (s, teacher, seed, episodes) in keys {
+        let cell = |w: f64| -> Result<String> {
+            let run = runs.iter().filter(recipe).find(|r| {
+                (r.sector.as_str(), r.recipe.as_deref(), r.seed, r.episodes, r.delay_reward)
+                    == (s, Some(teacher), seed, episodes, w)
+            });
+            run.map_or(Ok("—".into()), |r| test_cell(r.test.as_ref().expect("tested runs only")))
+        };
+        let mvp = get(warn, warn_dir, &format!("{s}-mvp-reachable"))?;
+        let _ =
+            write!(md, "| {s} | {teacher} | {seed} | {episodes} | {} | {} |", test_cell(mvp)?, cell(0.0)?);
+        for &w in &weights {
+            let _ = write!(md, " {} |", cell(w)?);
+        }
+        md.push('\n');
     }
     Ok(md)
 }
