@@ -6,7 +6,7 @@
 
 use crate::obs::{to_f32, Encoder, IntruderRule, Normalisation, Observation, Visibility, INTRUDER_RADIUS};
 use crate::reward::{schedule_lag, RewardParams};
-use airspace::{AircraftId, Simulator, SpeedAdvisory};
+use airspace::{Aircraft, AircraftId, Simulator, SpeedAdvisory};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use scenarios::Scenario;
@@ -312,14 +312,12 @@ impl Env {
             return;
         }
         self.observed_at = self.sim.time();
-        let goal = self.sim.config().goal_distance;
         for a in self.sim.aircraft() {
             let i = a.id.0 as usize;
             if self.to_go.len() <= i {
                 self.to_go.resize(i + 1, (0.0, 1.0));
             }
-            let to_go = self.sim.sector().route(a.route).length() - goal - a.along;
-            self.to_go[i] = (to_go, a.performance.speed_initial);
+            self.to_go[i] = (distance_to_goal(&self.sim, a), a.performance.speed_initial);
         }
     }
 
@@ -396,26 +394,23 @@ impl Env {
                     outcomes.push(Outcome::Los);
                     continue;
                 }
-                // Its time and distance to go since the last observation.
-                let (outcome, closest, (elapsed, to_go)) = if let Some(gl) =
-                    events.goals.iter().find(|gl| gl.id == id)
-                {
-                    (Outcome::Goal, None, (gl.time - self.observed_at, 0.0))
-                } else {
-                    let now = aircraft
-                        .binary_search_by_key(&id, |a| a.id)
-                        .expect("an aircraft that did not end flies on");
-                    let outcome = if truncated { Outcome::Truncated } else { Outcome::Flying };
-                    let a = &aircraft[now];
-                    let to_go =
-                        self.sim.sector().route(a.route).length() - self.sim.config().goal_distance - a.along;
-                    (outcome, obs.closest[now], (self.sim.time() - self.observed_at, to_go))
-                };
+                // Where the step left it: at its goal (when), or flying (its index).
+                let (outcome, closest, (until, flying)) =
+                    if let Some(gl) = events.goals.iter().find(|gl| gl.id == id) {
+                        (Outcome::Goal, None, (gl.time, None))
+                    } else {
+                        let now = aircraft
+                            .binary_search_by_key(&id, |a| a.id)
+                            .expect("an aircraft that did not end flies on");
+                        let outcome = if truncated { Outcome::Truncated } else { Outcome::Flying };
+                        (outcome, obs.closest[now], (self.sim.time(), Some(now)))
+                    };
                 let mut reward = params.reward(closest, self.norm.separation, action);
                 if self.config.delay_reward != 0.0 {
                     let (before, free_speed) = self.to_go[id.0 as usize];
-                    reward +=
-                        self.config.delay_reward * schedule_lag(elapsed, before - to_go, free_speed) / 60.0;
+                    let to_go = flying.map_or(0.0, |now| distance_to_goal(&self.sim, &aircraft[now]));
+                    let lag = schedule_lag(until - self.observed_at, before - to_go, free_speed);
+                    reward += self.config.delay_reward * lag / 60.0;
                 }
                 rewards.push(to_f32(reward));
                 outcomes.push(outcome);
@@ -436,6 +431,11 @@ impl Env {
         self.note_progress();
         Ok(&self.transition)
     }
+}
+
+/// How far a flying aircraft is from its goal along its route, m.
+fn distance_to_goal(sim: &Simulator, a: &Aircraft) -> f64 {
+    sim.sector().route(a.route).length() - sim.config().goal_distance - a.along
 }
 
 /// Gives each entering aircraft a model, uniformly at random.

@@ -407,17 +407,20 @@ waypoints = [{ lat = 41.5, lon = -93.0 }, { lat = 40.5, lon = -93.0 }]
 "#;
 
 /// Each step's rewards of one aircraft flying `advisory` every step, with
-/// and without a delay reward of −1 a minute.
-fn rewards_with_and_without_delay(advisory: impl Fn(u64) -> SpeedAdvisory) -> (Vec<f64>, Vec<f64>, f64) {
+/// and without a delay reward of −1 a minute, its initial speed and its
+/// delay at the goal (goal time − entry − free flight time).
+fn rewards_with_and_without_delay(advisory: impl Fn(u64) -> SpeedAdvisory) -> (Vec<f64>, Vec<f64>, f64, f64) {
     let scenario = Scenario::from_toml(ONE, "one.toml").unwrap();
     let v0 = scenario.performance.speed_initial;
+    let free = (scenario.sector.route(0).length() - scenario.sim.goal_distance) / v0;
     let run = |delay_reward: f64| {
         let config =
             EnvConfig { reward_functions: RewardParams::first(1), delay_reward, ..EnvConfig::default() };
         let mut env = Env::new(scenario.clone(), config).unwrap();
         env.reset(0);
+        let entered = env.simulator().aircraft()[0].entered;
         let mut d = Decisions::default();
-        let mut rewards = Vec::new();
+        let (mut rewards, mut goal) = (Vec::new(), f64::NAN);
         while !env.is_done() {
             d.resize_for(env.observation());
             for a in d.actions.iter_mut().flatten() {
@@ -425,10 +428,12 @@ fn rewards_with_and_without_delay(advisory: impl Fn(u64) -> SpeedAdvisory) -> (V
             }
             let t = env.step(&d).unwrap();
             rewards.extend(t.rewards.iter().flatten().map(|&r| f64::from(r)));
+            goal = env.simulator().events().goals.first().map_or(goal, |g| g.time);
         }
-        rewards
+        (rewards, goal - entered - free)
     };
-    (run(-1.0), run(0.0), v0)
+    let ((with, delay), (without, _)) = (run(-1.0), run(0.0));
+    (with, without, v0, delay)
 }
 
 #[test]
@@ -436,7 +441,7 @@ fn the_delay_reward_of_a_deceleration_by_hand() {
     // From v₀ at 0.5 m/s² for 12 s (the floor is far below): the k-th step
     // flies 12 v₀ − 6 (2k − 1) · 6 m, so lags 36 (2k − 1) / v₀ s, paid at
     // −1 a minute.
-    let (with, without, v0) = rewards_with_and_without_delay(|_| SpeedAdvisory::Decelerate);
+    let (with, without, v0, _) = rewards_with_and_without_delay(|_| SpeedAdvisory::Decelerate);
     for k in 1..=3 {
         let lag = 36.0 * (2 * k - 1) as f64 / v0;
         assert_relative_eq!(with[k - 1] - without[k - 1], -lag / 60.0, epsilon = 1e-6);
@@ -452,31 +457,15 @@ fn a_flights_delay_rewards_sum_to_its_delay() {
         10..=14 => SpeedAdvisory::Accelerate,
         _ => SpeedAdvisory::Hold,
     };
-    let (with, without, v0) = rewards_with_and_without_delay(advisory);
+    let (with, without, _, delay) = rewards_with_and_without_delay(advisory);
     let paid: f64 = with.iter().zip(&without).map(|(w, o)| w - o).sum();
-    let scenario = Scenario::from_toml(ONE, "one.toml").unwrap();
-    let mut env = Env::new(scenario.clone(), EnvConfig::default()).unwrap();
-    env.reset(0);
-    let entered = env.simulator().aircraft()[0].entered;
-    let mut d = Decisions::default();
-    let mut goal = None;
-    while !env.is_done() {
-        d.resize_for(env.observation());
-        for a in d.actions.iter_mut().flatten() {
-            *a = advisory(env.simulator().steps());
-        }
-        env.step(&d).unwrap();
-        goal = env.simulator().events().goals.first().map(|g| g.time).or(goal);
-    }
-    let free = (scenario.sector.route(0).length() - scenario.sim.goal_distance) / v0;
-    let delay = goal.unwrap() - entered - free;
     assert!(delay > 10.0, "the slow stretch outweighs the fast one: {delay}");
     assert_relative_eq!(paid, -delay / 60.0, epsilon = 1e-5);
 }
 
 #[test]
 fn no_delay_reward_at_the_initial_speed() {
-    let (with, without, _) = rewards_with_and_without_delay(|_| SpeedAdvisory::Hold);
+    let (with, without, _, _) = rewards_with_and_without_delay(|_| SpeedAdvisory::Hold);
     for (w, o) in with.iter().zip(&without) {
         assert_relative_eq!(w, o, epsilon = 1e-6);
     }
