@@ -78,8 +78,9 @@ fn get<'a>(records: &'a BTreeMap<String, Record>, dir: &Path, stem: &str) -> Res
     records.get(stem).with_context(|| format!("{} has no {stem}.json", dir.display()))
 }
 
-/// The six tables, as Markdown: baselines, the two rules' sequencings,
-/// warnings, training runs, kickstarting, and the recipe a table a teacher.
+/// The tables, as Markdown: baselines, the two rules' sequencings,
+/// warnings, training runs, kickstarting, the recipe a table a teacher,
+/// the delay reward, and D2MAV-A against MAASA.
 pub fn tables(records: &Path) -> Result<String> {
     let (base_dir, warn_dir, plan_dir) =
         (records.join("real-baselines"), records.join("real-warnings"), records.join("real-planner"));
@@ -104,6 +105,7 @@ pub fn tables(records: &Path) -> Result<String> {
         kickstart_table(&runs, &b)?,
         recipe_tables(&runs, &b)?,
         delay_table(&runs, &b)?,
+        framework_table(&runs, &b)?,
     ]
     .join("\n"))
 }
@@ -309,8 +311,10 @@ struct Baselines<'a> {
 fn recipe_tables(runs: &[Run], b: &Baselines<'_>) -> Result<String> {
     let mut md = String::new();
     for teacher in RECIPE_TEACHERS {
-        let taught: Vec<&Run> =
-            runs.iter().filter(|r| r.recipe.as_deref() == Some(teacher) && r.delay_reward == 0.0).collect();
+        let taught: Vec<&Run> = runs
+            .iter()
+            .filter(|r| r.recipe.as_deref() == Some(teacher) && r.maasa() && r.delay_reward == 0.0)
+            .collect();
         if !taught.is_empty() {
             let _ = writeln!(md, "Taught by `{teacher}`:\n");
             md.push_str(&recipe_table(&taught, b)?);
@@ -325,7 +329,7 @@ fn recipe_tables(runs: &[Run], b: &Baselines<'_>) -> Result<String> {
 /// tried (a column each, weakest first), beside MVP's.
 fn delay_table(runs: &[Run], b: &Baselines<'_>) -> Result<String> {
     let (warn, warn_dir) = b.warn;
-    let recipe = |r: &&Run| r.recipe.is_some() && r.test.is_some();
+    let recipe = |r: &&Run| r.recipe.is_some() && r.maasa() && r.test.is_some();
     let mut weights: Vec<f64> =
         runs.iter().filter(recipe).map(|r| r.delay_reward).filter(|&w| w != 0.0).collect();
     if weights.is_empty() {
@@ -365,6 +369,124 @@ fn delay_table(runs: &[Run], b: &Baselines<'_>) -> Result<String> {
         }
         md.push('\n');
     }
+    for &w in &weights {
+        let with: Vec<&Run> = runs.iter().filter(recipe).filter(|r| r.delay_reward == w).collect();
+        let _ = write!(md, "\n{}", delay_summary(minus(w), &with, runs, b)?);
+    }
+    Ok(md)
+}
+
+/// The summary line of one delay reward's runs: against MVP and the rule,
+/// and against the same recipe, seed and budget without the term.
+fn delay_summary(weight: String, with: &[&Run], runs: &[Run], b: &Baselines<'_>) -> Result<String> {
+    let ((base, base_dir), (warn, warn_dir)) = (b.base, b.warn);
+    let (mut no_later, mut over_mvp, mut over_rule, mut all_three) = (0, 0, 0, 0);
+    let (mut d_score, mut d_delay) = (Vec::new(), Vec::new());
+    let mut sectors = std::collections::BTreeSet::new();
+    for run in with {
+        let test = run.test.as_ref().expect("tested runs only");
+        let s = run.sector.as_str();
+        sectors.insert(s);
+        let mvp = get(warn, warn_dir, &format!("{s}-mvp-reachable"))?;
+        let rule = get(base, base_dir, &format!("{s}-rule"))?;
+        let (score, delay) = (test.num("/mean_score")?, test.num("/mean_delay_s")?);
+        let late = delay > mvp.num("/mean_delay_s")?;
+        let (below_mvp, below_rule) = (score < mvp.num("/mean_score")?, score < rule.num("/mean_score")?);
+        no_later += usize::from(!late);
+        over_mvp += usize::from(!below_mvp);
+        over_rule += usize::from(!below_rule);
+        all_three += usize::from(!late && !below_mvp && !below_rule);
+        let without = runs.iter().find(|r| {
+            r.maasa()
+                && r.delay_reward == 0.0
+                && (r.sector.as_str(), &r.recipe, r.seed, r.episodes)
+                    == (s, &run.recipe, run.seed, run.episodes)
+        });
+        if let Some(t) = without.and_then(|r| r.test.as_ref()) {
+            d_score.push(score - t.num("/mean_score")?);
+            d_delay.push(delay - t.num("/mean_delay_s")?);
+        }
+    }
+    let paired = if d_score.is_empty() {
+        String::new()
+    } else {
+        format!(
+            "; against the same run without it ({}), a median change of {:+.2} in score and {:+.1} s in delay",
+            of(d_score.len(), "run"),
+            median(d_score),
+            median(d_delay)
+        )
+    };
+    Ok(format!(
+        "At {weight} a minute, over {} on {}: mean delay no longer than MVP's on {no_later}, \
+         score ≥ MVP's on {over_mvp} and ≥ the rule's on {over_rule}, all three on {all_three}{paired}.\n",
+        of(with.len(), "run"),
+        of(sectors.len(), "sector")
+    ))
+}
+
+/// D2MAV-A against MAASA on the recipe: each D2MAV-A run beside the MAASA
+/// run of the same sector, teacher, seed and budget (the paper's rewards),
+/// alone and under the MVP shield.
+fn framework_table(runs: &[Run], b: &Baselines<'_>) -> Result<String> {
+    let ((warn, warn_dir), (plan, plan_dir)) = (b.warn, b.plan);
+    let recipe = |r: &&Run| r.recipe.is_some() && r.delay_reward == 0.0 && r.test.is_some();
+    let pairs: Vec<(&Run, &Run)> = runs
+        .iter()
+        .filter(recipe)
+        .filter(|r| !r.maasa())
+        .filter_map(|d| {
+            let key = (&d.sector, &d.recipe, d.seed, d.episodes);
+            let m = runs
+                .iter()
+                .filter(recipe)
+                .find(|m| m.maasa() && (&m.sector, &m.recipe, m.seed, m.episodes) == key);
+            m.map(|m| (m, d))
+        })
+        .collect();
+    if pairs.is_empty() {
+        return Ok(String::new());
+    }
+    let mut md = String::from(
+        "| sector | teacher | seed | episodes | MVP: score, lost, delay s | MAASA: score, lost, delay s | D2MAV-A: score, lost, delay s | MAASA − D2MAV-A | MAASA shielded by MVP: score, lost | D2MAV-A shielded by MVP: score, lost | planner lost |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    let score_lost = |r: Option<&Record>| -> Result<String> {
+        r.map_or(Ok("—".into()), |r| {
+            Ok(format!("{:.2}, {}", r.num("/mean_score")?, r.count("/aircraft_lost")?))
+        })
+    };
+    let (mut ahead, mut behind, mut differences) = (0, 0, Vec::new());
+    for (m, d) in &pairs {
+        let (mt, dt) =
+            (m.test.as_ref().expect("tested runs only"), d.test.as_ref().expect("tested runs only"));
+        let s = m.sector.as_str();
+        let difference = mt.num("/mean_score")? - dt.num("/mean_score")?;
+        ahead += usize::from(difference > 0.0);
+        behind += usize::from(difference < 0.0);
+        differences.push(difference);
+        let _ = writeln!(
+            md,
+            "| {s} | {} | {} | {} | {} | {} | {} | {difference:+.2} | {} | {} | {} |",
+            m.recipe.as_deref().unwrap_or_default(),
+            m.seed,
+            m.episodes,
+            test_cell(get(warn, warn_dir, &format!("{s}-mvp-reachable"))?)?,
+            test_cell(mt)?,
+            test_cell(dt)?,
+            score_lost(m.shielded.get("mvp"))?,
+            score_lost(d.shielded.get("mvp"))?,
+            get(plan, plan_dir, &format!("{s}-planner"))?.count("/aircraft_lost")?,
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\nOver the {} pairs: MAASA scores higher on {ahead}, D2MAV-A on {behind}, level on {}; \
+         median MAASA − D2MAV-A {:+.2}.",
+        pairs.len(),
+        pairs.len() - ahead - behind,
+        median(differences)
+    );
     Ok(md)
 }
 
@@ -583,6 +705,15 @@ fn summary(by_sector: &BTreeMap<&str, Vec<Standing>>, budget: Budget) -> Option<
     ))
 }
 
+/// `n` things, `thing` in the plural where `n` is not 1.
+fn of(n: usize, thing: &str) -> String {
+    if n == 1 {
+        format!("1 {thing}")
+    } else {
+        format!("{n} {thing}s")
+    }
+}
+
 /// A difference with its sign, `—` where a record was missing (NaN).
 fn signed(x: f64) -> String {
     if x.is_nan() {
@@ -602,9 +733,9 @@ fn test_cell(t: &Record) -> Result<String> {
 }
 
 /// The teacher of a run trained with the real profile's recipe
-/// ([`crate::reproduce::real_recipe`]) by any teacher: same
-/// framework, intruder rule and kickstart schedule, read from the recipe
-/// itself so that the tables follow it. `None` for any other run.
+/// ([`crate::reproduce::real_recipe`]) by any teacher, in either framework:
+/// same intruder rule and kickstart schedule, read from the recipe itself
+/// so that the tables follow it. `None` for any other run.
 fn recipe_teacher(config: &Record) -> Result<Option<String>> {
     fn as_json(v: impl serde::Serialize) -> Result<Value> {
         serde_json::to_value(v).context("the recipe serialises")
@@ -614,8 +745,7 @@ fn recipe_teacher(config: &Record) -> Result<Option<String>> {
     let teacher = config.value.pointer("/config/kickstart/teacher").cloned();
     let Some(teacher) = teacher else { return Ok(None) };
     schedule["teacher"] = teacher.clone();
-    let same = config.field("/config/framework")? == &as_json(recipe.framework)?
-        && config.field("/config/env/intruders")? == &as_json(recipe.env.intruders)?
+    let same = config.field("/config/env/intruders")? == &as_json(recipe.env.intruders)?
         && config.field("/config/kickstart")? == &schedule;
     Ok(same.then(|| teacher.as_str().map(str::to_owned)).flatten())
 }
@@ -629,9 +759,11 @@ struct Run {
     intruders: String,
     kickstarted: bool,
     /// The teacher, for a run of the real profile's recipe
-    /// (`reproduce::plan::real_recipe`: MAASA kickstarted with weight 10
+    /// (`reproduce::plan::real_recipe`: kickstarted with weight 10
     /// falling to a floor of 1 at episode 1,000) by any teacher.
     recipe: Option<String>,
+    /// `config.framework`: `maasa` (the recipe's) or `d2mav-a`.
+    framework: String,
     /// `config.env.delay_reward`: 0, the paper's rewards alone, where absent.
     delay_reward: f64,
     /// `test-shield-F.json`: the best weights under the shield with fallback F.
@@ -644,6 +776,10 @@ struct Run {
 }
 
 impl Run {
+    fn maasa(&self) -> bool {
+        self.framework == "maasa"
+    }
+
     fn read(dir: &Path) -> Result<Self> {
         let config = Record::read(&dir.join("config.json"))?;
         let text = |pointer: &str| -> Result<String> {
@@ -671,6 +807,7 @@ impl Run {
             intruders: text("/config/env/intruders")?,
             kickstarted: config.value.pointer("/config/kickstart").is_some_and(|k| !k.is_null()),
             recipe,
+            framework: text("/config/framework")?,
             delay_reward: match config.value.pointer("/config/env/delay_reward") {
                 None => 0.0,
                 Some(_) => config.num("/config/env/delay_reward")?,
@@ -688,8 +825,8 @@ impl Run {
 mod tests {
     use super::*;
 
-    /// A run is the recipe's only with the recipe's framework, intruder
-    /// rule and kickstart schedule, whatever its teacher and budget.
+    /// A run is the recipe's only with the recipe's intruder rule and
+    /// kickstart schedule, whatever its teacher, framework and budget.
     #[test]
     fn a_run_is_the_recipes_only_with_its_rule_and_schedule() {
         let config = |edit: &dyn Fn(&mut learning::TrainConfig)| {
@@ -708,9 +845,10 @@ mod tests {
             c.kickstart.as_mut().unwrap().teacher = agents::Controller::shielded(agents::Baseline::Rule);
         };
         assert_eq!(teacher(&config(&by_first_shielded_rule)).as_deref(), Some("shielded-rule"));
-        let not_the_recipe: [&dyn Fn(&mut learning::TrainConfig); 5] = [
+        let in_d2mav_a = |c: &mut learning::TrainConfig| c.framework = learning::Framework::D2mavA;
+        assert_eq!(teacher(&config(&in_d2mav_a)).as_deref(), Some("shielded-rule-shared"));
+        let not_the_recipe: [&dyn Fn(&mut learning::TrainConfig); 4] = [
             &|c| c.env.intruders = agents::IntruderRule::Zones,
-            &|c| c.framework = learning::Framework::D2mavA,
             &|c| c.kickstart.as_mut().unwrap().critical = 10.0,
             &|c| c.kickstart.as_mut().unwrap().floor = 0.0,
             &|c| c.kickstart = None,
