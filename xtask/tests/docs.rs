@@ -80,4 +80,26 @@ fn real_airspace_tables_match_their_records() {
         "docs/real-airspace.md lacks these blocks of `study tables`, whole and in one piece:\n{}",
         missing.join("\n\n")
     );
+    // The other way: a block of the document that opens as a generated one
+    // does (a table's header, a summary line's first words) is one of them,
+    // so that a table or line the records no longer give is caught too.
+    let key = |b: &str| -> String {
+        let first = b.lines().next().unwrap_or_default();
+        if first.starts_with('|') {
+            first.to_owned()
+        } else {
+            first.split_whitespace().take(4).collect::<Vec<_>>().join(" ")
+        }
+    };
+    let keys: std::collections::BTreeSet<String> = blocks.iter().map(|b| key(b)).collect();
+    let stale: Vec<&str> = doc
+        .split("\n\n")
+        .map(|b| b.trim_matches('\n'))
+        .filter(|b| keys.contains(&key(b)) && !blocks.contains(b))
+        .collect();
+    assert!(
+        stale.is_empty(),
+        "docs/real-airspace.md has blocks that open as `study tables` output does but are not in it (stale):\n{}",
+        stale.join("\n\n")
+    );
 }
