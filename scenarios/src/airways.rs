@@ -604,14 +604,17 @@ mod tests {
         // J2 reversed flies EAST→MID against J1's MID→EAST: refused as an
         // opposing shared segment, naming both routes.
         let text = sector_file("t", "test", "t.dat", "test", &routes);
-        let err = crate::Scenario::from_toml(&text, "t.toml").unwrap_err().to_string();
+        let err = crate::scenario::Scenario::from_toml(&text, "t.toml").unwrap_err().to_string();
         assert!(err.contains("J1") && err.contains("J2"), "{err}");
         let routes: Vec<AirwayRoute> = ["J1", "J2"]
             .iter()
             .map(|r| f.route(&AirwayRequest::parse(r).unwrap(), &all()).unwrap())
             .collect();
-        let s = crate::Scenario::from_toml(&sector_file("t", "test", "t.dat", "test", &routes), "t.toml")
-            .unwrap();
+        let s = crate::scenario::Scenario::from_toml(
+            &sector_file("t", "test", "t.dat", "test", &routes),
+            "t.toml",
+        )
+        .unwrap();
         // J2 joins J1 at MID and shares MID–EAST: one merge.
         assert_eq!(s.sector.intersections().len(), 1);
         assert_eq!(s.sector.shared_paths().len(), 1);

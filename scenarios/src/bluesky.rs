@@ -20,7 +20,7 @@
 //! the goal (this framework removes an aircraft within the goal distance of
 //! its exit; BlueSky flies on to the exit).
 
-use crate::Scenario;
+use crate::scenario::Scenario;
 use airspace::arrivals::Arrival;
 use airspace::{Simulator, SpeedAdvisory};
 use geographiclib_rs::{Geodesic, InverseGeodesic};

@@ -1,7 +1,7 @@
 //! A map of a sector as SVG, like the paper's Fig. 3: routes with direction
 //! arrows and ids, intersections marked by kind, and a scale bar in nmi.
 
-use crate::Scenario;
+use crate::scenario::Scenario;
 use airspace::units::nmi;
 use airspace::{IntersectionKind, Sector};
 use glam::DVec2;

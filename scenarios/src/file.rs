@@ -42,7 +42,7 @@ use crate::error::{Problem, ScenarioError};
 pub const MAX_ROUTES: usize = 100;
 /// The most waypoints a route may have.
 pub const MAX_WAYPOINTS: usize = 64;
-use crate::Scenario;
+use crate::scenario::Scenario;
 use airspace::self_approach::closest_self_approach;
 use airspace::units::{minutes, nmi};
 use airspace::{
@@ -51,6 +51,7 @@ use airspace::{
 use geographiclib_rs::{Geodesic, InverseGeodesic};
 use serde::Deserialize;
 use std::ops::Range;
+use std::path::Path;
 use std::sync::Arc;
 use toml::Spanned;
 
@@ -242,6 +243,20 @@ pub fn parse(text: &str, source_name: &str) -> Result<Scenario, ScenarioError> {
         traffic,
         sim,
     })
+}
+
+impl Scenario {
+    /// A sector from TOML text; `source_name` names it in errors.
+    pub fn from_toml(text: &str, source_name: &str) -> Result<Self, ScenarioError> {
+        parse(text, source_name)
+    }
+
+    /// A sector file.
+    pub fn from_path(path: &Path) -> Result<Self, ScenarioError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| ScenarioError::Read { path: path.to_owned(), source })?;
+        parse(&text, &path.display().to_string())
+    }
 }
 
 /// The field a serde message names (`unknown field `x``, `missing field `x``), if any.

@@ -26,7 +26,7 @@
 //! # Ok::<(), scenarios::ScenarioError>(())
 //! ```
 
-use crate::Scenario;
+use crate::scenario::Scenario;
 use airspace::geo::MAX_SCALE_ERROR;
 use airspace::units::to_nmi;
 use airspace::LatLon;

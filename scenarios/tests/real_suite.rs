@@ -31,7 +31,7 @@ fn every_suite_sector_loads_and_names_its_source_and_license() {
 }
 
 #[test]
-fn the_built_in_suite_is_every_file_of_the_folder() {
+fn the_named_suite_is_every_file_of_the_folder() {
     let mut files: Vec<String> = suite()
         .iter()
         .map(|(path, _)| Path::new(path).file_stem().unwrap().to_string_lossy().into_owned())
@@ -49,4 +49,31 @@ fn the_built_in_suite_is_every_file_of_the_folder() {
         assert_eq!(format!("{a:?}"), format!("{b:?}"), "{name}");
         assert_eq!(s.name, from_file.name);
     }
+}
+
+/// The sector files are GPL data (`data/real/README.md`): read at run time,
+/// never compiled into a program of this repository.
+#[test]
+fn no_program_embeds_the_suite() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let mut dirs = vec![root.to_path_buf()];
+    let mut embedding = Vec::new();
+    while let Some(d) = dirs.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            let name = p.file_name().unwrap().to_string_lossy().into_owned();
+            if p.is_dir() && !name.starts_with('.') && name != "target" {
+                dirs.push(p);
+            } else if name.ends_with(".rs") {
+                let text = std::fs::read_to_string(&p).unwrap();
+                let embeds = text.split("include_str!(").skip(1).any(|rest| {
+                    rest.split(')').next().is_some_and(|arg| arg.contains("data/real"))
+                });
+                if embeds {
+                    embedding.push(p.display().to_string());
+                }
+            }
+        }
+    }
+    assert!(embedding.is_empty(), "these embed the GPL sector files: {embedding:?}");
 }
