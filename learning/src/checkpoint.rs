@@ -177,7 +177,7 @@ pub fn encode_weights(
     let dev = dfdx::tensor::Cpu::default();
     let mut nets = Vec::with_capacity(weights.len());
     for (m, w) in weights.iter().enumerate() {
-        let mut net: CpuNet = crate::Network::new(&dev).with_attention(attention);
+        let mut net: CpuNet = crate::net::Network::new(&dev).with_attention(attention);
         let expected = export(&mut net);
         if let Some(extra) = w.keys().find(|k| !expected.contains_key(*k)) {
             return Err(bad(format!("model {m}: no parameter `{extra}` in this network")));

@@ -59,7 +59,7 @@ pub(crate) trait Pass {
     /// its inputs (2⁻⁹ relative, over 256 terms) is off by more than the
     /// one-step differences that advantages are made of.
     fn head<const I: usize, const O: usize>(&mut self, x: Self::X<I>, layer: Layer) -> Self::X<O> {
-        kernels::with_precision(crate::Precision::F32, || self.stack(x, &[(layer, Activation::Identity)]))
+        kernels::with_precision(kernels::Precision::F32, || self.stack(x, &[(layer, Activation::Identity)]))
     }
 
     /// Intruder rows in the batch.

@@ -17,8 +17,10 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-use crate::{CheckpointError, LearnedPolicy, Precision, PrecisionUnavailable};
+use crate::checkpoint::CheckpointError;
+use crate::policy::LearnedPolicy;
 use agents::{Controller, EnvConfig, Policy};
+use kernels::{Precision, PrecisionUnavailable};
 use scenarios::Scenario;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};

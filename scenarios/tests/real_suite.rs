@@ -66,9 +66,10 @@ fn no_program_embeds_the_suite() {
                 dirs.push(p);
             } else if name.ends_with(".rs") {
                 let text = std::fs::read_to_string(&p).unwrap();
-                let embeds = text.split("include_str!(").skip(1).any(|rest| {
-                    rest.split(')').next().is_some_and(|arg| arg.contains("data/real"))
-                });
+                let embeds = text
+                    .split("include_str!(")
+                    .skip(1)
+                    .any(|rest| rest.split(')').next().is_some_and(|arg| arg.contains("data/real")));
                 if embeds {
                     embedding.push(p.display().to_string());
                 }
