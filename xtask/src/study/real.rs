@@ -104,7 +104,8 @@ pub fn tables(records: &Path) -> Result<String> {
         runs_table(&runs)?,
         kickstart_table(&runs, &b)?,
         recipe_tables(&runs, &b)?,
-        delay_table(&runs, &b)?,
+        delay_table(&runs, &b, Flown::Alone)?,
+        delay_table(&runs, &b, Flown::UnderMvpShield)?,
         framework_table(&runs, &b)?,
     ]
     .join("\n"))
@@ -324,10 +325,28 @@ fn recipe_tables(runs: &[Run], b: &Baselines<'_>) -> Result<String> {
     Ok(md)
 }
 
+/// How a run's best weights were flown in a test: alone, or under the MVP
+/// shield (`test-shield-mvp.json`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Flown {
+    Alone,
+    UnderMvpShield,
+}
+
+impl Flown {
+    fn test(self, run: &Run) -> Option<&Record> {
+        match self {
+            Flown::Alone => run.test.as_ref(),
+            Flown::UnderMvpShield => run.shielded.get("mvp"),
+        }
+    }
+}
+
 /// The recipe with a delay reward against the same recipe, seed and budget
-/// without one: score, aircraft lost and mean delay for each delay reward
-/// tried (a column each, weakest first), beside MVP's.
-fn delay_table(runs: &[Run], b: &Baselines<'_>) -> Result<String> {
+/// without one, flown alone or under the MVP shield: score, aircraft lost
+/// and mean delay for each delay reward tried (a column each, weakest
+/// first), beside MVP's, and a summary line for each.
+fn delay_table(runs: &[Run], b: &Baselines<'_>, flown: Flown) -> Result<String> {
     let (warn, warn_dir) = b.warn;
     let recipe = |r: &&Run| r.recipe.is_some() && r.maasa() && r.test.is_some();
     let mut weights: Vec<f64> =
@@ -338,8 +357,11 @@ fn delay_table(runs: &[Run], b: &Baselines<'_>) -> Result<String> {
     weights.sort_by(|a, b| b.total_cmp(a));
     weights.dedup();
     let minus = |w: f64| w.to_string().replace('-', "−");
-    let mut md =
-        String::from("| sector | teacher | seed | episodes | MVP: score, lost, delay s | no delay reward |");
+    let without = match flown {
+        Flown::Alone => "no delay reward",
+        Flown::UnderMvpShield => "under the MVP shield, no delay reward",
+    };
+    let mut md = format!("| sector | teacher | seed | episodes | MVP: score, lost, delay s | {without} |");
     for &w in &weights {
         let _ = write!(md, " delay reward {} a minute |", minus(w));
     }
@@ -359,7 +381,7 @@ fn delay_table(runs: &[Run], b: &Baselines<'_>) -> Result<String> {
                 (r.sector.as_str(), r.recipe.as_deref(), r.seed, r.episodes, r.delay_reward)
                     == (s, Some(teacher), seed, episodes, w)
             });
-            run.map_or(Ok("—".into()), |r| test_cell(r.test.as_ref().expect("tested runs only")))
+            run.and_then(|r| flown.test(r)).map_or(Ok("—".into()), test_cell)
         };
         let mvp = get(warn, warn_dir, &format!("{s}-mvp-reachable"))?;
         let _ =
@@ -371,24 +393,40 @@ fn delay_table(runs: &[Run], b: &Baselines<'_>) -> Result<String> {
     }
     for &w in &weights {
         let with: Vec<&Run> = runs.iter().filter(recipe).filter(|r| r.delay_reward == w).collect();
-        let _ = write!(md, "\n{}", delay_summary(minus(w), &with, runs, b)?);
+        let _ = write!(md, "\n{}", delay_summary(minus(w), &with, runs, b, flown)?);
     }
     Ok(md)
 }
 
-/// The summary line of one delay reward's runs: against MVP and the rule,
-/// and against the same recipe, seed and budget without the term.
-fn delay_summary(weight: String, with: &[&Run], runs: &[Run], b: &Baselines<'_>) -> Result<String> {
+/// The summary line of one delay reward's runs, flown as `flown`: against
+/// MVP alone and the rule (under the MVP shield too where they are), and
+/// against the same recipe, seed and budget without the term.
+fn delay_summary(
+    weight: String,
+    with: &[&Run],
+    runs: &[Run],
+    b: &Baselines<'_>,
+    flown: Flown,
+) -> Result<String> {
     let ((base, base_dir), (warn, warn_dir)) = (b.base, b.warn);
-    let (mut no_later, mut over_mvp, mut over_rule, mut all_three) = (0, 0, 0, 0);
+    let (rule_stem, opening, rule_name) = match flown {
+        Flown::Alone => ("rule", format!("At {weight} a minute"), "the rule's"),
+        Flown::UnderMvpShield => (
+            "rule-shield-mvp",
+            format!("Under the MVP shield at {weight} a minute"),
+            "the rule's under the shield",
+        ),
+    };
+    let (mut runs_flown, mut no_later, mut over_mvp, mut over_rule, mut all_three) = (0, 0, 0, 0, 0);
     let (mut d_score, mut d_delay) = (Vec::new(), Vec::new());
     let mut sectors = std::collections::BTreeSet::new();
     for run in with {
-        let test = run.test.as_ref().expect("tested runs only");
+        let Some(test) = flown.test(run) else { continue };
+        runs_flown += 1;
         let s = run.sector.as_str();
         sectors.insert(s);
         let mvp = get(warn, warn_dir, &format!("{s}-mvp-reachable"))?;
-        let rule = get(base, base_dir, &format!("{s}-rule"))?;
+        let rule = get(base, base_dir, &format!("{s}-{rule_stem}"))?;
         let (score, delay) = (test.num("/mean_score")?, test.num("/mean_delay_s")?);
         let late = delay > mvp.num("/mean_delay_s")?;
         let (below_mvp, below_rule) = (score < mvp.num("/mean_score")?, score < rule.num("/mean_score")?);
@@ -402,7 +440,7 @@ fn delay_summary(weight: String, with: &[&Run], runs: &[Run], b: &Baselines<'_>)
                 && (r.sector.as_str(), &r.recipe, r.seed, r.episodes)
                     == (s, &run.recipe, run.seed, run.episodes)
         });
-        if let Some(t) = without.and_then(|r| r.test.as_ref()) {
+        if let Some(t) = without.and_then(|r| flown.test(r)) {
             d_score.push(score - t.num("/mean_score")?);
             d_delay.push(delay - t.num("/mean_delay_s")?);
         }
@@ -418,9 +456,9 @@ fn delay_summary(weight: String, with: &[&Run], runs: &[Run], b: &Baselines<'_>)
         )
     };
     Ok(format!(
-        "At {weight} a minute, over {} on {}: mean delay no longer than MVP's on {no_later}, \
-         score ≥ MVP's on {over_mvp} and ≥ the rule's on {over_rule}, all three on {all_three}{paired}.\n",
-        of(with.len(), "run"),
+        "{opening}, over {} on {}: mean delay no longer than MVP's on {no_later}, \
+         score ≥ MVP's on {over_mvp} and ≥ {rule_name} on {over_rule}, all three on {all_three}{paired}.\n",
+        of(runs_flown, "run"),
         of(sectors.len(), "sector")
     ))
 }
