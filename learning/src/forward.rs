@@ -6,7 +6,7 @@
 //! weights itself.
 
 use crate::arch::{Framework, ACTIONS, HIDDEN, LEAKY_SLOPE, TRUNK};
-pub(crate) use crate::net::Layer;
+pub(crate) use crate::layers::Layer;
 use crate::ops::Activation;
 
 /// One of the network's two inputs (data: they get no gradient).

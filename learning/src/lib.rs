@@ -29,6 +29,7 @@ pub mod checkpoint;
 mod forward;
 pub mod infer;
 pub mod kickstart;
+mod layers;
 pub mod net;
 pub mod ops;
 pub mod params;
