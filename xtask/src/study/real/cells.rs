@@ -40,3 +40,10 @@ pub(super) fn test_cell(t: &Record) -> Result<String> {
         t.num("/mean_delay_s")?
     ))
 }
+
+/// A test's score and aircraft lost, `—` without its record.
+pub(super) fn score_lost(r: Option<&Record>) -> Result<String> {
+    r.map_or(Ok("—".into()), |r| {
+        Ok(format!("{:.2}, {}", r.num("/mean_score")?, r.count("/aircraft_lost")?))
+    })
+}

@@ -1,7 +1,7 @@
 //! D2MAV-A against MAASA on the recipe, pair by pair.
 
-use super::cells::{median, test_cell};
-use super::records::{get, Baselines, Record, Run};
+use super::cells::{median, score_lost, test_cell};
+use super::records::{get, Baselines, Run};
 use anyhow::Result;
 use std::fmt::Write as _;
 
@@ -31,11 +31,6 @@ pub(super) fn framework_table(runs: &[Run], b: &Baselines<'_>) -> Result<String>
         "| sector | teacher | seed | episodes | MVP: score, lost, delay s | MAASA: score, lost, delay s | D2MAV-A: score, lost, delay s | MAASA − D2MAV-A | MAASA shielded by MVP: score, lost | D2MAV-A shielded by MVP: score, lost | planner lost |\n\
          |---|---|---|---|---|---|---|---|---|---|---|\n",
     );
-    let score_lost = |r: Option<&Record>| -> Result<String> {
-        r.map_or(Ok("—".into()), |r| {
-            Ok(format!("{:.2}, {}", r.num("/mean_score")?, r.count("/aircraft_lost")?))
-        })
-    };
     let (mut ahead, mut behind, mut differences) = (0, 0, Vec::new());
     for (m, d) in &pairs {
         let (mt, dt) =

@@ -1,7 +1,7 @@
 //! The real profile's recipe on every sector, a table a teacher, with the
 //! summary lines counted from its rows.
 
-use super::cells::{median, signed, test_cell};
+use super::cells::{median, score_lost, signed, test_cell};
 use super::records::{get, Baselines, Record, Run};
 use anyhow::Result;
 use std::collections::BTreeMap;
@@ -78,11 +78,6 @@ fn recipe_table(runs: &[&Run], b: &Baselines<'_>) -> Result<String> {
         let shared_rule = score_or_nan("rule-shared")?;
         let planner = get(plan, plan_dir, &format!("{s}-planner"))?;
         let ceiling = planner.num("/mean_score")?;
-        let score_lost = |r: Option<&Record>| -> Result<String> {
-            r.map_or(Ok("—".into()), |r| {
-                Ok(format!("{:.2}, {}", r.num("/mean_score")?, r.count("/aircraft_lost")?))
-            })
-        };
         let shielded = |fallback: &str| score_lost(run.shielded.get(fallback));
         let shielded_rule = score_or_nan("rule-shield-mvp")?;
         let shielded_shared_rule = score_or_nan("rule-shared-shield-mvp")?;
