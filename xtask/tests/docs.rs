@@ -103,3 +103,71 @@ fn real_airspace_tables_match_their_records() {
         stale.join("\n\n")
     );
 }
+
+/// Every item the documents name by path (`agents::LOS_REWARD_TUNED`,
+/// `learning::Preset::Tuned`) is still in its crate's code: its last
+/// segment is a word there, so that a rename leaves no stale name behind.
+#[test]
+fn every_named_item_is_in_its_crate() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let crates = [
+        ("airspace", "airspace"),
+        ("scenarios", "scenarios"),
+        ("agents", "agents"),
+        ("learning", "learning"),
+        ("eval", "eval"),
+        ("kernels", "learning/kernels"),
+        ("xtask", "xtask"),
+        ("maasa_env", "python"),
+    ];
+    let code: Vec<(&str, String)> = crates
+        .iter()
+        .map(|&(name, dir)| {
+            let mut text = String::new();
+            let mut dirs = vec![root.join(dir)];
+            while let Some(d) = dirs.pop() {
+                for e in std::fs::read_dir(&d).unwrap() {
+                    let p = e.unwrap().path();
+                    if p.is_dir() {
+                        dirs.push(p);
+                    } else if p.extension().is_some_and(|x| x == "rs" || x == "py") {
+                        text.push_str(&std::fs::read_to_string(&p).unwrap());
+                        text.push('\n');
+                    }
+                }
+            }
+            (name, text)
+        })
+        .collect();
+    let is_word = |text: &str, word: &str| {
+        text.match_indices(word).any(|(i, _)| {
+            let ident = |c: char| c.is_alphanumeric() || c == '_';
+            !text[..i].chars().next_back().is_some_and(ident)
+                && !text[i + word.len()..].chars().next().is_some_and(ident)
+        })
+    };
+    let mut stale = Vec::new();
+    for doc in documents(root) {
+        if doc.starts_with(root.join("docs/study/reports")) {
+            continue;
+        }
+        let text = std::fs::read_to_string(&doc).unwrap();
+        for quoted in text.split('`').skip(1).step_by(2) {
+            let path = quoted.strip_suffix("()").unwrap_or(quoted);
+            let Some((krate, rest)) = path.split_once("::") else { continue };
+            let Some((_, code)) = code.iter().find(|(name, _)| *name == krate) else { continue };
+            if !rest.chars().all(|c| c.is_alphanumeric() || c == '_' || c == ':') {
+                continue;
+            }
+            let last = rest.rsplit("::").next().unwrap_or(rest);
+            if !last.is_empty() && !is_word(code, last) {
+                stale.push(format!("{}: `{quoted}`", doc.strip_prefix(root).unwrap().display()));
+            }
+        }
+    }
+    assert!(
+        stale.is_empty(),
+        "items named in the documents but not in their crate's code:\n{}",
+        stale.join("\n")
+    );
+}
