@@ -35,10 +35,10 @@
 //! Tiles need the CPU (`amx-tile`, `amx-bf16`) and, on Linux, the
 //! process's permission to use their register state, asked for once with
 //! `arch_prctl(ARCH_REQ_XCOMP_PERM, XFEATURE_XTILEDATA)`; the dot products
-//! need `avx512f` and `avx512bf16`: [`unit`].
+//! need `avx512f` and `avx512bf16`: [`unit()`].
 #![allow(unsafe_code)]
 
-use super::scratch;
+use crate::scratch::scratch;
 use rayon::prelude::*;
 use std::arch::asm;
 use std::cell::Cell;
@@ -297,7 +297,7 @@ unsafe fn dot_block(
 /// which the first `height` rows are used (the others may be left unwritten).
 ///
 /// # Safety
-/// `unit` is this machine's ([`unit`]), its tiles configured when it is
+/// `unit` is this machine's ([`unit()`]), its tiles configured when it is
 /// [`Unit::Tiles`]; the pointers as for [`tile_block`].
 #[inline]
 unsafe fn block(

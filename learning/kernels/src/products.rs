@@ -4,7 +4,8 @@
 //! thread's scope says so ([`super::with_precision`]).
 #![allow(unsafe_code)]
 
-use super::{bf16, precision, Precision};
+use crate::bf16;
+use crate::precision::{precision, Precision};
 use rayon::prelude::*;
 
 /// Multiply-adds from which a product is worth splitting over threads.
