@@ -143,3 +143,72 @@ pub(super) fn delay_summary(
         of(sectors.len(), "sector")
     ))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::BTreeMap;
+    use std::path::{Path, PathBuf};
+
+    fn record(score: f64, delay: f64) -> Record {
+        let value = serde_json::json!({ "mean_score": score, "mean_delay_s": delay, "aircraft_lost": 0 });
+        Record { path: PathBuf::from("r.json"), value }
+    }
+
+    fn run(sector: &str, delay_reward: f64, alone: (f64, f64), shielded: (f64, f64)) -> Run {
+        Run {
+            name: format!("{sector}-{delay_reward}"),
+            sector: sector.into(),
+            seed: 1,
+            episodes: 1000,
+            intruders: "reachable".into(),
+            kickstarted: true,
+            recipe: Some("shielded-rule-shared".into()),
+            framework: "maasa".into(),
+            delay_reward,
+            shielded: BTreeMap::from([("mvp".to_owned(), record(shielded.0, shielded.1))]),
+            greedy: None,
+            scores: Vec::new(),
+            best: record(0.0, 0.0),
+            test: Some(record(alone.0, alone.1)),
+        }
+    }
+
+    /// Two sectors, MVP at 40.0 and 8 s on both, the rule at 41.0 (42.0
+    /// under the shield): on `a` the −5 run (42.0, 6 s) meets all three
+    /// alone; on `b` (40.5, 5 s) it is under the rule. Shielded, `a` (43.0,
+    /// 9 s) is late, `b` (42.5, 7 s) meets all three. Against the runs
+    /// without the term (41.0, 20 s; 41.5, 15 s): score +1.0 and −1.0,
+    /// median 0.0; delay −14 and −10 s, median −12.
+    #[test]
+    fn the_delay_summary_counts_by_hand() {
+        let mut warn = BTreeMap::new();
+        let mut base = BTreeMap::new();
+        for s in ["a", "b"] {
+            warn.insert(format!("{s}-mvp-reachable"), record(40.0, 8.0));
+            base.insert(format!("{s}-rule"), record(41.0, 30.0));
+            base.insert(format!("{s}-rule-shield-mvp"), record(42.0, 30.0));
+        }
+        let (plan, dir) = (BTreeMap::new(), Path::new("records"));
+        let b = Baselines { base: (&base, dir), warn: (&warn, dir), plan: (&plan, dir) };
+        let runs = vec![
+            run("a", 0.0, (41.0, 20.0), (42.0, 20.0)),
+            run("a", -5.0, (42.0, 6.0), (43.0, 9.0)),
+            run("b", 0.0, (41.5, 15.0), (42.0, 15.0)),
+            run("b", -5.0, (40.5, 5.0), (42.5, 7.0)),
+        ];
+        let with: Vec<&Run> = runs.iter().filter(|r| r.delay_reward == -5.0).collect();
+        assert_eq!(
+            delay_summary("−5".into(), &with, &runs, &b, Flown::Alone).unwrap(),
+            "At −5 a minute, over 2 runs on 2 sectors: mean delay no longer than MVP's on 2, \
+             score ≥ MVP's on 2 and ≥ the rule's on 1, all three on 1; against the same run without it (2 runs), \
+             a median change of +0.00 in score and -12.0 s in delay.\n"
+        );
+        assert_eq!(
+            delay_summary("−5".into(), &with, &runs, &b, Flown::UnderMvpShield).unwrap(),
+            "Under the MVP shield at −5 a minute, over 2 runs on 2 sectors: mean delay no longer than MVP's on 1, \
+             score ≥ MVP's on 2 and ≥ the rule's under the shield on 2, all three on 1; against the same run without it (2 runs), \
+             a median change of +0.75 in score and -9.5 s in delay.\n"
+        );
+    }
+}

@@ -27,6 +27,7 @@ pub(super) fn entry_table(runs: &[Run], b: &Baselines<'_>) -> Result<String> {
         })
         .collect();
     let mut sectors: Vec<&str> = taught.iter().map(|r| r.sector.as_str()).collect();
+    sectors.sort_unstable();
     sectors.dedup();
     if sectors.is_empty() {
         return Ok(String::new());
